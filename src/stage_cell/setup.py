@@ -1,0 +1,27 @@
+"""ament_python package of the stage cell (installed editable by `make`)."""
+
+from setuptools import find_packages, setup
+
+PACKAGE = "stage_cell"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    description="Multirate precision-stage cell on ROS 2 Jazzy",
+    license="Apache-2.0",
+    python_requires=">=3.11",
+    entry_points={
+        "console_scripts": [
+            "stagecell = stage_cell.cli:main",
+            "stagecell-demo-talker = stage_cell.demo_exchange:talker_main",
+            "stagecell-demo-listener = stage_cell.demo_exchange:listener_main",
+        ],
+    },
+)

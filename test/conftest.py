@@ -1,0 +1,39 @@
+"""Shared fixtures: the repository root, the venv interpreter, an isolated ROS env."""
+
+from __future__ import annotations
+
+import itertools
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+_domain_offsets = itertools.count()
+
+
+@pytest.fixture(scope="session")
+def repo() -> Path:
+    return REPO
+
+
+@pytest.fixture
+def ros_env() -> dict[str, str]:
+    """Environment for child processes with a ROS graph of their own.
+
+    Every test that starts ROS processes gets its own ``ROS_DOMAIN_ID`` (derived
+    from the run's domain, set by ``scripts/run_tests.sh``) and localhost-only
+    discovery, so a process left over from one test can never answer another.
+    """
+    base = int(os.environ.get("ROS_DOMAIN_ID", "42"))
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str((base + next(_domain_offsets)) % 101 + 1)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+@pytest.fixture(scope="session")
+def python() -> str:
+    return sys.executable
