@@ -1,0 +1,28 @@
+description: >
+  Fine stage of the 6-DOF high-precision stage, translation x and pitching theta_y
+  (002 Sec. 3, Table 1, eq. (17)-(19), (27)-(28)). State [x_m, x_m', theta_y, theta_y'],
+  inputs [f_x, tau_y], outputs [x_m, theta_y].
+  The model follows the equations of motion (17)-(18) with x_m = x_g1 + L_m theta_y for
+  eq. (19) (not printed); its g_12, g_21, g_22 and D(s) equal the printed (21)-(23) exactly.
+  The printed g_11, eq. (20), differs: its constant term lacks K_theta_y (the equations
+  give K_theta_y + L_fx L_m K_x1 - L_g2 M_x2 g); the model follows the equations of motion.
+model: xthy_stage
+nominal:
+  M_x1_kg: 0.077                 # 002 Table 1
+  C_x1_N_s_per_m: 300.0          # 002 Table 1
+  K_x1_N_per_m: 6000.0           # 002 Table 1
+  M_x2_kg: 5.3                   # 002 Table 1
+  J_theta_y_kg_m2: 0.10          # 002 Table 1
+  C_theta_y_N_m_s_per_rad: 1.6   # 002 Table 1
+  K_theta_y_N_m_per_rad: 1200.0  # 002 Table 1
+  L_m_m: -0.028                  # 002 Table 1
+  L_g2_m: -0.051                 # 002 Table 1
+  L_fx_m: -0.0026                # 002 Table 1
+state_references:                # x_d is read from the reference: (axis, derivative order)
+  - [x_m, 0]
+  - [x_m, 1]
+  - [theta_y, 0]
+  - [theta_y, 1]
+travel_limits:
+  x_m: [-0.005, 0.005]           # [m]
+  theta_y: [-0.01, 0.01]         # [rad]

@@ -1,0 +1,427 @@
+"""Feedforward methods: conventional, singlerate and multirate (vibration suppression) PTC, MIMO PTC.
+
+Every method is a stateful object with the same frame interface, so that one
+block (and one ROS node) runs any of them:
+
+``frame(reference) -> FeedforwardFrame`` consumes the reference derivatives at
+the ``frame_ticks + 1`` ticks ``k0 .. k0 + N`` (this frame plus the first tick of
+the next, which PTC needs for ``x_d[i+1]``) and returns the feedforward input
+``u_o`` at each of the frame's N ticks and the nominal signals (``y_o``,
+``omega_o``, ...) at the same ticks. ``reference[axis]`` has shape
+``(N + 1, d + 1)``: ``[y, y', ..., y^(d)]`` per tick (right limits).
+
+Methods (000 Ch. 2; 002 Sec. 2 and 4.1):
+
+- :class:`ConventionalFeedforward`: rigid-body ``u = h2 r'' + h1 r'`` (000 eq. (2.9)).
+- :class:`SinglerateVSPTC`: ``u_0 = N[z](a_n y^(n) + ... + a_1 y')`` with ``N(s) = 1/N_y(s)``
+  discretized by Tustin (eq. (2.10)-(2.11)), nominal outputs from the ZOH nominal
+  plant (eq. (2.12)).
+- :class:`MultirateVSPTC`: canonical form with virtual position (eq. (2.13)-(2.17)),
+  ``u_o[i] = B^-1 (I - z^-1 A) x_d[i+1]`` (eq. (2.3)), ``y_o = C x_d + D u_o`` (eq. (2.4)).
+  With a constant numerator this is the plain SISO multirate feedforward of 002 Sec. 2.1.
+- :class:`MimoPTC`: 002 eq. (15)-(16) with generalized controllability indices.
+- :class:`IndependentSisoPTC`: 002 conventional method 1 (SISO multirate FF per axis, coupling ignored).
+- :class:`PrecompensatedPTC`: 002 conventional method 2 (SISO multirate FF per axis into a
+  continuous decoupling precompensator discretized by Tustin).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import lu_factor, lu_solve
+
+from stage_cell.core.discretize import tustin, zoh
+from stage_cell.core.lifting import LiftedSystem, lift
+from stage_cell.core.lti import StateSpace
+from stage_cell.core.virtual_position import VirtualPositionGenerator, trim_leading_zeros
+
+Reference = Mapping[str, np.ndarray]
+
+
+@dataclass(frozen=True)
+class FeedforwardFrame:
+    """Feedforward input and nominal signals at each tick of one frame."""
+
+    inputs: np.ndarray  # (N, m): u_o per tick, columns = input_names
+    nominal: np.ndarray  # (N, q): nominal signals per tick, columns = nominal_names
+
+
+@dataclass(frozen=True)
+class SisoPath:
+    """A SISO path ``output/input = numerator(s)/denominator(s)`` (descending powers)."""
+
+    output: str
+    input: str
+    numerator: np.ndarray
+    denominator: np.ndarray
+
+
+def _ascending(poly: np.ndarray, size: int) -> np.ndarray:
+    p = trim_leading_zeros(poly)[::-1]
+    out = np.zeros(size)
+    out[: p.size] = p
+    return out
+
+
+def canonical_realization(
+    tracked: SisoPath, extra: Sequence[SisoPath] = ()
+) -> tuple[StateSpace, float]:
+    """Controllable canonical form with virtual position (000 eq. (2.13)-(2.15), (2.17)).
+
+    Returns the continuous system with outputs ``[tracked, *extra]`` and ``b_0``.
+    ``D(s) z = b_0 u``; ``y = N(s) z / b_0``; extra outputs ``N'(s) z / b_0``.
+    """
+    den = trim_leading_zeros(tracked.denominator)
+    n = den.size - 1
+    a = den[::-1] / den[0]  # ascending, monic: a_0 .. a_n = 1
+    beta = trim_leading_zeros(tracked.numerator)[::-1]
+    b0 = beta[0]
+    if b0 == 0:
+        raise ValueError(f"{tracked.output}/{tracked.input}: numerator has N(0) = 0")
+    if beta.size > n:
+        raise ValueError(f"{tracked.output}/{tracked.input}: transfer function is not strictly proper")
+    A = np.zeros((n, n))
+    A[:-1, 1:] = np.eye(n - 1)
+    A[-1, :] = -a[:n]
+    B = np.zeros((n, 1))
+    B[-1, 0] = b0 / den[0]
+    rows = [_ascending(tracked.numerator, n) / b0]
+    names = [tracked.output]
+    for path in extra:
+        if not np.allclose(trim_leading_zeros(path.denominator), den, rtol=1e-12, atol=0):
+            raise ValueError(f"{path.output}/{path.input}: denominator differs from {tracked.output}'s")
+        if trim_leading_zeros(path.numerator).size > n:
+            raise ValueError(f"{path.output}/{path.input}: transfer function is not strictly proper")
+        rows.append(_ascending(path.numerator, n) / b0)
+        names.append(path.output)
+    system = StateSpace(
+        A, B, np.vstack(rows), np.zeros((len(rows), 1)),
+        input_names=(tracked.input,), output_names=tuple(names),
+        state_names=tuple(f"z_d{k}" for k in range(n)),
+    )
+    return system, b0
+
+
+class ConventionalFeedforward:
+    """Rigid-body feedforward ``u = h2 r'' + h1 r'`` at every tick (000 eq. (2.9)).
+
+    Nominal signals: the tracked output follows the reference itself and each
+    velocity-type signal ``v`` follows ``k_v r'`` with ``k_v`` its low-frequency
+    ratio to the tracked output's derivative, as a conventional P-PI servo
+    uses the reference and its derivative.
+    """
+
+    def __init__(
+        self, axis: str, input_name: str, h2: float, h1: float,
+        velocity_gains: Mapping[str, float] | None = None, frame_ticks: int = 1,
+    ) -> None:
+        self.axis, self.h2, self.h1 = axis, float(h2), float(h1)
+        self.input_names = (input_name,)
+        self.velocity_gains = dict(velocity_gains or {})
+        self.nominal_names = (axis, *self.velocity_gains)
+        self.frame_ticks = frame_ticks
+
+    def reset(self) -> None:  # stateless
+        return None
+
+    def frame(self, reference: Reference) -> FeedforwardFrame:
+        r = np.asarray(reference[self.axis])[: self.frame_ticks]
+        u = self.h2 * r[:, 2] + self.h1 * r[:, 1]
+        nominal = [r[:, 0]] + [k * r[:, 1] for k in self.velocity_gains.values()]
+        return FeedforwardFrame(u[:, None], np.column_stack(nominal))
+
+
+def rigid_body_gains(path: SisoPath) -> tuple[float, float]:
+    """``(h2, h1)``: mass and viscosity of the rigid-body model ``N(0)/(a_2 s^2 + a_1 s)``."""
+    den = trim_leading_zeros(path.denominator)[::-1]
+    b0 = trim_leading_zeros(path.numerator)[-1]
+    return den[2] / b0, den[1] / b0
+
+
+def low_frequency_velocity_gain(tracked: SisoPath, velocity: SisoPath) -> float:
+    """``lim_{s->0} N_v(s) / (s N_y(s))`` (e.g. ``2 pi / SP`` from table speed to motor speed)."""
+    nv = trim_leading_zeros(velocity.numerator)[::-1]
+    ny = trim_leading_zeros(tracked.numerator)[::-1]
+    if nv[0] != 0:
+        raise ValueError(f"{velocity.output} is not a velocity of {tracked.output} (N_v(0) != 0)")
+    return nv[1] / ny[0]
+
+
+class SinglerateVSPTC:
+    """Singlerate vibration suppression PTC (000 Sec. 2.5.3, eq. (2.10)-(2.12)).
+
+    ``u_0[k] = N[z] (sum_j a_j y^(j)[k])`` with ``N(s) = 1/N_y(s)`` discretized by
+    Tustin at T_u, and nominal signals from the ZOH-discretized nominal plant
+    ``P_o[z] u_0``. The discretization of ``N`` is what keeps it from perfect
+    tracking (the text's "discretization error").
+    """
+
+    def __init__(
+        self, tracked: SisoPath, nominal_plant: StateSpace, nominal_outputs: Sequence[str],
+        tick_period_s: float, frame_ticks: int = 1,
+    ) -> None:
+        self.axis = tracked.output
+        self.input_names = (tracked.input,)
+        self.den = trim_leading_zeros(tracked.denominator)[::-1]  # ascending a_0..a_n
+        inverse_filter = StateSpace(*_tf_to_ss([1.0], trim_leading_zeros(tracked.numerator)))
+        self.filter = tustin(inverse_filter, tick_period_s)
+        self.plant = zoh(nominal_plant.select_outputs(nominal_outputs), tick_period_s)
+        self.nominal_names = tuple(nominal_outputs)
+        self.frame_ticks = frame_ticks
+        self.reset()
+
+    def reset(self) -> None:
+        self._xf = np.zeros(self.filter.n_states)
+        self._xp = np.zeros(self.plant.n_states)
+
+    def frame(self, reference: Reference) -> FeedforwardFrame:
+        r = np.asarray(reference[self.axis])
+        n = self.den.size - 1
+        if r.shape[1] < n + 1:
+            raise ValueError(f"singlerate VSPTC needs derivatives up to order {n} of {self.axis}")
+        u = np.empty(self.frame_ticks)
+        nominal = np.empty((self.frame_ticks, len(self.nominal_names)))
+        for t in range(self.frame_ticks):
+            v = float(self.den[1:] @ r[t, 1:n + 1])
+            f = self.filter
+            u[t] = (f.C @ self._xf + f.D[:, 0] * v)[0]
+            self._xf = f.A @ self._xf + f.B[:, 0] * v
+            nominal[t] = self.plant.C @ self._xp + self.plant.D[:, 0] * u[t]
+            self._xp = self.plant.A @ self._xp + self.plant.B[:, 0] * u[t]
+        return FeedforwardFrame(u[:, None], nominal)
+
+
+class MultirateVSPTC:
+    """Multirate (vibration suppression) PTC of a SISO plant (000 Sec. 2.5.4, 002 Sec. 2.1).
+
+    Parameters
+    ----------
+    tracked : SisoPath
+        Tracked output / input with the nominal transfer function.
+    extra : sequence of SisoPath
+        Further nominal signals with the same denominator (``omega_o`` of eq. (2.17)).
+    tick_period_s : float
+        T_u; the frame is ``n`` ticks (``T_r = n T_u``).
+    max_trajectory_degree : int
+        Highest polynomial degree of the reference between ticks.
+    virtual_position : {"exact", "tustin"}
+        How ``z_d`` is obtained from ``y_d`` (see :mod:`virtual_position`).
+    initial_output : float
+        Output at rest at the start (the filter starts in steady state there).
+    """
+
+    def __init__(
+        self, tracked: SisoPath, extra: Sequence[SisoPath], tick_period_s: float,
+        max_trajectory_degree: int, virtual_position: str = "exact", initial_output: float = 0.0,
+    ) -> None:
+        self.axis = tracked.output
+        self.input_names = (tracked.input,)
+        canonical, _ = canonical_realization(tracked, extra)
+        self.nominal_names = canonical.output_names
+        n = canonical.n_states
+        self.lifted: LiftedSystem = lift(zoh(canonical, tick_period_s), (n,))
+        self.frame_ticks = self.lifted.frame_ticks
+        self._lu = lu_factor(self.lifted.lifted_input_matrix)
+        self.generator = VirtualPositionGenerator(
+            tracked.numerator, n, max_trajectory_degree, tick_period_s, virtual_position, self.frame_ticks
+        )
+        self._initial_output = float(initial_output)
+        self.reset()
+
+    def reset(self) -> None:
+        m = self.generator.filter_order
+        w0 = np.zeros(m)
+        if m:
+            w0[0] = self._initial_output  # z = y at rest (unit DC gain of b0/N(s))
+        self.generator.reset(w0)
+
+    def frame(self, reference: Reference) -> FeedforwardFrame:
+        r = np.asarray(reference[self.axis])
+        N = self.frame_ticks
+        x_now = self.generator.desired_state(r[0])
+        if self.generator.method == "exact":
+            for t in range(N):
+                self.generator.advance_tick(r[t])
+        else:
+            self.generator.advance_frame(r[0, 0], r[N, 0])
+        x_next = self.generator.desired_state(r[N])
+        A = self.lifted.lifted_state_matrix
+        u = lu_solve(self._lu, x_next - A @ x_now)  # eq. (2.3)
+        nominal = self.lifted.frame_outputs(x_now, u)  # eq. (2.4)
+        return FeedforwardFrame(self.lifted.tick_inputs(u), nominal)
+
+
+class MimoPTC:
+    """MIMO multirate feedforward with generalized controllability indices (002 eq. (15)-(16)).
+
+    The nominal plant's states must be outputs and their derivatives
+    (002 eq. (27): ``[x_m, x_m', theta_y, theta_y']``); ``state_references`` maps
+    each state to ``(axis, derivative order)`` so that ``x_d`` is read from the
+    reference directly.
+    """
+
+    def __init__(
+        self, nominal_plant: StateSpace, indices: Sequence[int], tick_period_s: float,
+        state_references: Sequence[tuple[str, int]], nominal_outputs: Sequence[str],
+    ) -> None:
+        if len(state_references) != nominal_plant.n_states:
+            raise ValueError(
+                f"state_references has {len(state_references)} entries for {nominal_plant.n_states} states"
+            )
+        self.state_references = [(str(a), int(k)) for a, k in state_references]
+        plant = zoh(nominal_plant.select_outputs(nominal_outputs), tick_period_s)
+        self.lifted = lift(plant, indices)
+        self.frame_ticks = self.lifted.frame_ticks
+        self.input_names = nominal_plant.input_names
+        self.nominal_names = tuple(nominal_outputs)
+        self._lu = lu_factor(self.lifted.lifted_input_matrix)
+
+    def reset(self) -> None:  # the desired state is read, not filtered
+        return None
+
+    def desired_state(self, reference: Reference, tick: int) -> np.ndarray:
+        return np.array([reference[axis][tick, order] for axis, order in self.state_references])
+
+    def frame(self, reference: Reference) -> FeedforwardFrame:
+        x_now = self.desired_state(reference, 0)
+        x_next = self.desired_state(reference, self.frame_ticks)
+        u = lu_solve(self._lu, x_next - self.lifted.lifted_state_matrix @ x_now)  # eq. (16)
+        return FeedforwardFrame(self.lifted.tick_inputs(u), self.lifted.frame_outputs(x_now, u))
+
+
+class IndependentSisoPTC:
+    """002 conventional method 1: SISO multirate FF per axis on diagonal SISO models.
+
+    Each axis ``i`` drives input ``i`` through the SISO multirate feedforward of
+    its own (low-order) SISO model; the coupling terms are ignored. All axes must
+    have the same frame length (the same SISO order).
+    """
+
+    def __init__(
+        self, paths: Sequence[SisoPath], tick_period_s: float, max_trajectory_degree: int,
+        input_names: Sequence[str],
+    ) -> None:
+        self.siso = [
+            MultirateVSPTC(path, (), tick_period_s, max_trajectory_degree) for path in paths
+        ]
+        frames = {ff.frame_ticks for ff in self.siso}
+        if len(frames) != 1:
+            raise ValueError(f"SISO models of different order give different frame lengths {frames}")
+        self.frame_ticks = frames.pop()
+        self.input_names = tuple(input_names)
+        self._columns = [self.input_names.index(path.input) for path in paths]
+        self.nominal_names = tuple(path.output for path in paths)
+
+    def reset(self) -> None:
+        for ff in self.siso:
+            ff.reset()
+
+    def siso_inputs(self, reference: Reference) -> tuple[np.ndarray, np.ndarray]:
+        u = np.zeros((self.frame_ticks, len(self.input_names)))
+        nominal = np.zeros((self.frame_ticks, len(self.siso)))
+        for j, ff in enumerate(self.siso):
+            out = ff.frame(reference)
+            u[:, self._columns[j]] = out.inputs[:, 0]
+            nominal[:, j] = out.nominal[:, 0]
+        return u, nominal
+
+    def frame(self, reference: Reference) -> FeedforwardFrame:
+        u, nominal = self.siso_inputs(reference)
+        return FeedforwardFrame(u, nominal)
+
+
+class PrecompensatedPTC(IndependentSisoPTC):
+    """002 conventional method 2: SISO multirate FF into a Tustin-discretized precompensator.
+
+    The continuous precompensator ``K(s) = G(s)^-1 diag(G_2,ii(s))`` makes the
+    plant look like the diagonal SISO models ``G_2`` in continuous time, so each
+    axis' SISO multirate FF would be exact if ``K`` were applied in continuous
+    time; discretized by Tustin it is not, which is the point of the comparison.
+    """
+
+    def __init__(
+        self, paths: Sequence[SisoPath], precompensator: StateSpace, tick_period_s: float,
+        max_trajectory_degree: int, input_names: Sequence[str],
+    ) -> None:
+        super().__init__(paths, tick_period_s, max_trajectory_degree, input_names)
+        self.precompensator = tustin(precompensator, tick_period_s)
+        self.reset()
+
+    def reset(self) -> None:
+        super().reset()
+        self._xk = np.zeros(self.precompensator.n_states)
+
+    def frame(self, reference: Reference) -> FeedforwardFrame:
+        v, nominal = self.siso_inputs(reference)
+        K = self.precompensator
+        u = np.empty_like(v)
+        for t in range(self.frame_ticks):
+            u[t] = K.C @ self._xk + K.D @ v[t]
+            self._xk = K.A @ self._xk + K.B @ v[t]
+        return FeedforwardFrame(u, nominal)
+
+
+def decoupling_precompensator(
+    transfer_functions: Mapping[tuple[str, str], tuple[np.ndarray, np.ndarray]],
+    outputs: Sequence[str], inputs: Sequence[str], diagonal: Sequence[SisoPath],
+) -> StateSpace:
+    """``K(s) = G(s)^-1 diag(d_1(s), d_2(s))`` for a 2x2 plant with a common denominator.
+
+    With ``g_ij = n_ij / D`` and ``n_11 n_22 - n_12 n_21 = c D`` (a mechanical
+    2-DOF plant), ``G^-1 = adj(N) / c`` is polynomial and
+    ``K_ij = adj(N)_ij num(d_j) / (c den(d_j))`` is proper when ``d_j`` has
+    relative degree 2 like ``g_jj``. Raises if the determinant is not ``c D``.
+    """
+    if len(outputs) != 2 or len(inputs) != 2:
+        raise ValueError("the decoupling precompensator is implemented for 2x2 plants")
+    n = [[trim_leading_zeros(transfer_functions[(o, i)][0]) for i in inputs] for o in outputs]
+    D = trim_leading_zeros(transfer_functions[(outputs[0], inputs[0])][1])
+    det = np.polysub(np.polymul(n[0][0], n[1][1]), np.polymul(n[0][1], n[1][0]))
+    quotient, remainder = np.polydiv(det, D)
+    if quotient.size != 1 or np.max(np.abs(remainder)) > 1e-9 * np.max(np.abs(det)):
+        raise ValueError("det N(s) is not a constant multiple of D(s); G^-1 is not polynomial")
+    c = quotient[0]
+    adj = [[n[1][1], -n[0][1]], [-n[1][0], n[0][0]]]
+    blocks = []
+    for i in range(2):
+        row = []
+        for j in range(2):
+            d = diagonal[j]
+            row.append((np.polymul(adj[i][j], d.numerator) / c, trim_leading_zeros(d.denominator)))
+        blocks.append(row)
+    return _mimo_from_siso_blocks(blocks, inputs)
+
+
+def _tf_to_ss(num: Sequence[float], den: Sequence[float]) -> tuple[np.ndarray, ...]:
+    from scipy.signal import tf2ss
+
+    return tf2ss(np.asarray(num, float), np.asarray(den, float))
+
+
+def _mimo_from_siso_blocks(
+    blocks: list[list[tuple[np.ndarray, np.ndarray]]], names: Sequence[str]
+) -> StateSpace:
+    """Block-diagonal realization of ``y_i = sum_j K_ij u_j`` from SISO transfer functions."""
+    rows, cols = len(blocks), len(blocks[0])
+    parts = []
+    for i in range(rows):
+        for j in range(cols):
+            A, B, C, D = _tf_to_ss(*blocks[i][j])
+            parts.append((i, j, A, B, C, D))
+    n = sum(p[2].shape[0] for p in parts)
+    A = np.zeros((n, n))
+    B = np.zeros((n, cols))
+    C = np.zeros((rows, n))
+    D = np.zeros((rows, cols))
+    k = 0
+    for i, j, a, b, c, d in parts:
+        size = a.shape[0]
+        A[k:k + size, k:k + size] = a
+        B[k:k + size, j] = b[:, 0]
+        C[i, k:k + size] = c[0]
+        D[i, j] += d[0, 0]
+        k += size
+    return StateSpace(A, B, C, D, input_names=tuple(f"v_{x}" for x in names), output_names=tuple(names))
