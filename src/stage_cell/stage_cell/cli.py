@@ -3,13 +3,119 @@
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
+import time
+from pathlib import Path
+
+BENCH_SCENARIO = "gantry_multirate_vsptc"
+
+
+def _scenario_list() -> str:
+    try:
+        from stage_cell.scenario import scenario_names
+
+        return ", ".join(scenario_names())
+    except Exception:  # noqa: BLE001 - help text must never fail
+        return "(config/scenarios not found)"
+
+
+def _json_number(value: float | None) -> float | str | None:
+    if value is None:
+        return None
+    if isinstance(value, float) and math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    return value
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     from stage_cell.demo_exchange import run_demo
 
     return run_demo(blocks=args.blocks, timeout_s=args.timeout)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from stage_cell.config import ConfigError
+    from stage_cell.engine.offline import run_offline
+    from stage_cell.scenario import load_scenario
+
+    if args.engine != "offline":
+        print(f"error: engine {args.engine!r} is not available yet; use --engine offline", file=sys.stderr)
+        return 2
+    try:
+        scenario = load_scenario(args.scenario)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    started = time.perf_counter()
+    result = run_offline(scenario)
+    wall = time.perf_counter() - started
+    keys = ("max_error_at_frames", "max_error", "rms_error", "settling_time")
+    metrics = {
+        axis: {k: _json_number(m.as_dict()[k]) for k in keys} for axis, m in result.metrics().items()
+    }
+    summary = {
+        "scenario": scenario.name,
+        "engine": "offline",
+        "sim_seconds": result.sim_seconds,
+        "wall_seconds": wall,
+        "metrics": metrics,
+    }
+    if args.out:
+        out = Path(args.out)
+        path = result.save_npz(out / f"{scenario.name}.npz")
+        summary["series"] = str(path)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{scenario.name}: {scenario.description.strip()}")
+        print(f"engine offline, {result.sim_seconds:.4g} s simulated in {wall:.3g} s "
+              f"({result.sim_seconds / wall:.1f} x real time)")
+        header = f"{'output':<10} {'max err @frames':>16} {'max err':>12} {'rms err':>12} {'settling [s]':>13}"
+        print(header)
+        for axis, m in metrics.items():
+            settle = "never" if m["settling_time"] is None else f"{m['settling_time']:.4f}"
+            print(f"{axis:<10} {m['max_error_at_frames']:>16.3e} {m['max_error']:>12.3e} "
+                  f"{m['rms_error']:>12.3e} {settle:>13}")
+        if args.out:
+            print(f"series saved to {summary['series']}")
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from stage_cell.engine.offline import run_offline
+    from stage_cell.scenario import load_scenario
+
+    if args.engine != "offline":
+        print(f"error: engine {args.engine!r} is not available yet; use --engine offline", file=sys.stderr)
+        return 2
+    scenario = load_scenario(args.scenario)
+    run_offline(scenario)  # warm-up: imports, caches
+    walls = []
+    sim = 0.0
+    for _ in range(args.repeat):
+        started = time.perf_counter()
+        result = run_offline(scenario)
+        walls.append(time.perf_counter() - started)
+        sim = result.sim_seconds
+    best, median = min(walls), sorted(walls)[len(walls) // 2]
+    summary = {
+        "scenario": scenario.name,
+        "engine": "offline",
+        "sim_seconds": sim,
+        "repeat": args.repeat,
+        "wall_seconds_best": best,
+        "wall_seconds_median": median,
+        "real_time_factor_best": sim / best,
+        "real_time_factor_median": sim / median,
+    }
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{scenario.name} (offline engine): {sim:.4g} s simulated; best of {args.repeat}: {best * 1e3:.1f} ms "
+              f"= {sim / best:.1f} simulated s per wall s (median {sim / median:.1f})")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,6 +137,38 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--blocks", type=int, default=5, help="measurement blocks to exchange (default 5)")
     demo.add_argument("--timeout", type=float, default=20.0, help="seconds to wait for the peer (default 20)")
     demo.set_defaults(func=_cmd_demo)
+
+    run = sub.add_parser(
+        "run",
+        help="run a scenario and print its tracking metrics",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=(
+            "Run config/scenarios/SCENARIO.yaml (or any scenario file given by path) and print the\n"
+            "tracking metrics of every tracked output: errors are reference minus output in SI units\n"
+            "(m or rad); max_error_at_frames is taken at the frame instants (multiples of T_r);\n"
+            "settling_time is measured from the end of the motion (for a scan, the end of the\n"
+            "acceleration) until the error stays inside the scenario's tolerance band.\n\n"
+            f"Scenarios: {_scenario_list()}"
+        ),
+    )
+    run.add_argument("scenario", metavar="SCENARIO", help="scenario name in config/scenarios, or a path to a YAML file")
+    run.add_argument("--engine", choices=("offline", "ros"), default="offline",
+                     help="offline: the blocks in one Python loop (default)")
+    run.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    run.add_argument("--out", metavar="DIR", help="save every signal at T_u resolution to DIR/SCENARIO.npz")
+    run.set_defaults(func=_cmd_run)
+
+    bench = sub.add_parser(
+        "bench",
+        help="simulated seconds per wall second of a scenario",
+        description=f"Time the offline engine on a scenario (default {BENCH_SCENARIO}); prints simulated "
+        "seconds per wall-clock second (best and median of --repeat runs, after one warm-up run).",
+    )
+    bench.add_argument("--engine", choices=("offline", "ros"), default="offline")
+    bench.add_argument("--scenario", default=BENCH_SCENARIO, help=f"scenario to time (default {BENCH_SCENARIO})")
+    bench.add_argument("--repeat", type=int, default=5, help="timed runs (default 5)")
+    bench.add_argument("--json", action="store_true", help="print one JSON object")
+    bench.set_defaults(func=_cmd_bench)
     return parser
 
 
