@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from stage_cell.core.discretize import zoh
 from stage_cell.core.lti import StateSpace
+from stage_cell.core.straightline import compile_matrix
 
 
 @dataclass(frozen=True)
@@ -38,21 +40,13 @@ class TruthModel:
     initial_state: tuple[float, ...] = ()
 
 
-@dataclass
-class PlantLog:
-    """Truth at every tick of one input block (row ``j`` is tick ``first_tick + j``)."""
-
-    first_tick: int
-    states: np.ndarray
-    outputs: np.ndarray
-    inputs: np.ndarray  # the inputs the plant actually received (delayed, with disturbance)
-
-
 class PlantBlock:
     """Integrates the truth model at T_u; measures at the current tick.
 
-    Use: ``y = measurement()`` at tick ``k`` (a multiple of ``n_y``), then
+    Use: ``y = measure()`` at tick ``k`` (a multiple of ``n_y``), then
     ``advance(u_block)`` with the inputs for ticks ``k .. k + n_y - 1``.
+    Signals cross the block boundary as plain float sequences (what ROS message
+    arrays hold), so a per-tick call costs microseconds, not numpy overheads.
     """
 
     def __init__(self, truth: TruthModel, tick_period_s: float) -> None:
@@ -61,75 +55,87 @@ class PlantBlock:
         if np.any(discrete.D):
             raise ValueError("the truth model must be strictly proper (D = 0) to be measured before the input")
         n, m = discrete.n_states, discrete.n_inputs
-        self._AB = np.hstack([discrete.A, discrete.B])
         self._C = discrete.C
+        # x[k+1] = [A_s B_s] [x[k]; u[k]] and y[k] = C x[k], as straight-line code (see straightline).
+        self._advance = compile_matrix(np.hstack([discrete.A, discrete.B]), "plant_advance")
+        self._output = compile_matrix(discrete.C, "plant_output")
         self.n_states, self.n_inputs, self.n_outputs = n, m, discrete.n_outputs
         self.output_names = discrete.output_names
         self.input_names = discrete.input_names
         self.state_names = discrete.state_names
-        q = np.zeros(self.n_outputs)
-        for name, step in truth.quantization:
-            q[discrete.output_index(name)] = step
-        self._quantum = q
-        s = np.zeros(self.n_outputs)
-        for name, std in truth.noise_std:
-            s[discrete.output_index(name)] = std
-        self._noise_std = s
+        self._quantization = tuple((discrete.output_index(name), float(step)) for name, step in truth.quantization)
+        self._noise = tuple((discrete.output_index(name), float(std)) for name, std in truth.noise_std if std)
+        self._modifies_input = bool(truth.input_delay_ticks or truth.disturbances)
         self.reset()
 
+    @property
+    def modifies_input(self) -> bool:
+        """Whether the applied input differs from the commanded one (dead time, disturbances)."""
+        return self._modifies_input
+
     def reset(self) -> None:
-        n, m = self.n_states, self.n_inputs
-        self._z = np.zeros(n + m)  # [x; u] so that one product advances the state
-        if self.truth.initial_state:
-            self._z[:n] = self.truth.initial_state
+        self._x: tuple[float, ...] = tuple(float(v) for v in self.truth.initial_state) or (0.0,) * self.n_states
         self.tick = 0
-        self._delay = np.zeros((self.truth.input_delay_ticks, m))
+        self._delay: list[tuple[float, ...]] = [(0.0,) * self.n_inputs] * self.truth.input_delay_ticks
         self._rng = np.random.default_rng(self.truth.noise_seed)
 
+    def outputs_of(self, states: np.ndarray) -> np.ndarray:
+        """True outputs for rows of states (``C x``)."""
+        return np.asarray(states) @ self._C.T
+
     @property
-    def state(self) -> np.ndarray:
-        return self._z[: self.n_states].copy()
+    def state(self) -> tuple[float, ...]:
+        return self._x
 
-    def true_outputs(self) -> np.ndarray:
-        return self._C @ self._z[: self.n_states]
+    def true_outputs(self) -> tuple[float, ...]:
+        return self._output(self._x)
 
-    def measurement(self) -> np.ndarray:
-        """Measured outputs at the current tick: noise, then quantization to the encoder step."""
-        y = self.true_outputs()
-        if self._noise_std.any():
-            y = y + self._noise_std * self._rng.standard_normal(self.n_outputs)
-        if self._quantum.any():
-            q = self._quantum
-            quantized = np.where(q > 0, np.round(y / np.where(q > 0, q, 1.0)) * q, y)
-            y = quantized
+    def measure(self) -> list[float]:
+        """Measured outputs at the current tick: true output, noise, then quantization.
+
+        Quantization rounds half to even (Python ``round``, like ``numpy.rint``)
+        to the encoder step of each quantized output.
+        """
+        y = list(self._output(self._x))
+        for index, std in self._noise:
+            y[index] += std * float(self._rng.standard_normal())
+        for index, step in self._quantization:
+            y[index] = round(y[index] / step) * step
         return y
 
-    def _applied(self, inputs: np.ndarray) -> np.ndarray:
-        d = self.truth.input_delay_ticks
-        if d:
-            stacked = np.vstack([self._delay, inputs])
-            applied, self._delay = stacked[: len(inputs)], stacked[len(inputs):]
-        else:
-            applied = inputs.copy()
-        for dist in self.truth.disturbances:
-            start = max(dist.tick - self.tick, 0)
-            if start < len(applied):
-                applied[start:, dist.input_index] += dist.value
-        return applied
+    def _applied(self, inputs: list[tuple[float, ...]]) -> list[tuple[float, ...]]:
+        if self.truth.input_delay_ticks:
+            stacked = self._delay + inputs
+            inputs, self._delay = stacked[: len(inputs)], stacked[len(inputs):]
+        if self.truth.disturbances:
+            inputs = [list(u) for u in inputs]
+            for dist in self.truth.disturbances:
+                for j in range(max(dist.tick - self.tick, 0), len(inputs)):
+                    inputs[j][dist.input_index] += dist.value
+            inputs = [tuple(u) for u in inputs]
+        return inputs
 
-    def advance(self, inputs: np.ndarray) -> PlantLog:
-        """Hold each row of ``inputs`` over one T_u; log the truth at each tick."""
-        inputs = np.asarray(inputs, dtype=float).reshape(-1, self.n_inputs)
-        if not np.all(np.isfinite(inputs)):
-            raise ValueError(f"non-finite plant input at tick {self.tick}: {inputs.tolist()}")
-        applied = self._applied(inputs)
-        count, n = len(applied), self.n_states
-        states = np.empty((count, n))
-        z, AB = self._z, self._AB
-        for j in range(count):
-            states[j] = z[:n]
-            z[n:] = applied[j]
-            z[:n] = AB.dot(z)
-        log = PlantLog(self.tick, states, states @ self._C.T, applied)
-        self.tick += count
-        return log
+    def advance(self, inputs: Sequence[Sequence[float]]) -> tuple[list[tuple[float, ...]], list[tuple[float, ...]]]:
+        """Hold each input row over one T_u (ZOH-exact). Returns (state at each tick, applied inputs).
+
+        A non-finite or wrongly sized input row raises ``ValueError`` naming the tick;
+        the state is then left as it was before the call.
+        """
+        rows = inputs if isinstance(inputs[0], tuple) else [tuple(u) for u in inputs]
+        applied = self._applied(list(rows)) if self._modifies_input else rows
+        x, advance, m = self._x, self._advance, self.n_inputs
+        states = []
+        for u in applied:
+            states.append(x)
+            if len(u) != m:
+                raise ValueError(f"plant input at tick {self.tick} must have {m} values, got {u}")
+            x = advance(x + u)
+        total = sum(x)
+        if total - total != 0.0:  # NaN or inf somewhere (inf - inf is NaN)
+            raise ValueError(
+                f"non-finite plant input or state in ticks {self.tick} .. {self.tick + len(applied) - 1}: "
+                f"inputs {list(rows)}"
+            )
+        self._x = x
+        self.tick += len(applied)
+        return states, applied

@@ -13,6 +13,7 @@ import numpy as np
 
 from stage_cell.core.feedback import DisturbanceObserver
 from stage_cell.core.lti import StateSpace
+from stage_cell.core.straightline import compile_linear_function
 
 
 @dataclass(frozen=True)
@@ -51,26 +52,50 @@ class ServoBlock:
         self.reset()
 
     def reset(self) -> None:
-        self._states = [np.zeros(loop.controller.n_states) for loop in self.loops]
+        # One product per loop and period: [u; x[k+1]] = [[C, D], [A, B]] @ [x[k]; e[k]].
+        self._fused = []
+        for loop in self.loops:
+            c = loop.controller
+            matrix = np.vstack([np.hstack([c.C, c.D]), np.hstack([c.A, c.B])])
+            # e_j = y_o[nominal_index[j]] - y[measured_index[j]], formed inline (000 Fig. 2.1).
+            prelude = [
+                f"e{j} = nominal[{i}] - measured[{k}]"
+                for j, (i, k) in enumerate(zip(loop.nominal_index, loop.measured_index, strict=True))
+            ]
+            operands = [f"x[{j}]" for j in range(c.n_states)] + [f"e{j}" for j in range(c.n_inputs)]
+            step = compile_linear_function(matrix, operands, "x, nominal, measured", "controller_step", prelude)
+            self._fused.append([step, (0.0,) * c.n_states, loop.input_index])
         if self.observer is not None:
             self.observer.reset()
-        self.last_feedback = np.zeros(self.n_inputs)
+        self.last_feedback = [0.0] * self.n_inputs
         self.last_disturbance_estimate = 0.0
 
-    def step(self, measurement: np.ndarray, ff_inputs: np.ndarray, ff_nominal: np.ndarray) -> np.ndarray:
-        """``measurement`` at the first tick; ``ff_*`` rows for each tick of the block."""
-        feedback = np.zeros(self.n_inputs)
-        nominal_now = ff_nominal[0]
-        for i, loop in enumerate(self.loops):
-            error = nominal_now[list(loop.nominal_index)] - measurement[list(loop.measured_index)]
-            c, x = loop.controller, self._states[i]
-            feedback[loop.input_index] += c.C[0] @ x + c.D[0] @ error
-            self._states[i] = c.A @ x + c.B @ error
-        inputs = ff_inputs + feedback
+    def step(
+        self, measurement: Sequence[float], ff_inputs: Sequence[Sequence[float]], ff_nominal: Sequence[float]
+    ) -> list[tuple[float, ...]]:
+        """The input rows for the block's ticks.
+
+        ``measurement``: outputs measured at the first tick; ``ff_inputs``: ``u_o``
+        for each tick of the block; ``ff_nominal``: the nominal signals at the first
+        tick (``y_o``, ``omega_o``, ...). The feedback is held over the block.
+        """
+        feedback = [0.0] * self.n_inputs
+        for loop in self._fused:
+            out = loop[0](loop[1], ff_nominal, measurement)
+            feedback[loop[2]] += out[0]
+            loop[1] = out[1:]
+        if self.observer is None:
+            self.last_feedback = feedback
+            if self.n_inputs == 1:
+                f = feedback[0]
+                return [(row[0] + f,) for row in ff_inputs]
+            return [tuple(u + f for u, f in zip(row, feedback, strict=True)) for row in ff_inputs]
+        rows = [[u + f for u, f in zip(row, feedback, strict=True)] for row in ff_inputs]
         if self.observer is not None:
             d_hat = self.observer.disturbance_estimate
-            inputs[:, self._observer_input] -= d_hat
-            self.observer.step(inputs[0], measurement[self._observer_measured])
+            for row in rows:
+                row[self._observer_input] -= d_hat
+            self.observer.step(rows[0], measurement[self._observer_measured])
             self.last_disturbance_estimate = d_hat
         self.last_feedback = feedback
-        return inputs
+        return [tuple(row) for row in rows]

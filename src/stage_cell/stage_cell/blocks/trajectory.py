@@ -18,13 +18,15 @@ class TickBlockSampler:
         self.max_order = max_order
         self.starts = np.array(boundary_ticks(trajectory, tick_period_s, name), dtype=np.int64)
         self._matrices = []
+        self._exponents = []
         for segment in trajectory.segments:
             degree = max(segment.degree, max_order)
             matrix = np.zeros((max_order + 1, degree + 1))  # row k: coefficients of y^(k) in tau
             for k in range(max_order + 1):
                 c = segment.derivative_coefficients(k)
                 matrix[k, : len(c)] = c
-            self._matrices.append(matrix)
+            self._matrices.append(matrix.T.copy())  # (degree + 1, orders): powers @ matrix
+            self._exponents.append(np.arange(degree + 1))
 
     @property
     def end_of_motion_tick(self) -> int:
@@ -32,18 +34,22 @@ class TickBlockSampler:
 
     def block(self, first_tick: int, count: int) -> np.ndarray:
         """Shape ``(count, max_order + 1)``."""
+        starts = self.starts
+        first = int(starts.searchsorted(first_tick, side="right")) - 1
+        last = int(starts.searchsorted(first_tick + count - 1, side="right")) - 1
+        if first == last and first >= 0:  # the whole block in one segment: one product
+            tau = np.arange(first_tick - starts[first], first_tick - starts[first] + count) * self.tick_period_s
+            return (tau[:, None] ** self._exponents[first]).dot(self._matrices[first])
         ticks = np.arange(first_tick, first_tick + count)
-        index = np.searchsorted(self.starts, ticks, side="right") - 1
+        index = starts.searchsorted(ticks, side="right") - 1
         out = np.zeros((count, self.max_order + 1))
         for i in np.unique(index):
             mask = index == i
             if i < 0:
                 out[mask, 0] = self.trajectory.start_value
                 continue
-            matrix = self._matrices[i]
-            tau = (ticks[mask] - self.starts[i]) * self.tick_period_s
-            powers = np.vander(tau, matrix.shape[1], increasing=True)  # (count, degree + 1)
-            out[mask] = powers @ matrix.T
+            tau = (ticks[mask] - starts[i]) * self.tick_period_s
+            out[mask] = (tau[:, None] ** self._exponents[i]).dot(self._matrices[i])
         return out
 
 
@@ -66,10 +72,23 @@ class TrajectoryBlock:
             axis: TickBlockSampler(traj, tick_period_s, max_order, f"trajectory of {axis}")
             for axis, traj in trajectories.items()
         }
+        self._chunk_index = -1
+        self._chunk: dict[str, np.ndarray] = {}
+
+    #: Frames sampled per vectorized evaluation. Chunks start at multiples of this,
+    #: whichever engine asks, so every engine gets bit-identical reference frames.
+    CHUNK_FRAMES = 64
 
     def frame(self, index: int) -> dict[str, np.ndarray]:
-        first = index * self.frame_ticks
-        return {axis: s.block(first, self.frame_ticks + 1) for axis, s in self.samplers.items()}
+        """Reference frame ``index``: ``(n_r + 1, max_order + 1)`` per axis."""
+        chunk, offset = divmod(index, self.CHUNK_FRAMES)
+        if chunk != self._chunk_index:
+            first = chunk * self.CHUNK_FRAMES * self.frame_ticks
+            count = self.CHUNK_FRAMES * self.frame_ticks + 1
+            self._chunk = {axis: s.block(first, count) for axis, s in self.samplers.items()}
+            self._chunk_index = chunk
+        start = offset * self.frame_ticks
+        return {axis: block[start:start + self.frame_ticks + 1] for axis, block in self._chunk.items()}
 
     def positions(self, first_tick: int, count: int) -> np.ndarray:
         """Reference positions, shape ``(count, n_axes)``."""

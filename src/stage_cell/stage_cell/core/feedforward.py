@@ -31,7 +31,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lu_factor, lu_solve
+from scipy.linalg import lu_factor
+from scipy.linalg.lapack import dgetrs
 
 from stage_cell.core.discretize import tustin, zoh
 from stage_cell.core.lifting import LiftedSystem, lift
@@ -229,27 +230,68 @@ class MultirateVSPTC:
             tracked.numerator, n, max_trajectory_degree, tick_period_s, virtual_position, self.frame_ticks
         )
         self._initial_output = float(initial_output)
+        self._frame_map = self._compose_frame_map() if virtual_position == "exact" else None
+        g = self.generator
+        self._buffers = (
+            np.empty(g.filter_order + self.frame_ticks * g.trajectory_states),
+            np.empty(g.filter_order + g.trajectory_states),
+            np.empty(n + self.lifted.lifted_input_matrix.shape[1]),
+        )
+        self._output_map = np.hstack([self.lifted.lifted_output_matrix, self.lifted.lifted_feedthrough_matrix])
         self.reset()
+
+    def _compose_frame_map(self) -> np.ndarray:
+        """``[x_d[i]; w[i+1]]`` from ``[w[i]; Y_0 .. Y_(N-1)]`` in one product.
+
+        ``x_d[i+1]`` is then formed from ``w[i+1]`` and ``Y_N`` and subtracted from
+        ``A x_d[i]`` as two vectors, not folded into one composed matrix: composing
+        ``O F - A O`` cancels in the coefficients and costs three digits of tracking.
+        """
+        g, N = self.generator, self.frame_ticks
+        m, d1, n = g.filter_order, g.trajectory_states, g.order
+        size = m + N * d1
+        stacked = np.zeros((n + m, size))
+        stacked[:n, :m] = g.state_map[:, :m]
+        stacked[:n, m:m + d1] = g.state_map[:, m:]
+        stacked[n:, :] = g.frame_transition
+        return stacked
 
     def reset(self) -> None:
         m = self.generator.filter_order
         w0 = np.zeros(m)
         if m:
             w0[0] = self._initial_output  # z = y at rest (unit DC gain of b0/N(s))
-        self.generator.reset(w0)
+        self.generator.reset(w0, self._initial_output)
 
     def frame(self, reference: Reference) -> FeedforwardFrame:
         r = np.asarray(reference[self.axis])
         N = self.frame_ticks
+        g = self.generator
+        if self._frame_map is not None and r.shape == (N + 1, g.trajectory_states):
+            # Preallocated operand vectors: numpy's concatenate costs more than the products.
+            n, m = g.order, g.filter_order
+            s_frame, s_end, xu = self._buffers
+            s_frame[:m] = g.w
+            s_frame[m:] = r[:N].reshape(-1)
+            out = self._frame_map.dot(s_frame)
+            x_now = out[:n]
+            g.w = out[n:]
+            s_end[:m] = g.w
+            s_end[m:] = r[N]
+            rhs = g.state_map.dot(s_end)  # x_d[i+1]
+            rhs -= self.lifted.lifted_state_matrix.dot(x_now)
+            u = _solve(self._lu, rhs)  # eq. (2.3)
+            xu[:n] = x_now
+            xu[n:] = u
+            nominal = self._output_map.dot(xu).reshape(N, -1)  # eq. (2.4): C x_d[i] + D u_o[i]
+            return FeedforwardFrame(self.lifted.tick_inputs(u), nominal)
         x_now = self.generator.desired_state(r[0])
         if self.generator.method == "exact":
-            for t in range(N):
-                self.generator.advance_tick(r[t])
+            self.generator.advance_frame_exact(r[:N])
         else:
             self.generator.advance_frame(r[0, 0], r[N, 0])
         x_next = self.generator.desired_state(r[N])
-        A = self.lifted.lifted_state_matrix
-        u = lu_solve(self._lu, x_next - A @ x_now)  # eq. (2.3)
+        u = _solve(self._lu, x_next - self.lifted.lifted_state_matrix.dot(x_now))  # eq. (2.3)
         nominal = self.lifted.frame_outputs(x_now, u)  # eq. (2.4)
         return FeedforwardFrame(self.lifted.tick_inputs(u), nominal)
 
@@ -288,7 +330,7 @@ class MimoPTC:
     def frame(self, reference: Reference) -> FeedforwardFrame:
         x_now = self.desired_state(reference, 0)
         x_next = self.desired_state(reference, self.frame_ticks)
-        u = lu_solve(self._lu, x_next - self.lifted.lifted_state_matrix @ x_now)  # eq. (16)
+        u = _solve(self._lu, x_next - self.lifted.lifted_state_matrix.dot(x_now))  # eq. (16)
         return FeedforwardFrame(self.lifted.tick_inputs(u), self.lifted.frame_outputs(x_now, u))
 
 
@@ -393,6 +435,14 @@ def decoupling_precompensator(
             row.append((np.polymul(adj[i][j], d.numerator) / c, trim_leading_zeros(d.denominator)))
         blocks.append(row)
     return _mimo_from_siso_blocks(blocks, inputs)
+
+
+def _solve(lu_and_pivots: tuple[np.ndarray, np.ndarray], rhs: np.ndarray) -> np.ndarray:
+    """``B^-1 rhs`` from the LU factors (LAPACK getrs directly: backward stable, no wrapper overhead)."""
+    solution, info = dgetrs(lu_and_pivots[0], lu_and_pivots[1], rhs)
+    if info:
+        raise ValueError(f"LAPACK getrs failed (info = {info})")
+    return solution
 
 
 def _tf_to_ss(num: Sequence[float], den: Sequence[float]) -> tuple[np.ndarray, ...]:

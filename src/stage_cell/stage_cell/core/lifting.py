@@ -54,14 +54,25 @@ class LiftedSystem:
         """Condition number of B after row/column equilibration (see :func:`equilibrated_condition`)."""
         return equilibrated_condition(self.lifted_input_matrix)
 
+    def __post_init__(self) -> None:
+        N, m, n_u = self.hold_pattern.shape
+        flat = self.hold_pattern.reshape(N * m, n_u)
+        # The SISO pattern (one input, one value per tick) is the identity: skip the product.
+        object.__setattr__(self, "_hold_flat", None if (m == 1 and np.array_equal(flat, np.eye(N))) else flat)
+        object.__setattr__(
+            self, "_output_map", np.hstack([self.lifted_output_matrix, self.lifted_feedthrough_matrix])
+        )
+
     def tick_inputs(self, u_lifted: np.ndarray) -> np.ndarray:
         """Inputs at each tick of the frame, shape ``(N, m)``."""
-        return self.hold_pattern @ u_lifted
+        N, m, _ = self.hold_pattern.shape
+        if self._hold_flat is None:
+            return u_lifted.reshape(N, 1)
+        return self._hold_flat.dot(u_lifted).reshape(N, m)
 
     def frame_outputs(self, x: np.ndarray, u_lifted: np.ndarray) -> np.ndarray:
-        """Outputs at each tick of the frame, shape ``(N, p)`` (eq. (2.4))."""
-        stacked = self.lifted_output_matrix @ x + self.lifted_feedthrough_matrix @ u_lifted
-        return stacked.reshape(self.frame_ticks, -1)
+        """Outputs at each tick of the frame, shape ``(N, p)`` (eq. (2.4)): ``C x + D u``."""
+        return self._output_map.dot(np.concatenate([x, u_lifted])).reshape(self.frame_ticks, -1)
 
 
 def equilibrated_condition(matrix: np.ndarray) -> float:

@@ -104,14 +104,28 @@ class VirtualPositionGenerator:
             self.tustin_filter = tustin(w_filter, frame_ticks * tick_period_s)
             self._tustin_state = np.zeros(m)
         self.frame_ticks = frame_ticks
+        # The same recursion over a whole frame in one product:
+        # w[N] = Phi_ww^N w[0] + sum_j Phi_ww^(N-1-j) Phi_wY Y[j].
+        phi_ww, phi_wy = self.transition[:, :m], self.transition[:, m:]
+        powers = [np.eye(m)]
+        for _ in range(frame_ticks):
+            powers.append(phi_ww @ powers[-1])
+        self.frame_transition = np.hstack(
+            [powers[frame_ticks]] + [powers[frame_ticks - 1 - j] @ phi_wy for j in range(frame_ticks)]
+        )
         self.w = np.zeros(m)
 
-    def reset(self, w0: np.ndarray | None = None) -> None:
+    def reset(self, w0: np.ndarray | None = None, y0: float = 0.0) -> None:
+        """Start at rest: ``w = w0`` (default 0); the Tustin filter in steady state for output ``y0``."""
         self.w = np.zeros(self.filter_order) if w0 is None else np.asarray(w0, float).copy()
         if hasattr(self, "_tustin_state"):
-            self._tustin_state = np.zeros(self.filter_order)
+            f = self.tustin_filter
+            # Steady state of xi[k+1] = A xi + B y0 (the filter has unit DC gain, z = y at rest).
+            self._tustin_state = np.linalg.solve(np.eye(self.filter_order) - f.A, f.B[:, 0] * y0)
 
     def _pad(self, derivatives: np.ndarray) -> np.ndarray:
+        if derivatives.shape == (self.trajectory_states,):
+            return derivatives
         Y = np.zeros(self.trajectory_states)
         k = min(len(derivatives), self.trajectory_states)
         Y[:k] = derivatives[:k]
@@ -125,6 +139,14 @@ class VirtualPositionGenerator:
         """Move ``w`` one T_u ahead (exact option), given ``Y`` at the current tick."""
         if self.method == "exact" and self.filter_order:
             self.w = self.transition @ np.concatenate([self.w, self._pad(derivatives)])
+
+    def advance_frame_exact(self, derivatives: np.ndarray) -> None:
+        """Move ``w`` one frame ahead (exact option); ``derivatives`` has one row per tick of the frame."""
+        if self.method == "exact" and self.filter_order:
+            block = np.asarray(derivatives)
+            if block.shape != (self.frame_ticks, self.trajectory_states):
+                block = np.stack([self._pad(row) for row in block[: self.frame_ticks]])
+            self.w = self.frame_transition.dot(np.concatenate([self.w, block.ravel()]))
 
     def advance_frame(self, y_now: float, y_next: float) -> None:
         """Move ``w`` one frame ahead by the Tustin filter (tustin option)."""

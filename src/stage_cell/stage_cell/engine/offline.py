@@ -10,6 +10,7 @@ and must reproduce these samples.
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -68,58 +69,58 @@ class RunResult:
         return path
 
 
+def _to_array(rows: list, width: int) -> np.ndarray:
+    """Rows of floats as a ``(len(rows), width)`` array (``fromiter`` beats ``np.array`` on tuples)."""
+    flat = np.fromiter(itertools.chain.from_iterable(rows), dtype=float, count=len(rows) * width)
+    return flat.reshape(len(rows), width)
+
+
 def run_offline(scenario: Scenario) -> RunResult:
     """Run ``scenario`` through the blocks; returns every signal at T_u."""
     started = time.perf_counter()
     plant, trajectory, feedforward, servo = build_blocks(scenario)
-    periods = scenario.periods
-    n_y, total = periods.n_y, scenario.duration_ticks
-    frame = feedforward.frame_ticks
-    m, n, p = plant.n_inputs, plant.n_states, plant.n_outputs
-    q = len(feedforward.nominal_names)
-    buffer_ticks = total + frame
-    ff_inputs = np.zeros((buffer_ticks, m))
-    ff_nominal = np.zeros((buffer_ticks, q))
-    inputs = np.zeros((total, m))
-    applied = np.zeros((total, m))
-    states = np.zeros((total, n))
-    measured = np.zeros((total // n_y, p))
-    feedback = np.zeros((total // n_y, m))
-    covered = 0
+    n_y, total = scenario.periods.n_y, scenario.duration_ticks
+    ff_inputs: list[list[float]] = []
+    ff_nominal: list[list[float]] = []
+    inputs: list[tuple[float, ...]] = []
+    applied: list[tuple[float, ...]] = []
+    modifies_input = plant.modifies_input
+    states: list[tuple[float, ...]] = []
+    measured: list[list[float]] = []
+    feedback: list[list[float]] = []
     frame_index = 0
-    for block, k in enumerate(range(0, total, n_y)):
-        while covered < k + n_y:
+    for k in range(0, total, n_y):
+        while len(ff_inputs) < k + n_y:
             ff = feedforward.step(trajectory.frame(frame_index))
-            ff_inputs[covered:covered + frame] = ff.inputs
-            ff_nominal[covered:covered + frame] = ff.nominal
-            covered += frame
+            ff_inputs.extend(ff.inputs.tolist())
+            ff_nominal.extend(ff.nominal.tolist())
             frame_index += 1
-        y = plant.measurement()
-        u = servo.step(y, ff_inputs[k:k + n_y], ff_nominal[k:k + n_y])
-        log = plant.advance(u)
-        inputs[k:k + n_y] = u
-        applied[k:k + n_y] = log.inputs
-        states[k:k + n_y] = log.states
-        measured[block] = y
-        feedback[block] = servo.last_feedback
-    outputs = states @ plant._C.T
-    reference = trajectory.positions(0, total)
-    wall = time.perf_counter() - started
+        y = plant.measure()
+        u = servo.step(y, ff_inputs[k:k + n_y] if n_y > 1 else (ff_inputs[k],), ff_nominal[k])
+        block_states, block_applied = plant.advance(u)
+        states.extend(block_states)
+        if modifies_input:
+            applied.extend(block_applied)
+        inputs.extend(u)
+        measured.append(y)
+        feedback.append(servo.last_feedback)
+    states_array = _to_array(states, plant.n_states)
+    inputs_array = _to_array(inputs, plant.n_inputs)
     return RunResult(
         scenario=scenario.name,
-        tick_period_s=periods.T_u,
-        frame_ticks=frame,
+        tick_period_s=scenario.periods.T_u,
+        frame_ticks=feedforward.frame_ticks,
         signals={
             "tick": np.arange(total, dtype=np.int64),
-            "reference": reference,
-            "outputs": outputs,
-            "states": states,
-            "inputs": inputs,
-            "applied_inputs": applied,
-            "ff_inputs": ff_inputs[:total],
-            "nominal": ff_nominal[:total],
-            "measured": measured,
-            "feedback": feedback,
+            "reference": trajectory.positions(0, total),
+            "outputs": plant.outputs_of(states_array),
+            "states": states_array,
+            "inputs": inputs_array,
+            "applied_inputs": _to_array(applied, plant.n_inputs) if modifies_input else inputs_array,
+            "ff_inputs": _to_array(ff_inputs[:total], plant.n_inputs),
+            "nominal": _to_array(ff_nominal[:total], len(feedforward.nominal_names)),
+            "measured": _to_array(measured, plant.n_outputs),
+            "feedback": _to_array(feedback, plant.n_inputs),
         },
         names={
             "reference": trajectory.axes,
@@ -134,5 +135,5 @@ def run_offline(scenario: Scenario) -> RunResult:
         },
         settle_start_tick=trajectory.end_of_motion_tick,
         tolerances=dict(scenario.tolerances),
-        wall_seconds=wall,
+        wall_seconds=time.perf_counter() - started,
     )
