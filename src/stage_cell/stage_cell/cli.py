@@ -84,13 +84,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    from stage_cell.config import ConfigError
     from stage_cell.engine.offline import run_offline
     from stage_cell.scenario import load_scenario
 
     if args.engine != "offline":
         print(f"error: engine {args.engine!r} is not available yet; use --engine offline", file=sys.stderr)
         return 2
-    scenario = load_scenario(args.scenario)
+    try:
+        scenario = load_scenario(args.scenario)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     run_offline(scenario)  # warm-up: imports, caches
     walls = []
     sim = 0.0

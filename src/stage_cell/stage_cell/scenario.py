@@ -122,7 +122,9 @@ def load_plant(name_or_path: str) -> PlantConfig:
     overrides.done()
     truth_model = _build_model(builder, truth_params, overrides)
     truth_spec = {
-        "input_dead_time_s": truth.exact("input_dead_time_s", 0) if truth.has("input_dead_time_s") else None,
+        "input_dead_time_s": (
+            None if truth.number("input_dead_time_s", 0.0, minimum=0.0) == 0.0 else truth.exact("input_dead_time_s")
+        ),
         "disturbances": truth.raw("input_disturbances", []),
         "quantization": truth.number_map("output_quantization", {}),
         "noise": truth.number_map("output_noise_std", {}),
@@ -187,8 +189,8 @@ def load_scenario(name_or_path: str) -> Scenario:
     try:
         plant = load_plant(plant_name)
     except ConfigError as exc:
-        if exc.key == "" and "no plant named" in exc.reason:
-            raise root.error("plant", exc.reason) from None
+        if exc.key == "" and ("no plant named" in exc.reason or "file not found" in exc.reason):
+            raise root.error("plant", f"{exc.file}: {exc.reason}") from None
         raise
     periods_section = root.section("periods")
     tick = periods_section.exact("T_u_s")
@@ -352,7 +354,11 @@ def _feedforward_spec(section: Section) -> dict:
     if method == "multirate_vsptc":
         spec["virtual_position"] = section.string("virtual_position", "exact", choices=("exact", "tustin"))
     if method == "mimo_ptc":
-        spec["indices"] = [int(v) for v in section.numbers("indices")]
+        indices = section.raw("indices")
+        if not (isinstance(indices, list) and indices and all(isinstance(v, int) and not isinstance(v, bool)
+                                                              and v >= 0 for v in indices)):
+            raise section.error("indices", f"expected a list of non-negative integers (sigma_1, ...), got {indices!r}")
+        spec["indices"] = list(indices)
     if method == "conventional":
         spec["h2"] = section.number("h2", None) if section.has("h2") else None
         spec["h1"] = section.number("h1", None) if section.has("h1") else None

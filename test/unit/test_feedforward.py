@@ -1,0 +1,223 @@
+"""Feedforward methods through the offline engine (000 Sec. 2.5-2.8, 002 Sec. 4), and their parts.
+
+Perfect tracking (000 eq. (2.3), 002 eq. (16)) means zero error at every frame instant on the nominal plant;
+the singlerate PTC (Tustin-discretized N(s), eq. (2.10)-(2.12)) and 002's conventional methods 1 and 2 do not
+have that property, which is what the comparisons check.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from scipy.integrate import solve_ivp
+
+from stage_cell.core.feedforward import SisoPath, canonical_realization
+from stage_cell.core.models import step_stage
+from stage_cell.core.trajectory import TickSampler, accel_cruise_decel
+from stage_cell.core.virtual_position import VirtualPositionGenerator
+from stage_cell.engine.offline import RunResult, run_offline
+from stage_cell.metrics import TrackingMetrics
+from stage_cell.scenario import load_scenario
+
+REPO = Path(__file__).resolve().parents[2]
+MIMO_PTC = ("xthy_mimo_ptc_22", "xthy_mimo_ptc_31", "xthy_mimo_ptc_40")
+
+
+@cache
+def _run(name: str) -> RunResult:
+    return run_offline(load_scenario(name))
+
+
+def _metrics(name: str) -> dict[str, TrackingMetrics]:
+    return _run(name).metrics()
+
+
+# --------------------------------------------------------------------------------------------
+# perfect tracking and its absence
+
+
+@pytest.mark.parametrize("name", ["step_stage_multirate_vsptc", *MIMO_PTC])
+def test_multirate_ptc_tracks_perfectly_at_frame_instants(name: str) -> None:
+    metrics = _metrics(name)
+    assert set(metrics) == set(load_scenario(name).tracked_outputs)
+    for axis, m in metrics.items():
+        assert m.max_error_at_frames <= 1e-12, (name, axis, m.max_error_at_frames)
+
+
+def test_multirate_ptc_reference_actually_moves() -> None:
+    """Guard against a vacuous pass: the references span their full strokes (0.2 m, 100 um)."""
+    step = _run("step_stage_multirate_vsptc")
+    assert np.ptp(step.signals["reference"][:, 0]) == pytest.approx(0.2, rel=1e-12)
+    for name in MIMO_PTC:
+        run = _run(name)
+        x_m = run.signals["reference"][:, run.names["reference"].index("x_m")]
+        assert np.ptp(x_m) == pytest.approx(1e-4, rel=1e-12)
+
+
+def test_singlerate_vsptc_is_not_perfect() -> None:
+    single = _metrics("step_stage_singlerate_vsptc")["P_x"].max_error_at_frames
+    multi = _metrics("step_stage_multirate_vsptc")["P_x"].max_error_at_frames
+    assert single >= 1000 * multi
+    assert single > 1e-9  # a real error, not rounding
+
+
+@pytest.mark.parametrize(("name", "axes"), [("xthy_conventional_1", ("x_m", "theta_y")),
+                                            ("xthy_conventional_2", ("x_m",))])
+def test_xthy_conventional_methods_are_not_perfect(name: str, axes: tuple[str, ...]) -> None:
+    metrics = _metrics(name)
+    for axis in axes:
+        best_ptc = max(_metrics(ptc)[axis].max_error_at_frames for ptc in MIMO_PTC)
+        assert metrics[axis].max_error_at_frames >= 1000 * best_ptc, (name, axis)
+        assert metrics[axis].max_error_at_frames > 1e-12
+
+
+def test_gantry_multirate_vsptc_settles_at_least_twice_as_fast_as_conventional() -> None:
+    proposed = _metrics("gantry_multirate_vsptc")["X2"].settling_time
+    conventional = _metrics("gantry_conventional")["X2"].settling_time
+    assert proposed is not None
+    if conventional is not None:
+        assert 2 * proposed <= conventional, (proposed, conventional)
+
+
+def test_step_stage_with_feedback_settles_within_the_000_spec() -> None:
+    """000 Sec. 2.6: into 0.5 um within 150 ms, on the truth model with friction and parameter errors."""
+    scenario = load_scenario("step_stage_multirate_vsptc_fb")
+    assert scenario.tolerances == {"P_x": 0.5e-6}
+    settle = _metrics("step_stage_multirate_vsptc_fb")["P_x"].settling_time
+    assert settle is not None and settle < 0.15
+
+
+# --------------------------------------------------------------------------------------------
+# the virtual position (000 eq. (2.13)-(2.16))
+
+
+def _step_stage_path(output: str = "P_x") -> SisoPath:
+    raw = yaml.safe_load((REPO / "config/plants/step_stage.yaml").read_text())["nominal"]
+    model = step_stage(**{k: float(v) for k, v in raw.items()})
+    num, den = model.transfer_functions[(output, "T_Nm")]
+    return SisoPath(output, "T_Nm", num, den)
+
+
+def test_virtual_position_generator_exact_matches_output_equation_and_ode() -> None:
+    tracked = _step_stage_path()
+    b1, b0 = (float(c) for c in np.trim_zeros(tracked.numerator, "f"))
+    T_u = 1 / 6000
+    degree = 6
+    trajectory = accel_cruise_decel(0.0, 0.2, 0.2, 0.1, 0.2)  # the step-stage scenario's move
+    ticks = 4800  # 0.8 s
+    sampler = TickSampler(trajectory, T_u, degree)
+    generator = VirtualPositionGenerator(tracked.numerator, 4, degree, T_u, "exact")
+    generator.reset(np.array([trajectory.start_value]))
+    x_d = np.empty((ticks, 4))
+    y_d = np.empty((ticks, degree + 1))
+    for k in range(ticks):
+        y_d[k] = sampler.derivatives(k)
+        x_d[k] = generator.desired_state(y_d[k])
+        generator.advance_tick(y_d[k])
+
+    # Output equation y = c_c x with c_c = [1, b1/b0, 0, 0] (000 eq. (2.15)).
+    c_c = np.array([1.0, b1 / b0, 0.0, 0.0])
+    assert np.max(np.abs(x_d @ c_c - y_d[:, 0])) <= 1e-12 * 0.2
+
+    # z_d against an independent high-accuracy solution of b1 z' + b0 z = b0 y_d, segment by segment
+    # (y_d is smooth inside a segment; z is continuous across the boundaries).
+    times = np.arange(ticks + 1) * T_u
+    z_ref = np.full(ticks, np.nan)
+    z0 = trajectory.start_value
+    for segment in trajectory.segments:
+        first = round(segment.t_start / T_u)
+        last = min(round(segment.t_end / T_u), ticks) if math.isfinite(segment.t_end) else ticks
+        t_eval = times[first:last + 1]  # ticks of the segment plus the next boundary
+        solution = solve_ivp(
+            lambda t, z, seg=segment: (b0 / b1) * (seg.evaluate(t) - z), (t_eval[0], t_eval[-1]), [z0],
+            method="DOP853", t_eval=t_eval, rtol=1e-12, atol=1e-16,
+        )
+        assert solution.success
+        z_ref[first:last] = solution.y[0, :-1]
+        z0 = solution.y[0, -1]
+    assert np.all(np.isfinite(z_ref))
+    scale = np.max(np.abs(z_ref))
+    assert scale == pytest.approx(0.2, rel=1e-6)
+    assert np.max(np.abs(x_d[:, 0] - z_ref)) <= 1e-9 * scale
+    # The filter lags the position by ~ v b1/b0 (~1e-4 m here): z_d = y_d would not pass.
+    assert np.max(np.abs(z_ref - y_d[:, 0])) > 1e5 * 1e-9 * scale
+
+
+def _tf_response(path: SisoPath, f: np.ndarray) -> np.ndarray:
+    s = 2j * np.pi * f
+    return np.polyval(path.numerator, s) / np.polyval(path.denominator, s)
+
+
+def test_canonical_realization_reproduces_tracked_and_extra_paths() -> None:
+    tracked, omega = _step_stage_path("P_x"), _step_stage_path("omega")
+    system, b0 = canonical_realization(tracked, [omega])
+    assert system.output_names == ("P_x", "omega")
+    f = np.logspace(-1, 3, 50)
+    response = system.frequency_response(f)
+    for row, path in enumerate((tracked, omega)):
+        expected = _tf_response(path, f)
+        assert np.max(np.abs(response[:, row, 0] - expected) / np.abs(expected)) <= 1e-9
+    # Structure of 000 eq. (2.15) and (2.17).
+    a4, a3, a2, a1, a0 = tracked.denominator
+    b1, b0_printed = np.trim_zeros(tracked.numerator, "f")
+    bw3, bw2, bw1, _ = omega.numerator
+    assert b0 == pytest.approx(b0_printed, rel=1e-15)
+    np.testing.assert_allclose(system.A[3], [-a0 / a4, -a1 / a4, -a2 / a4, -a3 / a4], rtol=1e-14, atol=0)
+    np.testing.assert_array_equal(system.A[:3], np.eye(4)[1:])
+    np.testing.assert_allclose(system.B[:, 0], [0, 0, 0, b0 / a4], rtol=1e-14, atol=0)
+    np.testing.assert_allclose(system.C[0], [1.0, b1 / b0, 0, 0], rtol=1e-14, atol=0)
+    np.testing.assert_allclose(system.C[1], [0.0, bw1 / b0, bw2 / b0, bw3 / b0], rtol=1e-14, atol=0)
+
+
+def test_canonical_realization_matches_the_physical_model() -> None:
+    """The canonical form and the physical-coordinates model have the same response (same plant)."""
+    raw = yaml.safe_load((REPO / "config/plants/step_stage.yaml").read_text())["nominal"]
+    physical = step_stage(**{k: float(v) for k, v in raw.items()}).system.select_outputs(["P_x", "omega"])
+    canonical, _ = canonical_realization(_step_stage_path("P_x"), [_step_stage_path("omega")])
+    f = np.logspace(-1, 3, 50)
+    a, b = canonical.frequency_response(f), physical.frequency_response(f)
+    assert np.max(np.abs(a - b) / np.abs(b)) <= 1e-9
+    assert math.isfinite(float(np.max(np.abs(a))))
+
+
+# --------------------------------------------------------------------------------------------
+# at rest away from zero: no input
+
+
+def _at_rest_inputs(method: str, position: float) -> float:
+    from stage_cell.core.feedforward import MultirateVSPTC
+
+    ff = MultirateVSPTC(_step_stage_path(), [_step_stage_path("omega")], 1 / 6000, 4, method, position)
+    reference = {"P_x": np.tile([position, 0.0, 0.0, 0.0, 0.0], (ff.frame_ticks + 1, 1))}
+    frames = [ff.frame(reference) for _ in range(5)]
+    for frame in frames:
+        np.testing.assert_allclose(frame.nominal[:, 0], position, rtol=1e-9)
+    return max(float(np.max(np.abs(frame.inputs))) for frame in frames)
+
+
+def _negligible_torque_Nm() -> float:
+    """Rigid-body torque that moves the step stage 1 pm within one frame T_r = 4 T_u (from rest).
+
+    Effective inertia at the motor J_ms + BE M_px (SP/2pi)^2; P_x = (SP/2pi) theta; theta = u T^2 / (2 J_eff).
+    """
+    raw = yaml.safe_load((REPO / "config/plants/step_stage.yaml").read_text())["nominal"]
+    p = {k: float(v) for k, v in raw.items()}
+    rho = p["SP_m_per_rev"] / (2 * math.pi)
+    inertia = p["J_ms_kg_m2"] + p["BE"] * p["M_px_kg"] * rho**2
+    frame_s = 4 / 6000
+    return 2 * inertia * 1e-12 / (rho * frame_s**2)
+
+
+def test_multirate_vsptc_exact_at_rest_at_nonzero_position_needs_no_input() -> None:
+    # The plant is at rest at 0.05 m: any input beyond rounding noise would move it.
+    assert _at_rest_inputs("exact", 0.05) <= _negligible_torque_Nm()
+
+
+def test_multirate_vsptc_tustin_at_rest_at_nonzero_position_needs_no_input() -> None:
+    # Regression: the Tustin filter state used to start at zero whatever the initial output (~2.5e8 N m at 0.05 m).
+    assert _at_rest_inputs("tustin", 0.05) <= _negligible_torque_Nm()
