@@ -221,3 +221,57 @@ def test_multirate_vsptc_exact_at_rest_at_nonzero_position_needs_no_input() -> N
 def test_multirate_vsptc_tustin_at_rest_at_nonzero_position_needs_no_input() -> None:
     # Regression: the Tustin filter state used to start at zero whatever the initial output (~2.5e8 N m at 0.05 m).
     assert _at_rest_inputs("tustin", 0.05) <= _negligible_torque_Nm()
+
+
+@pytest.mark.parametrize("name", ["step_stage_multirate_vsptc", "gantry_multirate_vsptc", "xthy_mimo_ptc_31",
+                                  "xthy_conventional_2", "step_stage_singlerate_vsptc"])
+def test_chunked_frames_equal_frame_by_frame(name: str) -> None:
+    """The engines compute feedforward in chunks; the chunk path must be the same equations as frame().
+
+    The PTC input u = B^-1 (x_d[i+1] - A x_d[i]) is ill-conditioned in the canonical
+    coordinates (raw cond(B) ~ 1e12), so the two evaluation orders may differ in u by
+    cond(B) eps; what both must agree on to machine precision is what the plant does
+    with it: the outputs of the nominal plant driven by each input sequence.
+    """
+    from stage_cell.blocks.trajectory import TrajectoryBlock
+    from stage_cell.core.discretize import zoh
+    from stage_cell.scenario import build_feedforward
+
+    scenario = load_scenario(name)
+    periods = scenario.periods
+    trajectory = TrajectoryBlock(scenario.trajectories, periods.T_u, periods.n_r, scenario.max_trajectory_order)
+    chunked, single = build_feedforward(scenario), build_feedforward(scenario)
+    count = trajectory.CHUNK_FRAMES
+    blocks, frames = [], []
+    for chunk in range(2):
+        blocks.append(chunked.step_chunk(trajectory.chunk(chunk), count))
+        frames.extend(single.step(trajectory.frame(chunk * count + i)) for i in range(count))
+    u_chunked = np.vstack([b.inputs for b in blocks])
+    u_single = np.vstack([f.inputs for f in frames])
+    assert u_chunked.shape == u_single.shape == (2 * count * periods.n_r, scenario.plant.nominal.system.n_inputs)
+    plant = zoh(scenario.plant.nominal.system, periods.T_u)
+
+    def outputs(u: np.ndarray) -> np.ndarray:
+        x = np.zeros(plant.n_states)
+        y = []
+        for row in u:
+            y.append(plant.C @ x)
+            x = plant.A @ x + plant.B @ row
+        return np.array(y)
+
+    y_chunked, y_single = outputs(u_chunked), outputs(u_single)
+    scale = np.max(np.abs(y_single), axis=0)
+    scale[scale == 0] = 1.0
+    absolute = np.max(np.abs(y_chunked - y_single), axis=0)
+    tracked = [plant.output_index(axis) for axis in scenario.tracked_outputs]
+    # Tracked outputs to machine precision of the largest tracked signal (x_m and a theta_y that
+    # stays near zero share one SI scale); internal speeds (motor speed, velocities), which react
+    # to the ill-determined high-frequency part of u, to 1e-9 of their own scale.
+    assert np.all(absolute[tracked] <= 1e-12 * np.max(scale[tracked])), absolute
+    assert np.all(absolute / scale <= 1e-9), absolute / scale
+    assert np.max(np.abs(u_chunked - u_single)) <= 1e-6 * np.max(np.abs(u_single))
+    nominal_chunked = np.vstack([b.nominal for b in blocks])
+    nominal_single = np.vstack([f.nominal for f in frames])
+    nominal_scale = np.max(np.abs(nominal_single), axis=0)
+    nominal_scale[nominal_scale == 0] = 1.0
+    assert np.all(np.max(np.abs(nominal_chunked - nominal_single), axis=0) <= 1e-9 * nominal_scale)

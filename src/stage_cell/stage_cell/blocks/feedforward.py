@@ -33,6 +33,17 @@ class FeedforwardBlock:
         self.frames_done = 0
 
     def step(self, reference: Mapping[str, np.ndarray]) -> FeedforwardFrame:
+        """One frame from its reference frame (``n_r + 1`` ticks per axis)."""
         frame = self.method.frame(reference)
         self.frames_done += 1
         return frame
+
+    def step_chunk(self, reference: Mapping[str, np.ndarray], count: int) -> FeedforwardFrame:
+        """``count`` consecutive frames from ``count n_r + 1`` reference ticks per axis.
+
+        Engines call this with the trajectory block's chunks (fixed boundaries), so
+        every engine performs the same arithmetic and gets the same samples.
+        """
+        frames = self.method.frames(reference, count)
+        self.frames_done += count
+        return frames

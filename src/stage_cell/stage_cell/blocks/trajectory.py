@@ -79,6 +79,11 @@ class TrajectoryBlock:
     #: whichever engine asks, so every engine gets bit-identical reference frames.
     CHUNK_FRAMES = 64
 
+    def chunk(self, index: int) -> dict[str, np.ndarray]:
+        """Frames ``index * CHUNK_FRAMES ..`` as one block: ``(CHUNK_FRAMES n_r + 1, max_order + 1)`` per axis."""
+        self.frame(index * self.CHUNK_FRAMES)
+        return self._chunk
+
     def frame(self, index: int) -> dict[str, np.ndarray]:
         """Reference frame ``index``: ``(n_r + 1, max_order + 1)`` per axis."""
         chunk, offset = divmod(index, self.CHUNK_FRAMES)

@@ -128,11 +128,25 @@ class ConventionalFeedforward:
     def reset(self) -> None:  # stateless
         return None
 
+    def frames(self, reference: Reference, count: int) -> FeedforwardFrame:
+        return frames_one_by_one(self, reference, count)
+
     def frame(self, reference: Reference) -> FeedforwardFrame:
         r = np.asarray(reference[self.axis])[: self.frame_ticks]
         u = self.h2 * r[:, 2] + self.h1 * r[:, 1]
         nominal = [r[:, 0]] + [k * r[:, 1] for k in self.velocity_gains.values()]
         return FeedforwardFrame(u[:, None], np.column_stack(nominal))
+
+
+def frames_one_by_one(method: object, reference: Reference, count: int) -> FeedforwardFrame:
+    """``count`` consecutive frames from a reference block of ``count N + 1`` ticks, frame by frame."""
+    N = method.frame_ticks
+    inputs, nominal = [], []
+    for i in range(count):
+        frame = method.frame({axis: np.asarray(r)[i * N:(i + 1) * N + 1] for axis, r in reference.items()})
+        inputs.append(frame.inputs)
+        nominal.append(frame.nominal)
+    return FeedforwardFrame(np.vstack(inputs), np.vstack(nominal))
 
 
 def rigid_body_gains(path: SisoPath) -> tuple[float, float]:
@@ -177,6 +191,9 @@ class SinglerateVSPTC:
     def reset(self) -> None:
         self._xf = np.zeros(self.filter.n_states)
         self._xp = np.zeros(self.plant.n_states)
+
+    def frames(self, reference: Reference, count: int) -> FeedforwardFrame:
+        return frames_one_by_one(self, reference, count)
 
     def frame(self, reference: Reference) -> FeedforwardFrame:
         r = np.asarray(reference[self.axis])
@@ -263,6 +280,38 @@ class MultirateVSPTC:
             w0[0] = self._initial_output  # z = y at rest (unit DC gain of b0/N(s))
         self.generator.reset(w0, self._initial_output)
 
+    def frames(self, reference: Reference, count: int) -> FeedforwardFrame:
+        """``count`` frames at once from ``count N + 1`` reference ticks (same equations as :meth:`frame`).
+
+        The filter recursion runs frame by frame; everything else (eq. (2.3)-(2.4)
+        for all frames) is matrix-matrix products and one LU solve with ``count``
+        right-hand sides.
+        """
+        r = np.asarray(reference[self.axis])
+        g, N = self.generator, self.frame_ticks
+        if g.method != "exact" or r.shape != (count * N + 1, g.trajectory_states):
+            return frames_one_by_one(self, reference, count)
+        m = g.filter_order
+        O_w, O_Y = g.state_map[:, :m], g.state_map[:, m:]
+        W = np.empty((count + 1, m))
+        W[0] = g.w
+        if m:
+            drive = g.frame_transition[:, m:].dot(r[: count * N].reshape(count, N * g.trajectory_states).T)
+            F_w = g.frame_transition[:, :m]
+            for i in range(count):
+                W[i + 1] = F_w.dot(W[i]) + drive[:, i]
+        g.w = W[count].copy()
+        X_now = O_w.dot(W[:count].T) + O_Y.dot(r[0:count * N:N].T)
+        rhs = O_w.dot(W[1:].T) + O_Y.dot(r[N:count * N + 1:N].T)  # x_d[i+1] for each frame
+        rhs -= self.lifted.lifted_state_matrix.dot(X_now)
+        U = _solve(self._lu, rhs)  # eq. (2.3), one column per frame
+        nominal = self._output_map.dot(np.vstack([X_now, U]))  # eq. (2.4), (N q, count)
+        q = nominal.shape[0] // N
+        nominal = nominal.T.reshape(count * N, q)
+        inputs = np.vstack([self.lifted.tick_inputs(U[:, i]) for i in range(count)]) if self.lifted.has_hold \
+            else U.T.reshape(count * N, 1)
+        return FeedforwardFrame(inputs, nominal)
+
     def frame(self, reference: Reference) -> FeedforwardFrame:
         r = np.asarray(reference[self.axis])
         N = self.frame_ticks
@@ -327,6 +376,18 @@ class MimoPTC:
     def desired_state(self, reference: Reference, tick: int) -> np.ndarray:
         return np.array([reference[axis][tick, order] for axis, order in self.state_references])
 
+    def frames(self, reference: Reference, count: int) -> FeedforwardFrame:
+        """``count`` frames at once (eq. (16) for every frame; one LU solve with ``count`` right-hand sides)."""
+        N = self.frame_ticks
+        X = np.array([np.asarray(reference[axis])[0:count * N + 1:N, order] for axis, order in self.state_references])
+        U = _solve(self._lu, X[:, 1:] - self.lifted.lifted_state_matrix.dot(X[:, :-1]))
+        nominal = self.lifted._output_map.dot(np.vstack([X[:, :-1], U]))
+        q = nominal.shape[0] // N
+        inputs = self.lifted.hold_pattern.reshape(N * len(self.input_names), -1).dot(U)
+        return FeedforwardFrame(
+            inputs.T.reshape(count * N, len(self.input_names)), nominal.T.reshape(count * N, q)
+        )
+
     def frame(self, reference: Reference) -> FeedforwardFrame:
         x_now = self.desired_state(reference, 0)
         x_next = self.desired_state(reference, self.frame_ticks)
@@ -360,6 +421,9 @@ class IndependentSisoPTC:
     def reset(self) -> None:
         for ff in self.siso:
             ff.reset()
+
+    def frames(self, reference: Reference, count: int) -> FeedforwardFrame:
+        return frames_one_by_one(self, reference, count)
 
     def siso_inputs(self, reference: Reference) -> tuple[np.ndarray, np.ndarray]:
         u = np.zeros((self.frame_ticks, len(self.input_names)))

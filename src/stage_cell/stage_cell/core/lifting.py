@@ -63,6 +63,11 @@ class LiftedSystem:
             self, "_output_map", np.hstack([self.lifted_output_matrix, self.lifted_feedthrough_matrix])
         )
 
+    @property
+    def has_hold(self) -> bool:
+        """False for the SISO pattern, where the lifted vector is the tick inputs themselves."""
+        return self._hold_flat is not None
+
     def tick_inputs(self, u_lifted: np.ndarray) -> np.ndarray:
         """Inputs at each tick of the frame, shape ``(N, m)``."""
         N, m, _ = self.hold_pattern.shape

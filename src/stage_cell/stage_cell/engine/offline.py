@@ -88,13 +88,13 @@ def run_offline(scenario: Scenario) -> RunResult:
     states: list[tuple[float, ...]] = []
     measured: list[list[float]] = []
     feedback: list[list[float]] = []
-    frame_index = 0
+    chunk_index = 0
     for k in range(0, total, n_y):
         while len(ff_inputs) < k + n_y:
-            ff = feedforward.step(trajectory.frame(frame_index))
+            ff = feedforward.step_chunk(trajectory.chunk(chunk_index), trajectory.CHUNK_FRAMES)
             ff_inputs.extend(ff.inputs.tolist())
             ff_nominal.extend(ff.nominal.tolist())
-            frame_index += 1
+            chunk_index += 1
         y = plant.measure()
         u = servo.step(y, ff_inputs[k:k + n_y] if n_y > 1 else (ff_inputs[k],), ff_nominal[k])
         block_states, block_applied = plant.advance(u)
