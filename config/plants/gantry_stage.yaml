@@ -29,3 +29,5 @@ velocity_outputs:
   X2: V2
 travel_limits:
   X2: [-0.05, 1.5]               # [m]
+motion_limits:                   # chosen: the Table 2.2 scan needs 0.6 m/s and 1.6 m/s^2
+  X2: {velocity: 1.0, acceleration: 5.0}          # [m/s], [m/s^2]

@@ -20,3 +20,5 @@ velocity_outputs:
   X2: V2
 travel_limits:
   X2: [-0.1, 0.1]                # [m]
+motion_limits:                   # chosen
+  X2: {velocity: 0.5, acceleration: 10.0}         # [m/s], [m/s^2]

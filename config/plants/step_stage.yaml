@@ -30,3 +30,5 @@ velocity_outputs:
   P_x: omega                     # the P-PI velocity loop closes on the motor speed (Sec. 2.5.1)
 travel_limits:
   P_x: [-0.01, 0.31]             # [m]: a 300 mm stroke with 10 mm margins
+motion_limits:                   # what the trajectory generator accepts for commanded moves (chosen)
+  P_x: {velocity: 1.0, acceleration: 10.0}        # [m/s], [m/s^2]

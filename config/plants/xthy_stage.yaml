@@ -26,3 +26,6 @@ state_references:                # x_d is read from the reference: (axis, deriva
 travel_limits:
   x_m: [-0.005, 0.005]           # [m]
   theta_y: [-0.01, 0.01]         # [rad]
+motion_limits:                   # chosen: 002's 100 um / 20 ms move needs 11 mm/s and 1.9 m/s^2
+  x_m: {velocity: 0.05, acceleration: 5.0}        # [m/s], [m/s^2]
+  theta_y: {velocity: 0.1, acceleration: 50.0}    # [rad/s], [rad/s^2]

@@ -70,6 +70,7 @@ class PlantConfig:
     velocity_outputs: dict[str, str]
     state_references: list[tuple[str, int]]
     travel_limits: dict[str, tuple[float, float]]
+    motion_limits: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
 @dataclass
@@ -155,11 +156,23 @@ def load_plant(name_or_path: str) -> PlantConfig:
             raise limits_section.error(key, f"expected [lower, upper] with lower < upper, got {pair}")
         travel_limits[key] = (pair[0], pair[1])
     limits_section.done()
+    motion_section = root.section("motion_limits", required=False)
+    motion_limits = {}
+    for key in motion_section.keys():
+        if key not in nominal.system.output_names:
+            raise motion_section.error(key, f"{key!r} is not an output of {model}: {list(nominal.system.output_names)}")
+        axis_section = motion_section.section(key)
+        motion_limits[key] = {
+            name: axis_section.number(name, positive=True)
+            for name in ("velocity", "acceleration") if axis_section.has(name)
+        }
+        axis_section.done()
+    motion_section.done()
     root.done()
     return PlantConfig(
         name=path.stem, file=root.file, model=model, nominal_parameters=nominal_parameters, nominal=nominal,
         truth=truth_model, truth_section=truth_spec, velocity_outputs=velocity_outputs,
-        state_references=state_references, travel_limits=travel_limits,
+        state_references=state_references, travel_limits=travel_limits, motion_limits=motion_limits,
     )
 
 
@@ -201,7 +214,7 @@ def load_scenario(name_or_path: str) -> Scenario:
     duration = root.exact("duration_s")
     duration_ticks = math.ceil(duration / tick)
     duration_ticks += (-duration_ticks) % math.lcm(n_y, n_r)
-    trajectories, max_degree = _load_trajectories(
+    trajectories, max_degree, trajectory_spec = _load_trajectories(
         root.section("trajectory"), plant, periods, duration_ticks * float(tick)
     )
     ff_section = root.section("feedforward")
@@ -225,6 +238,7 @@ def load_scenario(name_or_path: str) -> Scenario:
         name=path.stem, file=root.file, description=description, plant=plant, periods=periods,
         duration_ticks=duration_ticks, trajectories=trajectories, feedforward=feedforward, feedback=feedback,
         tolerances=tolerances, truth_model=truth_model, max_trajectory_order=max(max_degree, 4),
+        extra={"trajectory_spec": trajectory_spec},
     )
     # Build once now so that an unbuildable design (singular B, wrong frame) fails before any run.
     try:
@@ -274,9 +288,10 @@ def _truth_model(plant: PlantConfig, periods: Periods) -> TruthModel:
 
 def _load_trajectories(
     section: Section, plant: PlantConfig, periods: Periods, duration_s: float
-) -> tuple[dict[str, tj.PiecewisePolynomial], int]:
+) -> tuple[dict[str, tj.PiecewisePolynomial], int, dict]:
     kind = section.string("kind", choices=TRAJECTORY_KINDS)
     outputs = plant.nominal.tracked_outputs
+    spec: dict = {"kind": kind}
     try:
         if kind == "sequence":
             initial_section = section.section("initial", required=False)
@@ -292,13 +307,20 @@ def _load_trajectories(
                 moves.append(tj.Move(targets, move.number("duration_s"), move.integer("order", 7),
                                      move.number("dwell_s", 0.0)))
                 move.done()
-            trajectories = tj.sequence(initial, moves, section.number("t_start_s", 0.0))
+            t_start = section.number("t_start_s", 0.0)
+            trajectories = tj.sequence(initial, moves, t_start)
+            spec.update(t_start_s=t_start, moves=[
+                {"targets": dict(mv.targets), "duration_s": mv.duration_s, "order": mv.order, "dwell_s": mv.dwell_s}
+                for mv in moves
+            ])
         else:
             axis = section.string("axis", outputs[0], choices=outputs)
             t0 = section.number("t_start_s", 0.0, minimum=0.0)
             if kind == "point_to_point":
-                main = tj.point_to_point(section.number("start"), section.number("end"),
-                                         section.number("duration_s"), section.integer("order", 7), t0)
+                start, end = section.number("start"), section.number("end")
+                duration_s, order = section.number("duration_s"), section.integer("order", 7)
+                main = tj.point_to_point(start, end, duration_s, order, t0)
+                spec.update(axis=axis, start=start, end=end, duration_s=duration_s, order=order, t_start_s=t0)
             elif kind == "accel_cruise_decel":
                 main = tj.accel_cruise_decel(section.number("start", 0.0), section.number("distance"),
                                              section.number("t_acc_s"), section.number("t_con_s"),
@@ -324,7 +346,7 @@ def _load_trajectories(
             raise ConfigError(section.file, section.path, str(exc)) from None
         _check_travel(plant, axis, traj, section, duration_s)
     degree = max(traj.max_degree for traj in trajectories.values())
-    return trajectories, degree
+    return trajectories, degree, spec
 
 
 def _check_travel(

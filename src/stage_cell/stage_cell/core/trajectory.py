@@ -550,25 +550,39 @@ def sequence(
     for i, move in enumerate(moves):
         if not isinstance(move, Move):
             raise ValueError(f"moves[{i}] must be a Move, got {type(move).__name__}")
-        unknown = sorted(set(move.targets) - set(positions))
-        if unknown:
-            raise ValueError(
-                f"moves[{i}] targets unknown axis {', '.join(map(repr, unknown))}; "
-                f"axes are {sorted(positions)}"
-            )
-        for axis, position in positions.items():
-            if axis in move.targets:
-                step = point_to_point(position, move.targets[axis], move.duration_s, move.order, t)
-            else:
-                t_end = t + move.duration_s
-                still = (position,)
-                step = PiecewisePolynomial(
-                    [PolynomialSegment(t, t_end, still), PolynomialSegment(t_end, math.inf, still)]
-                )
-            result[axis] = result[axis].concatenate(step) if i else step
-            positions[axis] = step.end_value
+        result = append_move(result, move, t, f"moves[{i}]", first=i == 0)
         # Next start from the rest segment's own start time, so the join is exact.
-        t = step.t_end_of_motion + move.dwell_s
+        t = next(iter(result.values())).t_end_of_motion + move.dwell_s
+    return result
+
+
+def append_move(
+    trajectories: Mapping[str, PiecewisePolynomial], move: Move, t_start: float, name: str = "move",
+    first: bool = False,
+) -> dict[str, PiecewisePolynomial]:
+    """The trajectories with ``move`` starting at ``t_start`` (from where each axis rests).
+
+    Every axis gets a segment (a constant one for axes the move does not name).
+    ``first`` replaces a pure hold instead of appending to it. This is the one
+    construction of moves, used by :func:`sequence` and by the trajectory
+    generator node, so a commanded move and a programmed one are the same polynomial.
+    """
+    unknown = sorted(set(move.targets) - set(trajectories))
+    if unknown:
+        raise ValueError(
+            f"{name} targets unknown axis {', '.join(map(repr, unknown))}; axes are {sorted(trajectories)}"
+        )
+    t = _finite("t_start", t_start)
+    result = {}
+    for axis, trajectory in trajectories.items():
+        position = trajectory.end_value
+        if axis in move.targets:
+            step = point_to_point(position, move.targets[axis], move.duration_s, move.order, t)
+        else:
+            t_end = t + move.duration_s
+            still = (position,)
+            step = PiecewisePolynomial([PolynomialSegment(t, t_end, still), PolynomialSegment(t_end, math.inf, still)])
+        result[axis] = step if first else trajectory.concatenate(step)
     return result
 
 

@@ -1,0 +1,198 @@
+"""Move commanding: the trajectory generator's block (no ROS).
+
+A :class:`MoveScheduler` holds one trajectory per tracked axis, accepts or
+rejects moves with a reason, and hands out reference chunks in order through a
+:class:`~stage_cell.blocks.trajectory.TrajectoryBlock`. Moves may only change
+ticks that have not been published yet, so what a consumer received never
+changes; a move must also start after the previous one ends (a queue, not a
+blend).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from stage_cell.blocks.trajectory import TrajectoryBlock
+from stage_cell.core import trajectory as tj
+from stage_cell.scenario import Scenario
+
+#: Trajectory kinds that ``stagecell run --engine ros`` sends as moves over the
+#: commanding interfaces; the other kinds (scan, accel_cruise_decel) are programmed.
+COMMANDED_KINDS = ("point_to_point", "sequence", "hold")
+
+
+@dataclass(frozen=True)
+class MoveDecision:
+    accepted: bool
+    reason: str
+    start_tick: int = -1
+    end_tick: int = -1
+
+
+@dataclass(frozen=True)
+class MoveRequest:
+    move_id: str
+    axes: tuple[str, ...]
+    targets: tuple[float, ...]
+    duration_s: float
+    order: int
+    start_tick: int  # -1: as soon as possible
+
+
+class MoveScheduler:
+    """Trajectories that grow by commanded moves, sampled in chunks.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Periods, axes, travel and motion limits; the trajectory is the scenario's own
+        when ``programmed`` is true, else each axis holds its initial position.
+    programmed : bool
+        Start from the scenario's trajectory (profiles that are not moves).
+    """
+
+    def __init__(self, scenario: Scenario, programmed: bool) -> None:
+        self.scenario = scenario
+        self.T_u = scenario.periods.T_u
+        self.n_r = scenario.periods.n_r
+        self.axes = scenario.tracked_outputs
+        self.max_order = scenario.max_trajectory_order
+        if programmed:
+            self.trajectories = dict(scenario.trajectories)
+        else:
+            self.trajectories = {axis: tj.hold(traj.start_value) for axis, traj in scenario.trajectories.items()}
+        self.chunk_ticks = TrajectoryBlock.CHUNK_FRAMES * self.n_r
+        self.chunks_published = 0
+        self._block = self._make_block()
+        self.moves: list[tuple[MoveRequest, int, int]] = []
+
+    def _make_block(self) -> TrajectoryBlock:
+        return TrajectoryBlock(self.trajectories, self.T_u, self.n_r, self.max_order)
+
+    @property
+    def end_of_motion_tick(self) -> int:
+        return self._block.end_of_motion_tick
+
+    @property
+    def earliest_start_tick(self) -> int:
+        """First tick a new move may change: after everything published (chunks overlap by one tick)."""
+        return self.chunks_published * self.chunk_ticks + (1 if self.chunks_published else 0)
+
+    def next_chunk(self) -> tuple[int, dict[str, np.ndarray]]:
+        """``(first tick, reference)`` of the next chunk; the chunk is then published for good."""
+        chunk = self.chunks_published
+        reference = self._block.chunk(chunk)
+        self.chunks_published += 1
+        return chunk * self.chunk_ticks, reference
+
+    def position_at(self, axis: str, tick: int) -> float:
+        return float(self._block.samplers[axis].block(tick, 1)[0, 0])
+
+    def request(self, request: MoveRequest) -> MoveDecision:
+        """Accept (and schedule) or reject a move; a rejected move changes nothing."""
+        reason = self._check(request)
+        if reason:
+            return MoveDecision(False, reason)
+        start = request.start_tick
+        if start < 0:
+            start = max(self.earliest_start_tick, self.end_of_motion_tick)
+        ticks = round(request.duration_s / self.T_u)
+        move = tj.Move(dict(zip(request.axes, request.targets, strict=True)), request.duration_s, request.order)
+        try:
+            updated = tj.append_move(self.trajectories, move, start * self.T_u, f"move {request.move_id!r}")
+        except ValueError as exc:
+            return MoveDecision(False, str(exc))
+        limit_reason = self._check_limits(updated, start, start + ticks)
+        if limit_reason:
+            return MoveDecision(False, limit_reason)
+        self.trajectories = updated
+        self._block = self._make_block()
+        self.moves.append((request, start, start + ticks))
+        return MoveDecision(True, "", start, start + ticks)
+
+    def _check(self, r: MoveRequest) -> str:  # noqa: C901 - one check per rule
+        if not r.axes:
+            return "no axis given"
+        if len(r.axes) != len(r.targets):
+            return f"{len(r.axes)} axes but {len(r.targets)} targets"
+        for axis in r.axes:
+            if axis not in self.axes:
+                return f"axis {axis!r} does not exist; axes are {list(self.axes)}"
+        if len(set(r.axes)) != len(r.axes):
+            return f"an axis is given twice: {list(r.axes)}"
+        for axis, target in zip(r.axes, r.targets, strict=True):
+            if not math.isfinite(target):
+                return f"target of {axis} is not a finite number ({target})"
+            limits = self.scenario.plant.travel_limits.get(axis)
+            if limits and not limits[0] <= target <= limits[1]:
+                return f"target {target} of {axis} is beyond the travel [{limits[0]}, {limits[1]}]"
+        if not (math.isfinite(r.duration_s) and r.duration_s > 0):
+            return f"duration must be a positive finite number of seconds, got {r.duration_s}"
+        ticks = r.duration_s / self.T_u
+        if abs(ticks - round(ticks)) > 1e-6 * max(1.0, ticks):
+            return f"duration {r.duration_s} s is not a whole number of T_u = {self.T_u:.6g} s"
+        if r.order not in tj.POINT_TO_POINT_ORDERS:
+            return f"polynomial order must be one of {list(tj.POINT_TO_POINT_ORDERS)}, got {r.order}"
+        if r.start_tick >= 0:
+            if r.start_tick < self.earliest_start_tick:
+                return (f"start tick {r.start_tick} is already published; the earliest start is tick "
+                        f"{self.earliest_start_tick}")
+            if r.start_tick < self.end_of_motion_tick:
+                return (f"start tick {r.start_tick} overlaps the previous move, which ends at tick "
+                        f"{self.end_of_motion_tick}")
+        elif r.start_tick != -1:
+            return f"start tick must be >= 0 or -1 (as soon as possible), got {r.start_tick}"
+        return ""
+
+    def _check_limits(self, trajectories: dict[str, tj.PiecewisePolynomial], start: int, end: int) -> str:
+        limits = self.scenario.plant.motion_limits
+        times = (start + np.linspace(0.0, end - start, 400)) * self.T_u
+        for axis, trajectory in trajectories.items():
+            values = trajectory.evaluate(times)
+            travel = self.scenario.plant.travel_limits.get(axis)
+            if travel and (values.min() < travel[0] - 1e-15 or values.max() > travel[1] + 1e-15):
+                return f"{axis} would leave the travel [{travel[0]}, {travel[1]}]"
+            for key, derivative, unit in (("velocity", 1, "/s"), ("acceleration", 2, "/s^2")):
+                bound = limits.get(axis, {}).get(key)
+                if bound is None:
+                    continue
+                peak = float(np.max(np.abs(trajectory.evaluate(times, derivative))))
+                if peak > bound * (1 + 1e-9):
+                    return (f"duration too short for the {key} limit of {axis}: the move needs {peak:.4g}{unit}, "
+                            f"the limit is {bound:.4g}{unit}")
+        return ""
+
+
+def requests_for_scenario(scenario: Scenario) -> list[MoveRequest]:
+    """The scenario's trajectory as moves (for ``stagecell run --engine ros``), with explicit start ticks.
+
+    ``point_to_point`` is one move at its start time; ``sequence`` is its moves
+    back to back with their dwells. Other kinds are programmed, not commanded.
+    """
+    spec = scenario.extra.get("trajectory_spec", {})
+    kind = spec.get("kind")
+    T_u = scenario.periods.T_u
+    requests: list[MoveRequest] = []
+    if kind == "point_to_point":
+        requests.append(MoveRequest(
+            "move-1", (spec["axis"],), (spec["end"],), spec["duration_s"], spec["order"],
+            round(spec["t_start_s"] / T_u),
+        ))
+    elif kind == "sequence":
+        t = spec["t_start_s"]
+        for i, move in enumerate(spec["moves"]):
+            axes = tuple(move["targets"])
+            requests.append(MoveRequest(
+                f"move-{i + 1}", axes, tuple(move["targets"][a] for a in axes), move["duration_s"], move["order"],
+                round(t / T_u),
+            ))
+            t = round(t / T_u) * T_u + move["duration_s"] + move["dwell_s"]
+    return requests
+
+
+def axes_and_targets(axes: Sequence[str], targets: Sequence[float]) -> str:
+    return ", ".join(f"{a} -> {t:g}" for a, t in zip(axes, targets, strict=False))
