@@ -1,0 +1,583 @@
+"""Analysis of recorded runs: a bag back into signals, tracking metrics, spectra, plots, HTML reports.
+
+A bag of the cell (docs/ros_cell.md "Bags") holds the same signals as the
+offline engine's :class:`stage_cell.engine.offline.RunResult`; :func:`load_run`
+reads them (with :func:`stage_cell.bag.read_series`, only the definitions stored
+in the bag) into a :class:`RunData`, :func:`run_metrics` computes the tracking
+metrics of every tracked axis with :mod:`stage_cell.metrics` (so a bag of a run
+gives exactly the numbers the offline engine prints), and :func:`write_plots`,
+:func:`write_report` and :func:`compare` turn one or several runs into PNG plots
+and a self-contained HTML page. Pure Python: no rclpy import; matplotlib is
+used through its Agg canvas only (no pyplot, no global backend switch).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+import re
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from stage_cell.bag import (
+    RECORDED_TOPICS,
+    TOPIC_FEEDBACK_LOG,
+    TOPIC_FEEDFORWARD,
+    TOPIC_MEASUREMENT_LOG,
+    TOPIC_REFERENCE,
+    TOPIC_TRUTH,
+    Series,
+    read_run_metadata,
+    read_series,
+)
+from stage_cell.metrics import tracking_metrics
+
+#: Topics without which no tracking metric can be computed.
+REQUIRED_TOPICS = (TOPIC_REFERENCE, TOPIC_TRUTH)
+#: Run metadata keys (``custom_data["stage_cell.run"]``) the analysis needs.
+REQUIRED_METADATA = ("T_u_s", "frame_ticks", "duration_ticks", "settle_start_tick")
+
+#: Metric keys of :func:`run_metrics`, in table order, with their column titles.
+METRIC_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("tolerance", "tolerance"),
+    ("max_error_at_frames", "max err @frames"),
+    ("max_error_between_frames", "max err between"),
+    ("max_error", "max err"),
+    ("rms_error", "rms err"),
+    ("three_sigma", "3 sigma"),
+    ("settling_time", "settling [s]"),
+)
+
+
+class BagError(Exception):
+    """A path that is not a readable bag of the cell, or a bag without what the analysis needs."""
+
+
+@dataclass
+class Signals:
+    """Named signals sampled at the same ticks (``values[name][i]`` is tick ``ticks[i]``)."""
+
+    ticks: np.ndarray  # int64
+    values: dict[str, np.ndarray]
+    period_ticks: int = 1
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.values)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.values[name]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.values
+
+
+@dataclass
+class RunData:
+    """One recorded run: its metadata and its signals by tick, ticks ``0 .. duration_ticks - 1``.
+
+    ``reference`` holds channel ``<axis>.d0`` of ``/stage/reference`` per tracked
+    axis; ``outputs``, ``inputs``, ``commanded_inputs``, ``states`` the ``y.``,
+    ``u.``, ``u_cmd.``, ``x.`` channels of ``/stage/truth`` (true outputs, applied
+    and commanded inputs); ``measured`` the ``y_meas.`` channels of
+    ``/stage/measurement_log``; ``feedforward`` the ``u_o.`` channels of
+    ``/stage/feedforward``; ``feedback`` the ``u_fb.`` channels of
+    ``/stage/feedback_log``. Signal names have the prefix removed. ``series``
+    keeps every topic as read (all channels, all ticks); ``problems`` lists gaps,
+    disagreeing overlaps and missing optional topics, never silently repaired.
+    """
+
+    bag: Path
+    metadata: dict
+    scenario: str
+    tick_period_s: float
+    frame_ticks: int
+    duration_ticks: int
+    settle_start_tick: int
+    tolerances: dict[str, float]
+    axes: tuple[str, ...]
+    reference: Signals
+    outputs: Signals
+    inputs: Signals
+    commanded_inputs: Signals | None = None
+    states: Signals | None = None
+    measured: Signals | None = None
+    feedforward: Signals | None = None
+    nominal: Signals | None = None
+    feedback: Signals | None = None
+    series: dict[str, Series] = field(default_factory=dict)
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def label(self) -> str:
+        """A short name: the run folder (``runs/<stamp>-<scenario>/bag``) or the bag directory."""
+        return self.bag.parent.name if self.bag.name == "bag" and self.bag.parent.name else self.bag.name
+
+    def error(self, axis: str) -> tuple[np.ndarray, np.ndarray]:
+        """``(ticks, reference - true output)`` of ``axis`` at the ticks both topics have, SI units."""
+        ref, out = self.reference, self.outputs
+        if np.array_equal(ref.ticks, out.ticks):
+            return ref.ticks, ref[axis] - out[axis]
+        ticks, i_ref, i_out = np.intersect1d(ref.ticks, out.ticks, assume_unique=True, return_indices=True)
+        return ticks, ref[axis][i_ref] - out[axis][i_out]
+
+
+# --------------------------------------------------------------------------------------------
+# reading
+
+
+def _prefixed(series: Series, prefix: str, first: int, end: int) -> Signals:
+    """The channels ``prefix<name>`` of ``series`` at ticks ``first .. end - 1``, named ``<name>``."""
+    keep = (series.ticks >= first) & (series.ticks < end)
+    values = {
+        name[len(prefix):]: series.data[keep, index]
+        for index, name in enumerate(series.channels) if name.startswith(prefix)
+    }
+    return Signals(series.ticks[keep], values, series.period_ticks)
+
+
+def _coverage_problem(series: Series, end: int) -> str | None:
+    """A description of the ticks of ``0 .. end - 1`` (every ``period_ticks``) that ``series`` lacks."""
+    period = max(int(series.period_ticks), 1)
+    expected = np.arange(0, end, period, dtype=np.int64)
+    missing = np.setdiff1d(expected, series.ticks, assume_unique=True)
+    if missing.size == 0:
+        return None
+    return (
+        f"{series.topic}: {missing.size} of {expected.size} samples of ticks 0..{end - 1} missing "
+        f"(first missing tick {int(missing[0])}, last {int(missing[-1])})"
+    )
+
+
+def load_run(bag: Path) -> RunData:
+    """Read a bag of the cell into a :class:`RunData`.
+
+    Raises :class:`BagError` (naming the bag, and the topic or key) when ``bag`` is
+    not a readable rosbag2 bag, has no run metadata, or lacks ``/stage/reference``,
+    ``/stage/truth`` or a tracked axis' channel. Gaps and disagreements in the
+    topics are listed in ``RunData.problems``.
+    """
+    bag = Path(bag)
+    if not bag.exists():
+        raise BagError(f"{bag}: no such file or directory")
+    if not bag.is_dir() or not (bag / "metadata.yaml").is_file():
+        raise BagError(f"{bag}: not a rosbag2 bag (expected a directory with metadata.yaml)")
+    try:
+        metadata = read_run_metadata(bag)
+    except Exception as exc:  # noqa: BLE001 - yaml, json, key errors: all mean "not a bag of the cell"
+        raise BagError(f"{bag}: unreadable metadata.yaml: {type(exc).__name__}: {exc}") from exc
+    if not metadata:
+        raise BagError(f"{bag}: no run metadata (metadata.yaml custom_data 'stage_cell.run')")
+    missing_keys = [key for key in REQUIRED_METADATA if key not in metadata]
+    if missing_keys:
+        raise BagError(f"{bag}: run metadata lacks {missing_keys}")
+    try:
+        series = read_series(bag, RECORDED_TOPICS)
+    except Exception as exc:  # noqa: BLE001 - rosbags raises several unrelated types for broken bags
+        raise BagError(f"{bag}: cannot read the bag: {type(exc).__name__}: {exc}") from exc
+    for topic in REQUIRED_TOPICS:
+        if topic not in series:
+            raise BagError(f"{bag}: no messages on topic {topic} (topic missing or empty)")
+
+    end = int(metadata["duration_ticks"])
+    problems: list[str] = []
+    for topic in RECORDED_TOPICS:
+        if topic not in series:
+            problems.append(f"{topic}: no messages in the bag")
+            continue
+        problems.extend(series[topic].problems)
+        coverage = _coverage_problem(series[topic], end)
+        if coverage:
+            problems.append(coverage)
+
+    reference_series = series[TOPIC_REFERENCE]
+    axes = tuple(metadata.get("tracked_outputs") or (
+        name[:-3] for name in reference_series.channels if name.endswith(".d0")
+    ))
+    if not axes:
+        raise BagError(f"{bag}: no tracked axis (no metadata tracked_outputs, no <axis>.d0 channel)")
+    keep = (reference_series.ticks >= 0) & (reference_series.ticks < end)
+    reference_values = {}
+    for axis in axes:
+        channel = f"{axis}.d0"
+        if channel not in reference_series.channels:
+            raise BagError(f"{bag}: topic {TOPIC_REFERENCE} has no channel {channel!r}")
+        reference_values[axis] = reference_series.channel(channel)[keep]
+    reference = Signals(reference_series.ticks[keep], reference_values, reference_series.period_ticks)
+
+    truth = series[TOPIC_TRUTH]
+    outputs = _prefixed(truth, "y.", 0, end)
+    for axis in axes:
+        if axis not in outputs:
+            raise BagError(f"{bag}: topic {TOPIC_TRUTH} has no channel 'y.{axis}' (true output of a tracked axis)")
+
+    def optional(topic: str, prefix: str) -> Signals | None:
+        return _prefixed(series[topic], prefix, 0, end) if topic in series else None
+
+    tolerances = {str(k): float(v) for k, v in (metadata.get("tolerances") or {}).items()}
+    return RunData(
+        bag=bag,
+        metadata=metadata,
+        scenario=str(metadata.get("scenario", "")),
+        tick_period_s=float(metadata["T_u_s"]),
+        frame_ticks=int(metadata["frame_ticks"]),
+        duration_ticks=end,
+        settle_start_tick=int(metadata["settle_start_tick"]),
+        tolerances=tolerances,
+        axes=axes,
+        reference=reference,
+        outputs=outputs,
+        inputs=_prefixed(truth, "u.", 0, end),
+        commanded_inputs=_prefixed(truth, "u_cmd.", 0, end),
+        states=_prefixed(truth, "x.", 0, end),
+        measured=optional(TOPIC_MEASUREMENT_LOG, "y_meas."),
+        feedforward=optional(TOPIC_FEEDFORWARD, "u_o."),
+        nominal=optional(TOPIC_FEEDFORWARD, "nominal."),
+        feedback=optional(TOPIC_FEEDBACK_LOG, "u_fb."),
+        series=series,
+        problems=problems,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# metrics
+
+
+def axis_metrics(
+    ticks: np.ndarray, error: np.ndarray, frame_ticks: int, tick_period_s: float, settle_start_tick: int,
+    tolerance: float | None, duration_ticks: int | None = None,
+) -> dict:
+    """Metrics of one error signal given at ``ticks`` (see :func:`run_metrics`).
+
+    With every tick ``0 .. n - 1`` present this is :func:`stage_cell.metrics.tracking_metrics`
+    (bit for bit); with gaps the same definitions are applied to the samples present.
+    """
+    ticks = np.asarray(ticks, dtype=np.int64)
+    error = np.asarray(error, dtype=float)
+    if error.size == 0:
+        raise ValueError("no error samples")
+    absolute = np.abs(error)
+    contiguous = bool(ticks[0] == 0 and np.all(np.diff(ticks) == 1))
+    if contiguous:
+        result = tracking_metrics(error, frame_ticks, tick_period_s, settle_start_tick, tolerance).as_dict()
+    else:
+        at_frames = ticks % frame_ticks == 0
+        settle: float | None = None
+        if tolerance is not None:
+            after = ticks >= settle_start_tick
+            tail_ticks, tail = ticks[after], absolute[after]
+            if tail.size and math.isfinite(tolerance) and tail[-1] <= tolerance:
+                outside = tail_ticks[tail > tolerance]
+                settle = 0.0 if outside.size == 0 else float((outside[-1] + 1 - settle_start_tick) * tick_period_s)
+        result = {
+            "max_error_at_frames": float(absolute[at_frames].max()) if at_frames.any() else None,
+            "max_error": float(absolute.max()),
+            "rms_error": float(np.sqrt(np.mean(error**2))),
+            "three_sigma": float(3 * np.std(error)),
+            "settling_time": settle,
+        }
+    between = ticks % frame_ticks != 0
+    expected = int(duration_ticks) if duration_ticks is not None else int(ticks[-1]) + 1
+    return {
+        "tolerance": tolerance,
+        "max_error_at_frames": result["max_error_at_frames"],
+        "max_error_between_frames": float(absolute[between].max()) if between.any() else None,
+        "max_error": result["max_error"],
+        "rms_error": result["rms_error"],
+        "three_sigma": result["three_sigma"],
+        "settling_time": result["settling_time"],
+        "samples": int(error.size),
+        "missing_ticks": max(expected - int(error.size), 0),
+    }
+
+
+def run_metrics(run: RunData) -> dict[str, dict]:
+    """Per tracked axis: errors (reference minus true output, SI units) and settling.
+
+    ``max_error_at_frames`` over the ticks that are multiples of ``frame_ticks``,
+    ``max_error_between_frames`` over the others (``None`` if ``frame_ticks`` is 1),
+    ``max_error``, ``rms_error``, ``three_sigma`` (3 x standard deviation),
+    ``settling_time`` (s from ``settle_start_tick`` until ``|error|`` stays within
+    the axis tolerance; ``None`` if it never does or the axis has no tolerance),
+    plus ``tolerance``, ``samples`` and ``missing_ticks`` (ticks of the run without
+    both a reference and a true output sample).
+    """
+    metrics = {}
+    for axis in run.axes:
+        ticks, error = run.error(axis)
+        if error.size == 0:
+            raise BagError(f"{run.bag}: no tick with both a reference and a true output of {axis}")
+        metrics[axis] = axis_metrics(
+            ticks, error, run.frame_ticks, run.tick_period_s, run.settle_start_tick, run.tolerances.get(axis),
+            run.duration_ticks,
+        )
+    return metrics
+
+
+def error_spectrum(error: np.ndarray, tick_period_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Single-sided amplitude spectrum of ``error``: ``(frequencies_hz, amplitude)``.
+
+    Periodic Hann window, amplitude-corrected (divided by the window's sum and
+    doubled except at 0 Hz and Nyquist), so a sine of amplitude ``A`` on a bin
+    shows a peak of ``A`` (off a bin up to 15 % less: the Hann scalloping loss),
+    and a constant ``c`` shows ``c`` at 0 Hz. Units: those of ``error``.
+    """
+    error = np.asarray(error, dtype=float)
+    n = error.size
+    if n < 2:
+        raise ValueError("the spectrum needs at least two samples")
+    window = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n) / n)
+    amplitude = np.abs(np.fft.rfft(error * window)) * (2.0 / window.sum())
+    amplitude[0] /= 2
+    if n % 2 == 0:
+        amplitude[-1] /= 2
+    return np.fft.rfftfreq(n, d=tick_period_s), amplitude
+
+
+# --------------------------------------------------------------------------------------------
+# formatting
+
+
+def format_value(value: object) -> str:
+    """A metric as table text: 4 significant digits, ``inf``, ``-`` for ``None``."""
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        value = float(value)
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return f"{value:.4g}"
+    return str(value)
+
+
+def format_settling(metrics: dict) -> str:
+    if metrics.get("settling_time") is not None:
+        return format_value(metrics["settling_time"])
+    return "no tolerance" if metrics.get("tolerance") is None else "never"
+
+
+def metric_cells(metrics: dict) -> list[str]:
+    """The cells of :data:`METRIC_COLUMNS` for one axis."""
+    return [format_settling(metrics) if key == "settling_time" else format_value(metrics.get(key))
+            for key, _ in METRIC_COLUMNS]
+
+
+def _safe_name(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._") or "run"
+
+
+# --------------------------------------------------------------------------------------------
+# plots
+
+
+def _figure(rows: int, height_per_row: float = 2.4):  # noqa: ANN202 - matplotlib Figure
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(10, 1.2 + height_per_row * rows), layout="constrained")
+    FigureCanvasAgg(figure)
+    axes = figure.subplots(rows, 1, squeeze=False, sharex=False)[:, 0]
+    return figure, axes
+
+
+def _save(figure, path: Path) -> Path:  # noqa: ANN001
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, format="png", dpi=100)
+    return path
+
+
+def write_plots(run: RunData, directory: Path) -> list[Path]:
+    """PNG plots of ``run`` in ``directory``; returns their paths.
+
+    ``tracking.png`` (reference and true output per axis), ``error.png`` (error per
+    axis with the tolerance band and the start of settling), ``inputs.png``
+    (applied, feedforward and feedback input per plant input), ``spectrum.png``
+    (amplitude spectrum of each axis' error, :func:`error_spectrum`).
+    """
+    directory = Path(directory)
+    T = run.tick_period_s
+    title = run.label if run.scenario in ("", run.label) else f"{run.scenario} ({run.label})"
+    paths = []
+
+    figure, panels = _figure(len(run.axes))
+    for panel, axis in zip(panels, run.axes, strict=True):
+        panel.plot(run.reference.ticks * T, run.reference[axis], label=f"reference {axis}", linewidth=1.2)
+        panel.plot(run.outputs.ticks * T, run.outputs[axis], "--", label=f"true output {axis}", linewidth=1.0)
+        if run.measured is not None and axis in run.measured:
+            panel.plot(run.measured.ticks * T, run.measured[axis], ":", label=f"measured {axis}", linewidth=0.8)
+        panel.set_ylabel(f"{axis} [SI]")
+        panel.legend(loc="best", fontsize="small")
+        panel.grid(True, alpha=0.3)
+    panels[-1].set_xlabel("time [s]")
+    figure.suptitle(f"{title}: reference and output")
+    paths.append(_save(figure, directory / "tracking.png"))
+
+    figure, panels = _figure(len(run.axes))
+    for panel, axis in zip(panels, run.axes, strict=True):
+        ticks, error = run.error(axis)
+        panel.plot(ticks * T, error, linewidth=0.8, label=f"error {axis}")
+        tolerance = run.tolerances.get(axis)
+        if tolerance is not None and math.isfinite(tolerance):
+            panel.axhspan(-tolerance, tolerance, color="tab:green", alpha=0.15, label=f"tolerance +-{tolerance:.3g}")
+        panel.axvline(run.settle_start_tick * T, color="tab:gray", linestyle=":", label="end of motion")
+        panel.set_ylabel(f"error {axis} [SI]")
+        panel.legend(loc="best", fontsize="small")
+        panel.grid(True, alpha=0.3)
+    panels[-1].set_xlabel("time [s]")
+    figure.suptitle(f"{title}: tracking error (reference - true output)")
+    paths.append(_save(figure, directory / "error.png"))
+
+    names = run.inputs.names or (run.feedforward.names if run.feedforward is not None else ())
+    if names:
+        figure, panels = _figure(len(names))
+        for panel, name in zip(panels, names, strict=True):
+            if name in run.inputs:
+                panel.step(run.inputs.ticks * T, run.inputs[name], where="post", label="applied u", linewidth=1.0)
+            if run.feedforward is not None and name in run.feedforward:
+                panel.step(run.feedforward.ticks * T, run.feedforward[name], "--", where="post",
+                           label="feedforward u_o", linewidth=1.0)
+            if run.feedback is not None and name in run.feedback:
+                panel.step(run.feedback.ticks * T, run.feedback[name], ":", where="post",
+                           label="feedback u_fb", linewidth=0.8)
+            panel.set_ylabel(f"{name} [SI]")
+            panel.legend(loc="best", fontsize="small")
+            panel.grid(True, alpha=0.3)
+        panels[-1].set_xlabel("time [s]")
+        figure.suptitle(f"{title}: inputs")
+        paths.append(_save(figure, directory / "inputs.png"))
+
+    figure, panels = _figure(len(run.axes))
+    for panel, axis in zip(panels, run.axes, strict=True):
+        _, error = run.error(axis)
+        if error.size >= 2:
+            frequencies, amplitude = error_spectrum(error, T)
+            panel.loglog(frequencies[1:], np.maximum(amplitude[1:], np.finfo(float).tiny), linewidth=0.8)
+        panel.set_ylabel(f"|E| {axis} [SI]")
+        panel.grid(True, which="both", alpha=0.3)
+    panels[-1].set_xlabel("frequency [Hz]")
+    figure.suptitle(f"{title}: error amplitude spectrum (Hann window)")
+    paths.append(_save(figure, directory / "spectrum.png"))
+    return paths
+
+
+# --------------------------------------------------------------------------------------------
+# comparison and report
+
+
+@dataclass
+class Comparison:
+    """Rows (one per run and axis, run numbered from 1) and the overlaid error plots."""
+
+    rows: list[dict]
+    plots: list[Path]
+
+
+def compare(runs: list[RunData], directory: Path | None) -> Comparison:
+    """Metric rows of several runs side by side; with ``directory``, one overlaid error plot per axis."""
+    rows = []
+    for number, run in enumerate(runs, start=1):
+        for axis, metrics in run_metrics(run).items():
+            rows.append({"run": number, "label": run.label, "bag": str(run.bag), "scenario": run.scenario,
+                         "axis": axis, **metrics})
+    plots: list[Path] = []
+    if directory is not None:
+        axes: list[str] = []
+        for run in runs:
+            axes.extend(axis for axis in run.axes if axis not in axes)
+        for axis in axes:
+            figure, (panel,) = _figure(1, 3.5)
+            for number, run in enumerate(runs, start=1):
+                if axis in run.axes:
+                    ticks, error = run.error(axis)
+                    panel.plot(ticks * run.tick_period_s, error, linewidth=0.8, label=f"[{number}] {run.label}")
+            panel.set_xlabel("time [s]")
+            panel.set_ylabel(f"error {axis} [SI]")
+            panel.legend(loc="best", fontsize="small")
+            panel.grid(True, alpha=0.3)
+            figure.suptitle(f"tracking error of {axis}, {len(runs)} runs")
+            plots.append(_save(figure, Path(directory) / f"compare_error_{_safe_name(axis)}.png"))
+    return Comparison(rows, plots)
+
+
+def _img(path: Path) -> str:
+    data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
+    return f'<img src="data:image/png;base64,{data}" alt="{html.escape(Path(path).stem)}">'
+
+
+def _metadata_value(value: object) -> str:
+    return value if isinstance(value, str) else json.dumps(value, sort_keys=True)
+
+
+_STYLE = """
+body { font-family: sans-serif; margin: 2em; color: #222; }
+table { border-collapse: collapse; margin: 1em 0; }
+th, td { border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; font-size: 0.9em; }
+th { background: #eee; } td.text { text-align: left; }
+img { max-width: 100%; display: block; margin: 0.5em 0 1.5em; }
+.problems { color: #a00; }
+"""
+
+
+def write_report(runs: list[RunData], path: Path, plots_dir: Path | None = None) -> Path:
+    """A self-contained HTML report of ``runs`` at ``path`` (plots embedded as base64 PNG).
+
+    One metric table row per run and axis, each run's metadata and problems, its
+    plots (:func:`write_plots`) and, for several runs, the overlaid error per axis
+    (:func:`compare`). With ``plots_dir`` the PNG files are kept there (one
+    sub-directory per run), otherwise they are made in a temporary directory.
+    All text is HTML-escaped.
+    """
+    if not runs:
+        raise ValueError("no run to report")
+    path = Path(path)
+    e = html.escape
+    with tempfile.TemporaryDirectory(prefix="stagecell-report-") as scratch:
+        base = Path(plots_dir) if plots_dir is not None else Path(scratch)
+        comparison = compare(runs, base if len(runs) > 1 else None)
+        titles = ", ".join(dict.fromkeys(run.scenario or run.label for run in runs))
+        parts = [
+            "<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+            f"<title>{e('stage cell report: ' + titles)}</title><style>{_STYLE}</style></head><body>",
+            f"<h1>{e('Stage cell report: ' + titles)}</h1>",
+            "<p>Errors are reference minus true output in SI units (m or rad); settling time in seconds "
+            "from the end of the motion until the error stays inside the tolerance band.</p>",
+            "<h2>Metrics</h2>", '<table class="metrics"><tr><th>run</th><th>scenario</th><th>axis</th>',
+            "".join(f"<th>{e(title)}</th>" for _, title in METRIC_COLUMNS), "</tr>",
+        ]
+        for row in comparison.rows:
+            cells = "".join(f"<td>{e(cell)}</td>" for cell in metric_cells(row))
+            parts.append(
+                f'<tr><td class="text">[{row["run"]}] {e(row["label"])}</td><td class="text">{e(row["scenario"])}</td>'
+                f'<td class="text">{e(row["axis"])}</td>{cells}</tr>'
+            )
+        parts.append("</table>")
+        if comparison.plots:
+            parts.append("<h2>Comparison</h2>")
+            parts.extend(_img(plot) for plot in comparison.plots)
+        for number, run in enumerate(runs, start=1):
+            parts.append(f"<h2>[{number}] {e(run.label)}</h2><p>bag: <code>{e(str(run.bag))}</code></p>")
+            if run.problems:
+                parts.append('<ul class="problems">' + "".join(f"<li>{e(p)}</li>" for p in run.problems) + "</ul>")
+            parts.append('<table class="metadata">')
+            parts.extend(
+                f'<tr><th>{e(str(key))}</th><td class="text">{e(_metadata_value(value))}</td></tr>'
+                for key, value in sorted(run.metadata.items())
+            )
+            parts.append("</table>")
+            run_dir = base / f"{number:02d}-{_safe_name(run.label)}" if len(runs) > 1 else base
+            parts.extend(_img(plot) for plot in write_plots(run, run_dir))
+        parts.append("</body></html>")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text("\n".join(parts), encoding="utf-8")
+    return path

@@ -1,0 +1,220 @@
+"""``stagecell analyze`` and ``stagecell compare``: tracking metrics, plots and HTML reports of recorded bags.
+
+:func:`add_subcommands` registers both on the ``stagecell`` parser; this module
+also runs on its own: ``python -m stage_cell.analysis_cli analyze BAG``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+_METRICS_HELP = (
+    "Errors are reference (/stage/reference channel <axis>.d0) minus true output\n"
+    "(/stage/truth channel y.<axis>) over ticks 0 .. duration_ticks - 1, in SI units (m or rad):\n"
+    "  max err @frames   max |error| at the frame instants (ticks that are multiples of T_r/T_u)\n"
+    "  max err between   max |error| at the other ticks (between frames)\n"
+    "  max err, rms err  over every tick; 3 sigma = 3 x standard deviation of the error\n"
+    "  settling [s]      from the end of the motion (metadata settle_start_tick) until |error|\n"
+    "                    stays within the axis tolerance; 'never' if it does not, 'no tolerance'\n"
+    "                    if the scenario sets none\n"
+    "Gaps or disagreeing samples in the bag's topics are reported as warnings on stderr (and in\n"
+    "the JSON 'problems' list); metrics are then computed on the samples present.\n"
+    "Exit status: 0 ok, 2 when a path is not a readable bag of the cell, 1 when an output cannot be written."
+)
+
+
+def jsonable(value: object) -> object:
+    """``value`` with infinities and NaN as the strings ``"inf"``, ``"-inf"``, ``"nan"`` (None stays null)."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return value
+    if hasattr(value, "item") and not isinstance(value, int | float):  # numpy scalars
+        value = value.item()
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def _table(metrics: dict[str, dict]) -> list[str]:
+    from stage_cell.analysis import METRIC_COLUMNS, metric_cells
+
+    width = max([len("axis"), *(len(axis) for axis in metrics)])
+    columns = [max(len(title), 11) for _, title in METRIC_COLUMNS]
+    lines = [f"{'axis':<{width}} " + " ".join(f"{t:>{w}}" for (_, t), w in zip(METRIC_COLUMNS, columns, strict=True))]
+    for axis, values in metrics.items():
+        cells = metric_cells(values)
+        lines.append(f"{axis:<{width}} " + " ".join(f"{c:>{w}}" for c, w in zip(cells, columns, strict=True)))
+    return lines
+
+
+def _describe(run) -> str:  # noqa: ANN001 - RunData
+    meta = run.metadata
+    engine = f", engine {meta['engine']}" if "engine" in meta else ""
+    return (f"scenario {run.scenario or '?'}{engine}: {run.duration_ticks * run.tick_period_s:.4g} s, "
+            f"T_u = {run.tick_period_s * 1e3:.4g} ms, frame = {run.frame_ticks} ticks, "
+            f"end of motion at tick {run.settle_start_tick}")
+
+
+def _warn(run) -> None:  # noqa: ANN001 - RunData
+    for problem in run.problems:
+        print(f"warning: {run.bag}: {problem}", file=sys.stderr)
+
+
+def _load(paths: list[Path]) -> list:
+    from stage_cell.analysis import load_run
+
+    return [load_run(path) for path in paths]
+
+
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    from stage_cell.analysis import BagError, run_metrics, write_plots, write_report
+
+    try:
+        (run,) = _load([args.bag])
+        metrics = run_metrics(run)
+    except BagError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    _warn(run)
+    summary: dict = {"bag": str(args.bag), "scenario": run.scenario, "metrics": metrics, "problems": run.problems}
+    try:
+        if args.plots:
+            summary["plots"] = [str(p) for p in write_plots(run, Path(args.plots))]
+        if args.report:
+            summary["report"] = str(write_report([run], Path(args.report), Path(args.plots) if args.plots else None))
+    except OSError as exc:
+        print(f"error: cannot write output: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(jsonable(summary)))
+        return 0
+    print(f"{args.bag}")
+    print(_describe(run))
+    for line in _table(metrics):
+        print(line)
+    if run.problems:
+        print(f"{len(run.problems)} problem(s) in the bag, see the warnings")
+    for plot in summary.get("plots", []):
+        print(f"plot: {plot}")
+    if "report" in summary:
+        print(f"report: {summary['report']}")
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from stage_cell.analysis import BagError, compare, run_metrics, write_report
+
+    if len(args.bags) < 2:
+        print("error: compare needs at least two bags", file=sys.stderr)
+        return 2
+    try:
+        runs = _load(args.bags)
+        metrics = [run_metrics(run) for run in runs]
+    except BagError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    for run in runs:
+        _warn(run)
+    summary: dict = {
+        "runs": [
+            {"bag": str(path), "scenario": run.scenario, "metrics": m, "problems": run.problems}
+            for path, run, m in zip(args.bags, runs, metrics, strict=True)
+        ],
+    }
+    try:
+        if args.plots:
+            summary["plots"] = [str(p) for p in compare(runs, Path(args.plots)).plots]
+        if args.report:
+            summary["report"] = str(write_report(runs, Path(args.report), Path(args.plots) if args.plots else None))
+    except OSError as exc:
+        print(f"error: cannot write output: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(jsonable(summary)))
+        return 0
+    for number, (path, run, m) in enumerate(zip(args.bags, runs, metrics, strict=True), start=1):
+        if number > 1:
+            print()
+        print(f"[{number}] {path}")
+        print(f"    {_describe(run)}")
+        for line in _table(m):
+            print(f"    {line}")
+        if run.problems:
+            print(f"    {len(run.problems)} problem(s) in the bag, see the warnings")
+    for plot in summary.get("plots", []):
+        print(f"plot: {plot}")
+    if "report" in summary:
+        print(f"report: {summary['report']}")
+    return 0
+
+
+def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``analyze`` and ``compare`` on a parser's subparsers (``set_defaults(func=...)``)."""
+    analyze = subparsers.add_parser(
+        "analyze",
+        help="tracking metrics, plots and an HTML report of a recorded bag",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=(
+            "Read a bag recorded by the cell (a rosbag2 directory, e.g. runs/<stamp>-<scenario>/bag)\n"
+            "with only the message definitions stored in it and print the tracking metrics of every\n"
+            "tracked axis.\n\n" + _METRICS_HELP
+        ),
+    )
+    analyze.add_argument("bag", metavar="BAG", type=Path, help="rosbag2 bag directory (with metadata.yaml)")
+    analyze.add_argument("--json", action="store_true",
+                         help='print one JSON object {"bag", "scenario", "metrics": {axis: {...}}, "problems"}; '
+                              'infinities as "inf", missing values as null')
+    analyze.add_argument("--plots", metavar="DIR",
+                         help="write PNG plots to DIR: tracking, error (with tolerance band), inputs, error spectrum")
+    analyze.add_argument("--report", metavar="FILE.html",
+                         help="write a self-contained HTML report (metric table, run metadata, embedded plots)")
+    analyze.set_defaults(func=_cmd_analyze)
+
+    comp = subparsers.add_parser(
+        "compare",
+        help="tracking metrics of several bags side by side",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=(
+            "Read two or more bags recorded by the cell and print one block of tracking metrics per\n"
+            "run; optionally plot the tracking error of each axis of all runs overlaid.\n\n" + _METRICS_HELP
+        ),
+    )
+    comp.add_argument("bags", metavar="BAG", type=Path, nargs="+", help="rosbag2 bag directories (two or more)")
+    comp.add_argument("--json", action="store_true",
+                      help='print one JSON object {"runs": [{"bag", "scenario", "metrics", "problems"}, ...]}')
+    comp.add_argument("--plots", metavar="DIR", help="write one overlaid error plot per axis to DIR")
+    comp.add_argument("--report", metavar="FILE.html",
+                      help="write a self-contained HTML report: metric table of all runs, overlays, per-run plots")
+    comp.set_defaults(func=_cmd_compare)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m stage_cell.analysis_cli",
+        description="Analyze bags recorded by the stage cell: metrics, plots, HTML reports.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    add_subcommands(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
