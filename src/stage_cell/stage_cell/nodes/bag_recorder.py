@@ -1,0 +1,94 @@
+"""bag_recorder: the cell's evaluation topics into a rosbag2 bag (MCAP, version 9) with rosbags.
+
+Subscribes raw (the serialized CDR bytes rclpy receives are written as they
+are) to the recorded topics of :data:`stage_cell.bag.RECORDED_TOPICS`; the bag
+timestamp of each message is its header stamp (simulated time), so runs are
+reproducible message for message. The bag is closed cleanly on the ``~/stop``
+service, on SIGINT/SIGTERM (which is how the launcher stops it, last, after the
+other nodes, also when one of them died), and on any error.
+
+Parameters: ``bag_path`` (must not exist), ``run_metadata`` (JSON stored in
+metadata.yaml ``custom_data``).
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+import sys
+
+from stage_cell.bag import RECORDED_TOPICS, BagWriter
+from stage_cell.nodes.common import announce_ready, declare, fail, reliable_qos
+
+NAME = "bag_recorder"
+
+
+def header_stamp_ns(data: bytes) -> int:
+    """``header.stamp`` of a serialized message whose first field is a std_msgs/Header.
+
+    CDR: a 4-byte encapsulation header (byte 1 is 0x01 for little endian), then
+    ``int32 sec``, ``uint32 nanosec``.
+    """
+    endian = "<" if data[1] == 1 else ">"
+    sec, nanosec = struct.unpack_from(f"{endian}iI", data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def main(argv: list[str] | None = None) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from stage_interfaces.msg import SampleBlock
+    from std_srvs.srv import Trigger
+
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = rclpy.create_node(NAME)
+    writer = None
+    try:
+        path = declare(node, "bag_path", "")
+        if not path:
+            return fail(NAME, "parameter bag_path is required")
+        metadata = declare(node, "run_metadata", "{}")
+        writer = BagWriter(path)
+        writer.set_run_metadata(json.loads(metadata))
+        qos = reliable_qos()
+        stop_requested = []
+
+        def make_callback(topic: str):  # noqa: ANN202
+            def callback(data: bytes) -> None:
+                writer.write(topic, header_stamp_ns(data), data)
+            return callback
+
+        types = {"stage_interfaces/msg/SampleBlock": SampleBlock}
+        for topic, msgtype in RECORDED_TOPICS.items():
+            node.create_subscription(types[msgtype], topic, make_callback(topic), qos, raw=True)
+
+        def on_stop(_request, response):  # noqa: ANN001, ANN202
+            stop_requested.append(True)
+            response.success = True
+            response.message = f"bag closed with {writer.messages} messages"
+            return response
+
+        node.create_service(Trigger, "~/stop", on_stop)
+        announce_ready(NAME)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            while not stop_requested:
+                executor.spin_once(timeout_sec=0.2)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        return 0
+    except KeyboardInterrupt:
+        return 0
+    except Exception as exc:  # noqa: BLE001 - report, then exit non-zero (the bag is closed below)
+        return fail(NAME, f"{type(exc).__name__}: {exc}")
+    finally:
+        if writer is not None:
+            writer.close()
+            print(f"CLOSED {NAME} messages={writer.messages}", flush=True)
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,175 @@
+"""What every node of the cell shares: parameters, QoS, SampleBlock packing, lean waiting.
+
+The nodes are thin: each builds its block from the scenario file with
+:mod:`stage_cell.scenario` (exactly as the offline engine does) and moves
+SampleBlocks between topics. The hot loops (plant, feedforward, feedback) wait
+on rclpy's low-level WaitSet and take messages straight from the subscription
+handle instead of spinning an executor: half the cost per round trip
+(DESIGN.md, "Building on pip-installed ROS 2").
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Sequence
+from fractions import Fraction
+
+import numpy as np
+
+
+class NodeFailure(RuntimeError):
+    """A fatal condition of a node (timeout, protocol violation); the message names what and where."""
+
+
+def reliable_qos():  # noqa: ANN201 - rclpy QoSProfile
+    """Data topics: reliable, keep all (a consumer never loses a sample of the lockstep)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE, depth=1000,
+    )
+
+
+def stamp_of(tick: int, tick_s: Fraction) -> tuple[int, int]:
+    """``tick * T_u`` as (sec, nanosec), exactly (rounded to the nanosecond)."""
+    ns = round(tick * tick_s * 1_000_000_000)
+    return ns // 1_000_000_000, ns % 1_000_000_000
+
+
+def stamp_ns(tick: int, tick_s: Fraction) -> int:
+    return round(tick * tick_s * 1_000_000_000)
+
+
+def make_block(
+    tick: int, period_ticks: int, channels: Sequence[str], rows: Sequence[Sequence[float]] | np.ndarray,
+    tick_s: Fraction, frame_id: str = "stage",
+):  # noqa: ANN201 - stage_interfaces.msg.SampleBlock
+    """A SampleBlock of ``rows`` (one row per sample, one column per channel)."""
+    from stage_interfaces.msg import SampleBlock
+
+    msg = SampleBlock()
+    msg.header.frame_id = frame_id
+    msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_of(tick, tick_s)
+    msg.tick = int(tick)
+    msg.period_ticks = int(period_ticks)
+    msg.base_period_s = float(tick_s)
+    msg.channel_names = list(channels)
+    if isinstance(rows, np.ndarray):
+        msg.num_samples = int(rows.shape[0])
+        msg.data = rows.astype(float).ravel().tolist() if rows.size else []
+    else:
+        msg.num_samples = len(rows)
+        msg.data = [float(v) for row in rows for v in row]
+    return msg
+
+
+def block_rows(msg, width: int) -> list[list[float]]:  # noqa: ANN001
+    """The rows of a SampleBlock as lists of floats (checks the size)."""
+    data = msg.data.tolist() if hasattr(msg.data, "tolist") else list(msg.data)
+    if len(data) != msg.num_samples * width:
+        raise NodeFailure(
+            f"SampleBlock at tick {msg.tick} has {len(data)} values for {msg.num_samples} samples x {width} channels"
+        )
+    return [data[j * width:(j + 1) * width] for j in range(msg.num_samples)]
+
+
+def block_array(msg, width: int) -> np.ndarray:  # noqa: ANN001
+    data = np.asarray(msg.data, dtype=float)
+    if data.size != msg.num_samples * width:
+        raise NodeFailure(
+            f"SampleBlock at tick {msg.tick} has {data.size} values for {msg.num_samples} samples x {width} channels"
+        )
+    return data.reshape(msg.num_samples, width)
+
+
+class LeanReceiver:
+    """Takes messages from one or more subscriptions without an executor.
+
+    ``take(sub)`` returns the next message of ``sub`` or ``None``; ``wait(timeout)``
+    blocks until any subscription (or the SIGINT/SIGTERM guard) is ready.
+    """
+
+    def __init__(self, node, subscriptions: Sequence) -> None:  # noqa: ANN001
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        from rclpy.signals import SignalHandlerGuardCondition
+
+        self._rclpy = _rclpy
+        self.node = node
+        self.subscriptions = list(subscriptions)
+        self._guard = SignalHandlerGuardCondition(context=node.context)
+        self._wait_set = _rclpy.WaitSet(len(self.subscriptions), 1, 0, 0, 0, 0, node.context.handle)
+
+    def take(self, subscription):  # noqa: ANN001, ANN201
+        taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+        return None if taken is None else taken[0]
+
+    def wait(self, timeout_s: float) -> bool:
+        """Wait for data; False on timeout. Raises KeyboardInterrupt on SIGINT/SIGTERM."""
+        ws = self._wait_set
+        ws.clear_entities()
+        for subscription in self.subscriptions:
+            ws.add_subscription(subscription.handle)
+        ws.add_guard_condition(self._guard.handle)
+        ws.wait(int(timeout_s * 1e9) if timeout_s >= 0 else -1)
+        guards = ws.get_ready_entities("guard_condition")
+        if guards and self._guard.handle.pointer in guards:
+            raise KeyboardInterrupt
+        return bool(ws.get_ready_entities("subscription"))
+
+    def receive(self, subscription, timeout_s: float, what: str):  # noqa: ANN001, ANN201
+        """The next message of ``subscription``, waiting at most ``timeout_s``; NodeFailure naming ``what``."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            msg = self.take(subscription)
+            if msg is not None:
+                return msg
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise NodeFailure(f"timeout after {timeout_s:g} s waiting for {what}")
+            self.wait(remaining)
+
+    def destroy(self) -> None:
+        try:
+            self._guard.destroy()
+        except Exception:  # noqa: BLE001 - best effort at shutdown
+            pass
+
+
+def wait_for_subscribers(node, publishers: Sequence[tuple], timeout_s: float) -> None:  # noqa: ANN001
+    """Block until each ``(publisher, count)`` has at least ``count`` matched subscriptions.
+
+    Reliable topics do not replay to late joiners: publishing before a consumer
+    has matched would lose the first samples, so every producer waits here.
+    """
+    deadline = time.monotonic() + timeout_s
+    while True:
+        missing = [
+            (p.topic_name, c, p.get_subscription_count()) for p, c in publishers if p.get_subscription_count() < c
+        ]
+        if not missing:
+            return
+        if time.monotonic() > deadline:
+            names = ", ".join(f"{t} ({have}/{want})" for t, want, have in missing)
+            raise NodeFailure(f"timeout after {timeout_s:g} s waiting for subscribers on {names}")
+        time.sleep(0.01)
+
+
+def declare(node, name: str, default):  # noqa: ANN001, ANN201
+    """Declare a parameter and return its value."""
+    return node.declare_parameter(name, default).value
+
+
+def announce_ready(name: str) -> None:
+    print(f"READY {name}", flush=True)
+
+
+def fail(node_name: str, message: str) -> int:
+    print(f"ERROR {node_name}: {message}", file=sys.stderr, flush=True)
+    return 1
+
+
+def finite(values: Sequence[float]) -> bool:
+    return all(math.isfinite(v) for v in values)

@@ -1,0 +1,259 @@
+"""trajectory_generator: accepts moves and publishes reference chunks ahead of the plant.
+
+Moves come over the service ``~/move`` (accept or reject with a reason; on accept
+the start and end ticks), the action ``~/move`` (feedback with progress and the
+current error; result with the final error and the settling time) and the topic
+``~/move_goal`` (fire and forget). They are scheduled by
+:class:`~stage_cell.blocks.moves.MoveScheduler`; a rejected move changes nothing
+and the cell keeps running. Reference chunks go to ``/stage/reference`` at most
+``preview_chunks`` chunks ahead of the plant's ``/clock``; when no move is active
+the chunks hold position, so the cell can idle.
+
+Parameters: ``scenario_file``; ``programmed`` (start from the scenario's own
+trajectory, for profiles that are not moves); ``autostart`` (else wait for the
+``~/start`` service); ``preview_chunks``; ``duration_ticks`` (-1: the scenario's,
+0: unlimited); ``reference_subscribers``; ``settle_window_s``; ``startup_timeout_s``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import threading
+import time
+
+import numpy as np
+
+from stage_cell.bag import TOPIC_REFERENCE, TOPIC_TRUTH
+from stage_cell.nodes.common import (
+    NodeFailure,
+    announce_ready,
+    block_array,
+    declare,
+    fail,
+    make_block,
+    reliable_qos,
+    wait_for_subscribers,
+)
+
+NAME = "trajectory_generator"
+
+
+class TrajectoryGenerator:
+    """The node's state and callbacks (created inside :func:`main`)."""
+
+    def __init__(self, node, scenario, programmed: bool) -> None:  # noqa: ANN001
+        from rosgraph_msgs.msg import Clock
+        from stage_interfaces.msg import MoveGoal, SampleBlock
+        from stage_interfaces.srv import Move
+        from std_srvs.srv import Trigger
+
+        from stage_cell.blocks.moves import MoveScheduler
+
+        self.node = node
+        self.scenario = scenario
+        self.periods = scenario.periods
+        self.lock = threading.RLock()
+        self.scheduler = MoveScheduler(scenario, programmed)
+        duration = declare(node, "duration_ticks", -1)
+        self.total = scenario.duration_ticks if duration < 0 else (duration or None)
+        self.preview = max(1, declare(node, "preview_chunks", 2))
+        self.settle_window_ticks = round(declare(node, "settle_window_s", 0.1) / self.periods.T_u)
+        self.started = False
+        self.plant_tick = 0
+        self.axes = scenario.tracked_outputs
+        self.order = scenario.max_trajectory_order
+        self.channels = [f"{axis}.d{k}" for axis in self.axes for k in range(self.order + 1)]
+        qos = reliable_qos()
+        self.publisher = node.create_publisher(SampleBlock, TOPIC_REFERENCE, qos)
+        self.truth_ticks = np.zeros(0, dtype=np.int64)
+        self.truth_outputs: dict[str, np.ndarray] = {axis: np.zeros(0) for axis in self.axes}
+        self.last_truth_wall = time.monotonic()
+        node.create_subscription(Clock, "/clock", self.on_clock, 10)
+        node.create_subscription(SampleBlock, TOPIC_TRUTH, self.on_truth, qos)
+        node.create_subscription(MoveGoal, "~/move_goal", self.on_move_goal, 10)
+        node.create_service(Move, "~/move", self.on_move)
+        node.create_service(Trigger, "~/start", self.on_start)
+        self._make_action_server()
+
+    # ---- moves -------------------------------------------------------------------------------
+
+    def _request(self, request) -> object:  # noqa: ANN001 - Move request, goal or MoveGoal
+        from stage_cell.blocks.moves import MoveRequest
+
+        move = MoveRequest(
+            move_id=request.move_id, axes=tuple(request.axes), targets=tuple(float(t) for t in request.targets),
+            duration_s=float(request.duration_s), order=int(request.polynomial_order),
+            start_tick=int(request.start_tick),
+        )
+        with self.lock:
+            decision = self.scheduler.request(move)
+        log = self.node.get_logger()
+        if decision.accepted:
+            log.info(f"move {move.move_id!r} accepted: ticks {decision.start_tick} .. {decision.end_tick}")
+        else:
+            log.warn(f"move {move.move_id!r} rejected: {decision.reason}")
+        return decision
+
+    def on_move(self, request, response):  # noqa: ANN001, ANN201
+        decision = self._request(request)
+        response.accepted = decision.accepted
+        response.reason = decision.reason
+        response.start_tick = decision.start_tick
+        response.end_tick = decision.end_tick
+        return response
+
+    def on_move_goal(self, msg) -> None:  # noqa: ANN001
+        self._request(msg)
+
+    def on_start(self, _request, response):  # noqa: ANN001, ANN201
+        with self.lock:
+            if not self.started:
+                self.started = True
+                self.publish_ahead()
+        response.success = True
+        response.message = "started"
+        return response
+
+    # ---- publishing ---------------------------------------------------------------------------
+
+    def on_clock(self, msg) -> None:  # noqa: ANN001
+        ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        tick = round(ns / (self.periods.T_u * 1e9))
+        with self.lock:
+            self.plant_tick = max(self.plant_tick, tick)
+            if self.started:
+                self.publish_ahead()
+
+    def publish_ahead(self) -> None:
+        s = self.scheduler
+        while (s.chunks_published - self.preview) * s.chunk_ticks <= self.plant_tick:
+            first = s.chunks_published * s.chunk_ticks
+            if self.total is not None and first >= self.total:
+                return
+            first, reference = s.next_chunk()
+            rows = np.hstack([reference[axis] for axis in self.axes])
+            self.publisher.publish(make_block(first, 1, self.channels, rows, self.periods.tick_s))
+
+    # ---- truth, for the action's feedback and result -------------------------------------------
+
+    def on_truth(self, msg) -> None:  # noqa: ANN001
+        names = list(msg.channel_names)
+        data = block_array(msg, len(names))
+        ticks = msg.tick + np.arange(msg.num_samples, dtype=np.int64)
+        with self.lock:
+            self.truth_ticks = np.concatenate([self.truth_ticks, ticks])
+            for axis in self.axes:
+                column = names.index(f"y.{axis}")
+                self.truth_outputs[axis] = np.concatenate([self.truth_outputs[axis], data[:, column]])
+            self.last_truth_wall = time.monotonic()
+
+    def errors_between(self, first: int, last: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        with self.lock:
+            mask = (self.truth_ticks >= first) & (self.truth_ticks <= last)
+            ticks = self.truth_ticks[mask]
+            errors = {}
+            for axis in self.axes:
+                sampler = self.scheduler._block.samplers[axis]
+                reference = np.array([sampler.block(int(t), 1)[0, 0] for t in ticks]) if ticks.size else np.zeros(0)
+                errors[axis] = reference - self.truth_outputs[axis][mask]
+        return ticks, errors
+
+    # ---- action -------------------------------------------------------------------------------
+
+    def _make_action_server(self) -> None:
+        from rclpy.action import ActionServer, GoalResponse
+        from rclpy.callback_groups import ReentrantCallbackGroup
+        from stage_interfaces.action import Move as MoveAction
+
+        self._action_type = MoveAction
+        ActionServer(
+            self.node, MoveAction, "~/move", execute_callback=self.execute_move,
+            goal_callback=lambda _goal: GoalResponse.ACCEPT, callback_group=ReentrantCallbackGroup(),
+        )
+
+    def execute_move(self, goal_handle):  # noqa: ANN001, ANN201
+        result = self._action_type.Result()
+        decision = self._request(goal_handle.request)
+        result.start_tick, result.end_tick = decision.start_tick, decision.end_tick
+        result.final_error = [math.nan] * len(goal_handle.request.axes)
+        result.settling_time_s = math.nan
+        if not decision.accepted:
+            result.success, result.reason = False, decision.reason
+            goal_handle.abort()
+            return result
+        axes = list(goal_handle.request.axes)
+        window_end = decision.end_tick + self.settle_window_ticks
+        feedback = self._action_type.Feedback()
+        while True:
+            with self.lock:
+                latest = int(self.truth_ticks[-1]) if self.truth_ticks.size else -1
+                stale = time.monotonic() - self.last_truth_wall > 5.0 and latest >= 0
+            ticks, errors = self.errors_between(max(latest - 1, 0), latest)
+            feedback.tick = latest
+            span = max(decision.end_tick - decision.start_tick, 1)
+            feedback.progress = float(min(max((latest - decision.start_tick) / span, 0.0), 1.0))
+            feedback.current_error = [float(errors[a][-1]) if errors[a].size else math.nan for a in axes]
+            goal_handle.publish_feedback(feedback)
+            if latest >= window_end or stale:
+                break
+            time.sleep(0.05)
+        ticks, errors = self.errors_between(decision.end_tick, window_end)
+        result.final_error = [float(errors[a][-1]) if errors[a].size else math.nan for a in axes]
+        settle = 0.0
+        for axis in axes:
+            tolerance = self.scenario.tolerances.get(axis)
+            e = np.abs(errors[axis])
+            if tolerance is None or not e.size or e[-1] > tolerance:
+                settle = math.nan
+                break
+            outside = np.flatnonzero(e > tolerance)
+            if outside.size:
+                settle = max(settle, float((ticks[outside[-1]] + 1 - decision.end_tick) * self.periods.T_u))
+        result.settling_time_s = settle
+        result.success = True
+        result.reason = "" if not stale else "the plant stopped before the settling window ended"
+        goal_handle.succeed()
+        return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+
+    from stage_cell.scenario import load_scenario
+
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = rclpy.create_node(NAME)
+    try:
+        scenario = load_scenario(declare(node, "scenario_file", ""))
+        generator = TrajectoryGenerator(node, scenario, declare(node, "programmed", True))
+        subscribers = declare(node, "reference_subscribers", 1)
+        startup_timeout = declare(node, "startup_timeout_s", 60.0)
+        autostart = declare(node, "autostart", True)
+        announce_ready(NAME)
+        wait_for_subscribers(node, [(generator.publisher, subscribers)], startup_timeout)
+        if autostart:
+            with generator.lock:
+                generator.started = True
+                generator.publish_ahead()
+        executor = MultiThreadedExecutor(num_threads=3)
+        executor.add_node(node)
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        return 0
+    except KeyboardInterrupt:
+        return 0
+    except NodeFailure as exc:
+        return fail(NAME, str(exc))
+    except Exception as exc:  # noqa: BLE001 - report, then exit non-zero
+        return fail(NAME, f"{type(exc).__name__}: {exc}")
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
