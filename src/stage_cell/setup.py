@@ -22,6 +22,11 @@ setup(
             "stagecell = stage_cell.cli:main",
             "stagecell-demo-talker = stage_cell.demo_exchange:talker_main",
             "stagecell-demo-listener = stage_cell.demo_exchange:listener_main",
+            "plant_simulator = stage_cell.nodes.plant_simulator:main",
+            "trajectory_generator = stage_cell.nodes.trajectory_generator:main",
+            "ptc_feedforward = stage_cell.nodes.ptc_feedforward:main",
+            "feedback = stage_cell.nodes.feedback:main",
+            "bag_recorder = stage_cell.nodes.bag_recorder:main",
         ],
     },
 )

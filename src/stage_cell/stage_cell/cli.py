@@ -40,9 +40,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from stage_cell.engine.offline import run_offline
     from stage_cell.scenario import load_scenario
 
-    if args.engine != "offline":
-        print(f"error: engine {args.engine!r} is not available yet; use --engine offline", file=sys.stderr)
-        return 2
+    if args.engine == "ros":
+        from stage_cell.ros_cli import cmd_run_ros
+
+        return cmd_run_ros(args)
     try:
         scenario = load_scenario(args.scenario)
     except ConfigError as exc:
@@ -88,9 +89,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     from stage_cell.engine.offline import run_offline
     from stage_cell.scenario import load_scenario
 
-    if args.engine != "offline":
-        print(f"error: engine {args.engine!r} is not available yet; use --engine offline", file=sys.stderr)
-        return 2
+    if args.engine == "ros":
+        from stage_cell.ros_cli import cmd_bench_ros
+
+        return cmd_bench_ros(args)
     try:
         scenario = load_scenario(args.scenario)
     except ConfigError as exc:
@@ -134,6 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
         "demo",
         help="two processes exchange stage_interfaces messages over DDS",
         description=(
+            "The bootstrap check of the DDS set-up (`make demo` runs the cell itself). "
             "Start a plant process and a controller process that exchange "
             "stage_interfaces SampleBlock messages in lockstep and one Move service "
             "call over DDS, checking every field; prints what was exchanged."
@@ -158,22 +161,39 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("scenario", metavar="SCENARIO", help="scenario name in config/scenarios, or a path to a YAML file")
     run.add_argument("--engine", choices=("offline", "ros"), default="offline",
-                     help="offline: the blocks in one Python loop (default)")
+                     help="offline: the blocks in one Python loop (default); ros: the node processes of the "
+                          "cell in lockstep over DDS, recorded to a bag and analyzed (adds \"bag\" and "
+                          "\"real_time_factor\" to the JSON)")
     run.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
-    run.add_argument("--out", metavar="DIR", help="save every signal at T_u resolution to DIR/SCENARIO.npz")
+    run.add_argument("--quiet", action="store_true", help="print nothing on success (ros: no progress line)")
+    run.add_argument("--out", metavar="DIR",
+                     help="offline: save every signal at T_u resolution to DIR/SCENARIO.npz; ros: root of the "
+                          "run folders (default runs/)")
+    run.add_argument("--timeout", type=float, default=10.0, metavar="S",
+                     help="ros: seconds any lockstep wait may take before the run ends with an error (default 10)")
     run.set_defaults(func=_cmd_run)
 
     bench = sub.add_parser(
         "bench",
         help="simulated seconds per wall second of a scenario",
-        description=f"Time the offline engine on a scenario (default {BENCH_SCENARIO}); prints simulated "
-        "seconds per wall-clock second (best and median of --repeat runs, after one warm-up run).",
+        description=f"Time an engine on a scenario (default {BENCH_SCENARIO}). offline: simulated "
+        "seconds per wall-clock second (best and median of --repeat runs, after one warm-up run). ros: the bare "
+        "rclpy round trip between two processes (default executor and lean WaitSet ping-pong; the faster is the "
+        "floor), the cell's wall time per T_y step with every node and the recorder running as in "
+        "`stagecell run --engine ros`, their ratio and the real-time factor.",
     )
     bench.add_argument("--engine", choices=("offline", "ros"), default="offline")
+    bench.add_argument("--round-trips", type=int, default=3000, help="ros: ping-pong round trips per mode")
+    bench.add_argument("--out", metavar="DIR", help="ros: root of the run folder (default: a temporary folder)")
     bench.add_argument("--scenario", default=BENCH_SCENARIO, help=f"scenario to time (default {BENCH_SCENARIO})")
     bench.add_argument("--repeat", type=int, default=5, help="timed runs (default 5)")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.set_defaults(func=_cmd_bench)
+
+    from stage_cell import analysis_cli, ros_cli
+
+    ros_cli.add_subcommands(sub, _scenario_list())
+    analysis_cli.add_subcommands(sub)
     return parser
 
 

@@ -87,7 +87,8 @@ class NodeSpec:
     ``parameters`` become ``run_dir/params/<name>.yaml`` as ``{name: {"ros__parameters":
     parameters}}``. ``stop_last`` nodes are stopped after all the others have exited.
     If a ``required`` node exits, with any code, while the cell is running, the cell
-    fails. ``env`` is laid over the cell's environment for this node only.
+    fails. ``env`` is laid over the cell's environment for this node only. ``cpus``, if
+    given, is the set of CPUs the process (and every thread it starts) may run on.
     """
 
     name: str
@@ -96,6 +97,7 @@ class NodeSpec:
     stop_last: bool = False
     required: bool = True
     env: dict[str, str] | None = None
+    cpus: tuple[int, ...] | None = None
 
 
 def make_run_dir(root: Path, scenario: str) -> Path:
@@ -300,6 +302,11 @@ class Cell:
                 env=self._node_env(node),
                 start_new_session=True,
             )
+        if node.spec.cpus:
+            try:
+                os.sched_setaffinity(node.proc.pid, node.spec.cpus)
+            except OSError as exc:  # the CPUs may not exist or be allowed here: run unpinned
+                _log.warning("cannot pin %s to CPUs %s: %s", node.spec.name, node.spec.cpus, exc)
         _log.debug("started %s (pid %d)", node.spec.name, node.proc.pid)
 
     def _scan_ready(self, node: _Node) -> bool:

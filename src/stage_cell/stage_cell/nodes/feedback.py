@@ -94,9 +94,12 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901, PLR0915 - the nod
                 ff_end += msg.num_samples
 
         k = 0
+        wait_s = 0.0
+        loop_start = time.perf_counter()
         while total is None or k < total:
             limit = startup_timeout if k == 0 else timeout
             deadline = time.monotonic() + limit
+            waited_from = time.perf_counter()
             measurement = None
             while measurement is None:
                 drain_feedforward()
@@ -123,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901, PLR0915 - the nod
                     )
                 receiver.wait(remaining)
                 drain_feedforward()
+            if k:
+                wait_s += time.perf_counter() - waited_from
             while ff_first < k:  # drop rows of ticks already served
                 ff_inputs.popleft()
                 ff_nominal.popleft()
@@ -139,7 +144,8 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901, PLR0915 - the nod
             pub_log.publish(make_block(log_first, n_y, [f"u_fb.{u_}" for u_ in inputs], log_rows, tick_s))
         pub_log.wait_for_all_acked(Duration(seconds=10))
         pub_input.wait_for_all_acked(Duration(seconds=10))
-        print(f"DONE {NAME} ticks={k} late_measurements={late}", flush=True)
+        print(f"DONE {NAME} ticks={k} late_measurements={late} loop_wall_s={time.perf_counter() - loop_start:.3f} "
+              f"wait_s={wait_s:.3f}", flush=True)
         # Stay up until stopped: the launcher treats a required node that exits as a failure.
         while True:
             receiver.wait(1.0)

@@ -9,8 +9,8 @@ the input block of ticks k .. k + n_y - 1 on ``/stage/input``, advance the
 
 Parameters: ``scenario_file``; ``duration_ticks`` (-1: the scenario's duration,
 0: run until stopped); ``input_timeout_s``; ``startup_timeout_s`` (the first
-input may wait for the cell to start); ``log_block_ticks``; ``clock_period_ticks``
-(0: one per millisecond of simulated time); ``max_real_time_factor`` (0: as fast
+input may wait for the cell to start); ``log_block_ticks``; ``clock_period_s``
+(simulated seconds between ``/clock`` messages, default 0.01); ``max_real_time_factor`` (0: as fast
 as possible, 1.0: real time); ``truth_subscribers`` / ``log_subscribers``
 (subscribers to wait for before publishing logs).
 """
@@ -61,7 +61,8 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901, PLR0915 - the nod
         startup_timeout = declare(node, "startup_timeout_s", 60.0)
         log_ticks = declare(node, "log_block_ticks", 64 * periods.n_r)
         log_ticks += (-log_ticks) % n_y
-        clock_ticks = declare(node, "clock_period_ticks", 0) or max(1, round(0.001 / periods.T_u))
+        # /clock is coarse (DESIGN.md): every node with an executor wakes for each message
+        clock_ticks = max(1, round(declare(node, "clock_period_s", 0.01) / periods.T_u))
         max_rtf = declare(node, "max_real_time_factor", 0.0)
         truth_subscribers = declare(node, "truth_subscribers", 0)
         log_subscribers = declare(node, "log_subscribers", 0)
@@ -100,14 +101,17 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901, PLR0915 - the nod
             pub_log.publish(make_block(first, n_y, meas_channels, np.array(measured), tick_s))
 
         late = 0
+        wait_s = 0.0  # time spent waiting for inputs (the rest of the loop is this node's own work)
         k = 0
         log_first, log_states, log_applied, log_commanded, log_measured = 0, [], [], [], []
         publish_clock(0)
-        wall_start = time.monotonic()
+        ready_at = wall_start = time.monotonic()
+        startup_s = 0.0
         while total is None or k < total:
             y = plant.measure()
             pub_measurement.publish(make_block(k, n_y, outputs, [y], tick_s))
             timeout = startup_timeout if k == 0 else input_timeout
+            waited_from = time.perf_counter()
             while True:
                 msg = receiver.receive(sub_input, timeout, f"{TOPIC_INPUT} tick {k}")
                 if msg.tick == k:
@@ -123,6 +127,11 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901, PLR0915 - the nod
                     f"{TOPIC_INPUT} tick {k}: expected {n_y} samples of {list(inputs)}, got {msg.num_samples} "
                     f"of {list(msg.channel_names)}"
                 )
+            if k:
+                wait_s += time.perf_counter() - waited_from
+            else:  # the lockstep starts with the first input: the wait for it is the cell's start-up
+                wall_start = time.monotonic()
+                startup_s = wall_start - ready_at
             commanded = block_rows(msg, m)
             states, applied = plant.advance(commanded)
             log_states.extend(states)
@@ -139,11 +148,14 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901, PLR0915 - the nod
                 ahead = k * periods.T_u / max_rtf - (time.monotonic() - wall_start)
                 if ahead > 0:
                     time.sleep(ahead)
+        loop_end = time.monotonic()
         flush(log_first, log_states, log_applied, log_commanded, log_measured)
         publish_clock(k)
         for publisher in (pub_truth, pub_log, pub_measurement):
             publisher.wait_for_all_acked(Duration(seconds=10))
-        print(f"DONE {NAME} ticks={k} late_inputs={late} loop_wall_s={time.monotonic() - wall_start:.3f}", flush=True)
+        # loop_wall_s: from the first input (tick 0) to the last, i.e. steps - 1 lockstep round trips
+        print(f"DONE {NAME} ticks={k} steps={k // n_y} late_inputs={late} startup_s={startup_s:.3f} "
+              f"loop_wall_s={loop_end - wall_start:.3f} input_wait_s={wait_s:.3f}", flush=True)
         return 0
     except KeyboardInterrupt:
         return 0

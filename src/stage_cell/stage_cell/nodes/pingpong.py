@@ -1,0 +1,127 @@
+"""pingpong: the bare rclpy round trip between two processes, the floor of ``stagecell bench --engine ros``.
+
+Two roles: ``echo`` sends every ``/pingpong/ping`` back on ``/pingpong/pong``;
+``ping`` sends ``--count`` pings one at a time (the next only after the pong of
+the previous one arrived) and prints one JSON line with the median and mean
+round trip. Two ways of waiting (DESIGN.md "Building on pip-installed ROS 2"):
+``executor`` (a subscription callback on rclpy's default SingleThreadedExecutor)
+and ``lean`` (``take_message`` on the subscription handle, WaitSet wait only when
+nothing is pending: what the cell's hot loops do). The payload is a SampleBlock
+of one sample of two channels, made by the same helper the cell uses, so the
+floor includes the message cost the cell cannot avoid either.
+
+    python -m stage_cell.nodes.pingpong echo --mode lean
+    python -m stage_cell.nodes.pingpong ping --mode lean --count 3000
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from fractions import Fraction
+
+from stage_cell.nodes.common import LeanReceiver, make_block, reliable_qos, wait_for_subscribers
+
+PING, PONG = "/pingpong/ping", "/pingpong/pong"
+TICK_S = Fraction(1, 3000)
+
+
+def _echo(node, mode: str, count: int) -> None:  # noqa: ANN001
+    from stage_interfaces.msg import SampleBlock
+
+    qos = reliable_qos()
+    pub = node.create_publisher(SampleBlock, PONG, qos)
+    if mode == "executor":
+        import rclpy
+
+        done = []
+
+        def on_ping(msg) -> None:  # noqa: ANN001
+            pub.publish(make_block(msg.tick, 1, ("a", "b"), [[float(msg.tick), 0.0]], TICK_S))
+            if msg.tick >= count - 1:
+                done.append(True)
+
+        node.create_subscription(SampleBlock, PING, on_ping, qos)
+        print("READY echo", flush=True)
+        while not done:
+            rclpy.spin_once(node, timeout_sec=30.0)
+        pub.wait_for_all_acked()
+        return
+    sub = node.create_subscription(SampleBlock, PING, lambda _m: None, qos)
+    receiver = LeanReceiver(node, [sub])
+    print("READY echo", flush=True)
+    for _ in range(count):
+        msg = receiver.receive(sub, 30.0, PING)
+        pub.publish(make_block(msg.tick, 1, ("a", "b"), [[float(msg.tick), 0.0]], TICK_S))
+    from rclpy.duration import Duration
+
+    pub.wait_for_all_acked(Duration(seconds=5))
+
+
+def _ping(node, mode: str, count: int, warmup: int) -> dict:  # noqa: ANN001
+    from stage_interfaces.msg import SampleBlock
+
+    qos = reliable_qos()
+    pub = node.create_publisher(SampleBlock, PING, qos)
+    times: list[float] = []
+    if mode == "executor":
+        import rclpy
+
+        got = []
+        node.create_subscription(SampleBlock, PONG, lambda msg: got.append(msg.tick), qos)
+        wait_for_subscribers(node, [(pub, 1)], 30.0)
+        time.sleep(0.2)  # the echo's publisher must also have matched us
+        for k in range(count):
+            start = time.perf_counter()
+            pub.publish(make_block(k, 1, ("a", "b"), [[float(k), 0.0]], TICK_S))
+            while not got:
+                rclpy.spin_once(node, timeout_sec=10.0)
+            got.clear()
+            times.append(time.perf_counter() - start)
+    else:
+        sub = node.create_subscription(SampleBlock, PONG, lambda _m: None, qos)
+        receiver = LeanReceiver(node, [sub])
+        wait_for_subscribers(node, [(pub, 1)], 30.0)
+        time.sleep(0.2)
+        for k in range(count):
+            start = time.perf_counter()
+            pub.publish(make_block(k, 1, ("a", "b"), [[float(k), 0.0]], TICK_S))
+            receiver.receive(sub, 10.0, f"{PONG} {k}")
+            times.append(time.perf_counter() - start)
+    measured = times[warmup:]
+    return {
+        "mode": mode, "round_trips": len(measured),
+        "median_s": statistics.median(measured), "mean_s": statistics.fmean(measured),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m stage_cell.nodes.pingpong", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("role", choices=("echo", "ping"))
+    parser.add_argument("--mode", choices=("executor", "lean"), default="lean")
+    parser.add_argument("--count", type=int, default=3000, help="round trips (default 3000)")
+    parser.add_argument("--warmup", type=int, default=200, help="first round trips not counted (default 200)")
+    args, ros_args = parser.parse_known_args(argv)
+    import rclpy
+
+    rclpy.init(args=ros_args)
+    node = rclpy.create_node(f"pingpong_{args.role}")
+    try:
+        if args.role == "echo":
+            _echo(node, args.mode, args.count)
+        else:
+            print(json.dumps(_ping(node, args.mode, args.count, args.warmup)), flush=True)
+        return 0
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

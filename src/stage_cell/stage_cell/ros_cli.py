@@ -1,0 +1,380 @@
+"""The ROS-side commands of ``stagecell``: ``run --engine ros``, ``launch``, ``move``, ``bench --engine ros``.
+
+Every command here imports rclpy before it starts a process (the wheels
+re-execute the interpreter at import; see :func:`stage_cell.engine.ros.ensure_rclpy`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+DEFAULT_RUNS = Path("runs")
+
+
+def _error(message: str, code: int = 2) -> int:
+    print(f"error: {message}", file=sys.stderr)
+    return code
+
+
+def _json_value(value: object) -> object:
+    if isinstance(value, float):
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        if math.isnan(value):
+            return None
+    if isinstance(value, dict):
+        return {k: _json_value(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_value(v) for v in value]
+    return value
+
+
+def _load(name: str):  # noqa: ANN202 - Scenario or None (error printed)
+    from stage_cell.config import ConfigError
+    from stage_cell.scenario import load_scenario
+
+    try:
+        return load_scenario(name)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return None
+
+
+def _cell_failure(exc: Exception, run_dir: Path | None) -> int:
+    print(f"error: {exc}", file=sys.stderr)
+    if run_dir is not None:
+        bag = run_dir / "bag"
+        state = "closed" if (bag / "metadata.yaml").exists() else "not written"
+        print(f"bag ({state}): {bag}; node logs: {run_dir / 'logs'}", file=sys.stderr)
+    return 1
+
+
+def _latest_run_dir(root: Path, scenario: str) -> Path | None:
+    candidates = sorted(root.glob(f"*-{scenario}*"), key=lambda p: p.stat().st_mtime) if root.is_dir() else []
+    return candidates[-1] if candidates else None
+
+
+# ---- run --engine ros ---------------------------------------------------------------------------
+
+
+def cmd_run_ros(args: argparse.Namespace) -> int:
+    from stage_cell.engine.ros import CellOptions, RunError, ensure_rclpy, is_commanded, print_progress_line, run_ros
+    from stage_cell.launcher import CellError
+
+    ensure_rclpy()
+    scenario = _load(args.scenario)
+    if scenario is None:
+        return 2
+    root = Path(args.out) if args.out else DEFAULT_RUNS
+    show = not (args.json or args.quiet) and sys.stderr.isatty()
+    options = CellOptions(commanded=is_commanded(scenario), timeout_s=args.timeout)
+    try:
+        run = run_ros(scenario, root, options, progress=print_progress_line if show else None)
+    except (CellError, RunError) as exc:
+        if show:
+            sys.stderr.write("\n")
+        return _cell_failure(exc, _latest_run_dir(root, scenario.name))
+    except KeyboardInterrupt:
+        print("\ninterrupted: cell stopped", file=sys.stderr)
+        run_dir = _latest_run_dir(root, scenario.name)
+        if run_dir is not None:
+            print(f"bag: {run_dir / 'bag'}", file=sys.stderr)
+        return 130
+    if show:
+        sys.stderr.write("\n")
+    keys = ("max_error_at_frames", "max_error", "rms_error", "settling_time")
+    summary = {
+        "scenario": scenario.name,
+        "engine": "ros",
+        "sim_seconds": run.sim_seconds,
+        "wall_seconds": run.total_wall_seconds,
+        "metrics": {axis: {k: _json_value(m[k]) for k in keys} for axis, m in run.metrics.items()},
+        "bag": str(run.bag),
+        "real_time_factor": run.real_time_factor,
+    }
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    if args.quiet:
+        return 0
+    print(f"{scenario.name}: {scenario.description.strip()}")
+    print(f"engine ros, {run.sim_seconds:.4g} s simulated; lockstep loop {run.wall_seconds:.3g} s "
+          f"({run.real_time_factor:.3f} x real time, {run.wall_per_step_s * 1e3:.3f} ms per T_y); "
+          f"{run.total_wall_seconds:.3g} s from launch to bag closed")
+    print(f"{'output':<10} {'max err @frames':>16} {'max err':>12} {'rms err':>12} {'settling [s]':>13}")
+    for axis, m in run.metrics.items():
+        settle = "never" if m["settling_time"] is None else f"{m['settling_time']:.4f}"
+        print(f"{axis:<10} {m['max_error_at_frames']:>16.3e} {m['max_error']:>12.3e} "
+              f"{m['rms_error']:>12.3e} {settle:>13}")
+    for problem in run.problems:
+        print(f"warning: {problem}", file=sys.stderr)
+    print(f"bag: {run.bag}")
+    return 0
+
+
+# ---- launch -------------------------------------------------------------------------------------
+
+
+def cmd_launch(args: argparse.Namespace) -> int:
+    from stage_cell.engine.ros import CellOptions, cell_nodes, ensure_rclpy
+    from stage_cell.launcher import Cell, CellError, make_run_dir, supervise
+
+    ensure_rclpy()
+    scenario = _load(args.scenario)
+    if scenario is None:
+        return 2
+    rtf = args.max_real_time_factor
+    if rtf is None:
+        rtf = 1.0 if args.interactive else 0.0
+    if not (math.isfinite(rtf) and rtf >= 0):
+        return _error(f"--max-real-time-factor must be >= 0 (0: unlimited), got {rtf}")
+    options = CellOptions(interactive=args.interactive, max_real_time_factor=rtf, timeout_s=args.timeout)
+    run_dir = make_run_dir(Path(args.out) if args.out else DEFAULT_RUNS, scenario.name)
+    bag = run_dir / "bag"
+    nodes = cell_nodes(scenario, bag, options)
+    print(f"launching {scenario.name}: {', '.join(n.name for n in nodes)}; run folder {run_dir}", flush=True)
+    try:
+        with Cell(nodes, run_dir, ready_timeout_s=options.startup_timeout_s) as cell:
+            pids = ", ".join(f"{name} {pid}" for name, pid in cell.pids.items())
+            print(f"all nodes ready (pids: {pids})", flush=True)
+            if args.interactive:
+                axes = ", ".join(scenario.tracked_outputs)
+                print(f"cell running at {rtf:g} x real time; axes {axes}. Send moves with e.g.\n"
+                      f"  stagecell move {scenario.tracked_outputs[0]}=<target> --duration <s>\n"
+                      "Ctrl-C stops the cell.", flush=True)
+                supervise(cell, until=lambda: False)
+            else:
+                cell.wait_for("plant_simulator", check=True)
+                print("plant finished the scenario; stopping", flush=True)
+    except CellError as exc:
+        return _cell_failure(exc, run_dir)
+    except KeyboardInterrupt:
+        print("\nstopped (Ctrl-C)", flush=True)
+    print(f"bag: {bag}")
+    return 0
+
+
+# ---- move ---------------------------------------------------------------------------------------
+
+
+def _parse_targets(items: list[str]) -> tuple[tuple[str, ...], tuple[float, ...]] | str:
+    axes, targets = [], []
+    for item in items:
+        axis, sep, value = item.partition("=")
+        if not sep or not axis:
+            return f"expected AXIS=TARGET, got {item!r}"
+        try:
+            targets.append(float(value))
+        except ValueError:
+            return f"target of {axis} is not a number: {value!r}"
+        axes.append(axis)
+    return tuple(axes), tuple(targets)
+
+
+def cmd_move(args: argparse.Namespace) -> int:
+    from stage_cell.blocks.moves import MoveRequest
+    from stage_cell.engine.ros import CellClient, RunError, ensure_rclpy
+
+    parsed = _parse_targets(args.targets)
+    if isinstance(parsed, str):
+        return _error(parsed)
+    ensure_rclpy()
+    axes, targets = parsed
+    request = MoveRequest(args.id or f"cli-{int(time.time() * 1000) % 10**9}", axes, targets, args.duration,
+                          args.order, args.start_tick)
+    client = CellClient()
+    try:
+        if args.via == "topic":
+            client.move_goal(request, args.timeout)
+            out = {"move_id": request.move_id, "sent": True, "via": "topic"}
+            print(json.dumps(out) if args.json else f"move {request.move_id!r} published (fire and forget)")
+            return 0
+        if args.via == "service":
+            response = client.move(request, args.timeout)
+            out = {"move_id": request.move_id, "accepted": response.accepted, "reason": response.reason,
+                   "start_tick": response.start_tick, "end_tick": response.end_tick}
+            if args.json:
+                print(json.dumps(out))
+            elif response.accepted:
+                print(f"move {request.move_id!r} accepted: ticks {response.start_tick} .. {response.end_tick}")
+            else:
+                print(f"move {request.move_id!r} rejected: {response.reason}")
+            return 0 if response.accepted else 1
+
+        def feedback(fb) -> None:  # noqa: ANN001
+            if not args.json:
+                errors = ", ".join(f"{a} {e:+.3e}" for a, e in zip(axes, fb.current_error, strict=False))
+                sys.stderr.write(f"\r  tick {fb.tick}, progress {fb.progress:5.1%}, error {errors}   ")
+                sys.stderr.flush()
+
+        result = client.move_action(request, args.timeout, feedback)
+        if not args.json:
+            sys.stderr.write("\n")
+        out = _json_value({
+            "move_id": request.move_id, "success": result.success, "reason": result.reason,
+            "start_tick": result.start_tick, "end_tick": result.end_tick,
+            "final_error": dict(zip(axes, result.final_error, strict=False)),
+            "settling_time_s": result.settling_time_s,
+        })
+        if args.json:
+            print(json.dumps(out))
+        elif result.success:
+            settle = "never" if out["settling_time_s"] is None else f"{result.settling_time_s:.4f} s"
+            errors = ", ".join(f"{a} {e:+.3e}" for a, e in zip(axes, result.final_error, strict=False))
+            print(f"move {request.move_id!r} done: ticks {result.start_tick} .. {result.end_tick}, "
+                  f"final error {errors}, settling {settle}")
+            if result.reason:
+                print(f"note: {result.reason}")
+        else:
+            print(f"move {request.move_id!r} rejected: {result.reason}")
+        return 0 if result.success else 1
+    except RunError as exc:
+        return _error(str(exc), 1)
+    finally:
+        client.close()
+
+
+# ---- bench --engine ros -------------------------------------------------------------------------
+
+
+def _pingpong(mode: str, count: int, cpus: tuple[int, ...] | None) -> dict:
+    """One echo process and one ping process (both on ``cpus`` if given); the ping's JSON line."""
+    module = [sys.executable, "-m", "stage_cell.nodes.pingpong"]
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+
+    def pin() -> None:
+        if cpus:
+            os.sched_setaffinity(0, cpus)
+
+    with tempfile.TemporaryFile() as echo_log:
+        echo = subprocess.Popen([*module, "echo", "--mode", mode, "--count", str(count)], stdout=echo_log,
+                                stderr=subprocess.STDOUT, env=env, preexec_fn=pin)
+        try:
+            ping = subprocess.run([*module, "ping", "--mode", mode, "--count", str(count)], capture_output=True,
+                                  text=True, env=env, timeout=300, preexec_fn=pin)
+            if ping.returncode != 0:
+                raise RuntimeError(f"pingpong ({mode}) failed: {ping.stderr.strip()[-2000:]}")
+            line = [ln for ln in ping.stdout.splitlines() if ln.startswith("{")][-1]
+            return json.loads(line)
+        finally:
+            try:
+                echo.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                echo.kill()
+                echo.wait()
+
+
+def cmd_bench_ros(args: argparse.Namespace) -> int:
+    from stage_cell.engine.ros import CellOptions, RunError, cpu_sets, ensure_rclpy, is_commanded, run_ros
+    from stage_cell.launcher import CellError
+
+    ensure_rclpy()
+    scenario = _load(args.scenario)
+    if scenario is None:
+        return 2
+    # The floor is the fastest bare round trip this machine offers: each waiting style with the two
+    # processes free to run anywhere and with both on the one core the cell gives its lockstep pair.
+    critical, _ = cpu_sets(True)
+    placements = {"any_cpu": None, "one_cpu": critical} if critical else {"any_cpu": None}
+    floors = {
+        f"{mode}/{where}": _pingpong(mode, args.round_trips, cpus)
+        for mode in ("executor", "lean") for where, cpus in placements.items()
+    }
+    floor_mode = min(floors, key=lambda m: floors[m]["mean_s"])
+    floor = floors[floor_mode]["mean_s"]
+    root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="stagecell-bench-"))
+    try:
+        run = run_ros(scenario, root, CellOptions(commanded=is_commanded(scenario)))
+    except (CellError, RunError) as exc:
+        return _cell_failure(exc, _latest_run_dir(root, scenario.name))
+    per_step = run.wall_per_step_s
+    summary = {
+        "scenario": scenario.name,
+        "engine": "ros",
+        "round_trips_s": {name: f["mean_s"] for name, f in floors.items()},
+        "round_trips_median_s": {name: f["median_s"] for name, f in floors.items()},
+        "floor_s": floor,
+        "floor_mode": floor_mode,
+        "cell_wall_per_step_s": per_step,
+        "steps": run.steps,
+        "ratio": per_step / floor,
+        "real_time_factor": run.real_time_factor,
+        "sim_seconds": run.sim_seconds,
+        "loop_wall_seconds": run.wall_seconds,
+        "bag": str(run.bag),
+    }
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    trips = ", ".join(f"{name} {f['mean_s'] * 1e3:.3f} ms" for name, f in floors.items())
+    print(f"bare rclpy round trip between two processes (mean of {args.round_trips}): {trips}")
+    print(f"floor: {floor * 1e3:.3f} ms ({floor_mode})")
+    print(f"cell {scenario.name} with every node and the recorder: {per_step * 1e3:.3f} ms per T_y "
+          f"over {run.steps} steps ({run.real_time_factor:.3f} x real time)")
+    print(f"ratio cell / floor: {per_step / floor:.2f}")
+    print(f"bag: {run.bag}")
+    return 0
+
+
+# ---- parser -------------------------------------------------------------------------------------
+
+
+def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None:
+    launch = sub.add_parser(
+        "launch",
+        help="start the cell's node processes for a scenario and supervise them",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=(
+            "Start every node of SCENARIO as its own process (parameter files in RUN/params, logs in\n"
+            "RUN/logs, the bag in RUN/bag, RUN = --out/<stamp>-<scenario>), wait until all are ready\n"
+            "and supervise them: if one exits, the others are stopped, the bag is closed and the\n"
+            "command exits non-zero naming the node and its last log lines. Ctrl-C stops everything\n"
+            "(SIGTERM, then SIGKILL after a grace period).\n\n"
+            "Without --interactive the scenario's own trajectory runs to its end. With --interactive\n"
+            "every axis holds its initial position, the cell runs paced at real time until Ctrl-C, and\n"
+            "moves are sent by hand with `stagecell move`.\n\n"
+            f"Scenarios: {scenario_list}"
+        ),
+    )
+    launch.add_argument("scenario", metavar="SCENARIO", help="scenario name in config/scenarios, or a YAML path")
+    launch.add_argument("--interactive", action="store_true", help="run until Ctrl-C, paced at real time")
+    launch.add_argument("--max-real-time-factor", type=float, default=None, metavar="X",
+                        help="pace the plant at most X times real time (0: unlimited; default 1 with "
+                             "--interactive, else 0)")
+    launch.add_argument("--out", metavar="DIR", help=f"root of the run folders (default {DEFAULT_RUNS}/)")
+    launch.add_argument("--timeout", type=float, default=10.0, metavar="S",
+                        help="seconds any lockstep wait may take before the run ends with an error (default 10)")
+    launch.set_defaults(func=cmd_launch)
+
+    move = sub.add_parser(
+        "move",
+        help="send a point-to-point move to a running cell",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=(
+            "Send a move to the trajectory_generator of a running cell (`stagecell launch SCENARIO\n"
+            "--interactive` in another shell, same ROS_DOMAIN_ID). Targets are absolute, in SI units\n"
+            "(m or rad). --via service (default) prints accept/reject with the reason and the start and\n"
+            "end ticks; --via action waits for the move and its settling window and prints the final\n"
+            "error and settling time; --via topic publishes a MoveGoal and returns.\n\n"
+            "Example: stagecell move X2=0.05 --duration 0.5 --order 5 --via action"
+        ),
+    )
+    move.add_argument("targets", metavar="AXIS=TARGET", nargs="+", help="axis and absolute target (m or rad)")
+    move.add_argument("--duration", type=float, required=True, metavar="S", help="move duration in seconds")
+    move.add_argument("--order", type=int, default=5, choices=(5, 6, 7), help="polynomial order (default 5)")
+    move.add_argument("--start-tick", type=int, default=-1, metavar="K",
+                      help="tick (T_u) at which the move starts; -1: as soon as possible (default)")
+    move.add_argument("--id", default=None, help="move id (default: generated)")
+    move.add_argument("--via", choices=("service", "action", "topic"), default="service")
+    move.add_argument("--timeout", type=float, default=30.0, metavar="S",
+                      help="seconds to wait for the cell's answer (default 30)")
+    move.add_argument("--json", action="store_true", help="print one JSON object")
+    move.set_defaults(func=cmd_move)
