@@ -184,7 +184,11 @@ def load_run(bag: Path) -> RunData:
         if topic not in series:
             raise BagError(f"{bag}: no messages on topic {topic} (topic missing or empty)")
 
-    end = int(metadata["duration_ticks"])
+    if metadata["duration_ticks"] is None:  # open-ended run whose recorder did not close cleanly
+        truth_ticks = series[TOPIC_TRUTH].ticks
+        end = int(truth_ticks[-1]) + 1 if truth_ticks.size else 0
+    else:
+        end = int(metadata["duration_ticks"])
     problems: list[str] = []
     for topic in RECORDED_TOPICS:
         if topic not in series:

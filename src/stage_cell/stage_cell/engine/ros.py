@@ -165,14 +165,16 @@ class CellClient:
             self.node.create_subscription(Clock, "/clock", self._on_clock, 10)
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self.node)
+        self._running = True
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
     def _spin(self) -> None:
-        try:
-            self._executor.spin()
-        except Exception:  # noqa: BLE001 - the executor stops at shutdown
-            pass
+        while self._running:
+            try:
+                self._executor.spin_once(timeout_sec=0.05)
+            except Exception:  # noqa: BLE001 - the context went away (Ctrl-C): stop spinning
+                return
 
     def _on_clock(self, msg) -> None:  # noqa: ANN001
         self.sim_time_s = msg.clock.sec + msg.clock.nanosec * 1e-9
@@ -258,6 +260,8 @@ class CellClient:
     def close(self) -> None:
         import rclpy
 
+        self._running = False
+        self._thread.join(timeout=5.0)
         self._executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
         if self._owns_context:

@@ -8,7 +8,8 @@ service, on SIGINT/SIGTERM (which is how the launcher stops it, last, after the
 other nodes, also when one of them died), and on any error.
 
 Parameters: ``bag_path`` (must not exist), ``run_metadata`` (JSON stored in
-metadata.yaml ``custom_data``).
+metadata.yaml ``custom_data``; a ``duration_ticks`` of null, for an open-ended
+interactive run, is replaced at close by the end of the recorded truth).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import json
 import struct
 import sys
 
-from stage_cell.bag import RECORDED_TOPICS, BagWriter
+from stage_cell.bag import RECORDED_TOPICS, TOPIC_TRUTH, BagWriter
 from stage_cell.nodes.common import announce_ready, declare, fail, reliable_qos
 
 NAME = "bag_recorder"
@@ -37,25 +38,33 @@ def header_stamp_ns(data: bytes) -> int:
 def main(argv: list[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.serialization import deserialize_message
     from stage_interfaces.msg import SampleBlock
     from std_srvs.srv import Trigger
 
     rclpy.init(args=argv if argv is not None else sys.argv)
     node = rclpy.create_node(NAME)
     writer = None
+    open_ended, metadata, truth_end = False, {}, [0]
     try:
         path = declare(node, "bag_path", "")
         if not path:
             return fail(NAME, "parameter bag_path is required")
-        metadata = declare(node, "run_metadata", "{}")
+        metadata = json.loads(declare(node, "run_metadata", "{}"))
         writer = BagWriter(path)
-        writer.set_run_metadata(json.loads(metadata))
+        writer.set_run_metadata(metadata)
         qos = reliable_qos()
         stop_requested = []
+        # An open-ended run (interactive) learns its length from the truth blocks it recorded.
+        open_ended = metadata.get("duration_ticks") is None
+        truth_end = [0]
 
         def make_callback(topic: str):  # noqa: ANN202
             def callback(data: bytes) -> None:
                 writer.write(topic, header_stamp_ns(data), data)
+                if open_ended and topic == TOPIC_TRUTH:
+                    msg = deserialize_message(data, SampleBlock)
+                    truth_end[0] = max(truth_end[0], msg.tick + msg.num_samples)
             return callback
 
         types = {"stage_interfaces/msg/SampleBlock": SampleBlock}
@@ -84,6 +93,8 @@ def main(argv: list[str] | None = None) -> int:
         return fail(NAME, f"{type(exc).__name__}: {exc}")
     finally:
         if writer is not None:
+            if open_ended:
+                writer.set_run_metadata({**metadata, "duration_ticks": truth_end[0]})
             writer.close()
             print(f"CLOSED {NAME} messages={writer.messages}", flush=True)
         node.destroy_node()

@@ -58,7 +58,7 @@ class TrajectoryGenerator:
         duration = declare(node, "duration_ticks", -1)
         self.total = scenario.duration_ticks if duration < 0 else (duration or None)
         self.preview = max(1, declare(node, "preview_chunks", 2))
-        self.settle_window_ticks = round(declare(node, "settle_window_s", 0.1) / self.periods.T_u)
+        self.settle_window_ticks = round(declare(node, "settle_window_s", 0.5) / self.periods.T_u)
         self.started = False
         self.plant_tick = 0
         self.axes = scenario.tracked_outputs
