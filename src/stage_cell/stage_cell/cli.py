@@ -29,10 +29,16 @@ def _json_number(value: float | None) -> float | str | None:
     return value
 
 
-def _cmd_demo(args: argparse.Namespace) -> int:
+def _cmd_exchange(args: argparse.Namespace) -> int:
     from stage_cell.demo_exchange import run_demo
 
     return run_demo(blocks=args.blocks, timeout_s=args.timeout)
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from stage_cell.ros_cli import cmd_demo
+
+    return cmd_demo(args)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -134,17 +140,28 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     demo = sub.add_parser(
         "demo",
-        help="two processes exchange stage_interfaces messages over DDS",
+        help="both gantry scans through the ROS cell and a comparison report (make demo)",
         description=(
-            "The bootstrap check of the DDS set-up (`make demo` runs the cell itself). "
+            "Run gantry_conventional and gantry_multirate_vsptc through the ROS cell (every node its own "
+            "process, recorded to a bag each), then write one HTML report comparing them under "
+            "--out/<stamp>-demo/ and print the metric table and the report's path."
+        ),
+    )
+    demo.add_argument("--out", metavar="DIR", help="root of the run folders (default runs/)")
+    demo.set_defaults(func=_cmd_demo)
+
+    exchange = sub.add_parser(
+        "exchange",
+        help="check the DDS set-up: two processes exchange stage_interfaces messages",
+        description=(
             "Start a plant process and a controller process that exchange "
             "stage_interfaces SampleBlock messages in lockstep and one Move service "
             "call over DDS, checking every field; prints what was exchanged."
         ),
     )
-    demo.add_argument("--blocks", type=int, default=5, help="measurement blocks to exchange (default 5)")
-    demo.add_argument("--timeout", type=float, default=20.0, help="seconds to wait for the peer (default 20)")
-    demo.set_defaults(func=_cmd_demo)
+    exchange.add_argument("--blocks", type=int, default=5, help="measurement blocks to exchange (default 5)")
+    exchange.add_argument("--timeout", type=float, default=20.0, help="seconds to wait for the peer (default 20)")
+    exchange.set_defaults(func=_cmd_exchange)
 
     run = sub.add_parser(
         "run",

@@ -378,3 +378,56 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
                       help="seconds to wait for the cell's answer (default 30)")
     move.add_argument("--json", action="store_true", help="print one JSON object")
     move.set_defaults(func=cmd_move)
+
+
+# ---- demo ---------------------------------------------------------------------------------------
+
+DEMO_SCENARIOS = ("gantry_conventional", "gantry_multirate_vsptc")
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """``make demo``: both gantry scans through the ROS cell, then one comparison report."""
+    from datetime import datetime
+
+    from stage_cell.analysis import BagError, load_run, write_report
+    from stage_cell.analysis_cli import _table
+    from stage_cell.engine.ros import CellOptions, RunError, ensure_rclpy, is_commanded, print_progress_line, run_ros
+    from stage_cell.launcher import CellError
+
+    ensure_rclpy()
+    root = Path(args.out) if args.out else DEFAULT_RUNS
+    folder = root / f"{datetime.now():%Y%m%d-%H%M%S}-demo"
+    show = sys.stderr.isatty()
+    runs = []
+    for name in DEMO_SCENARIOS:
+        scenario = _load(name)
+        if scenario is None:
+            return 2
+        print(f"running {name} through the ROS cell ...", flush=True)
+        try:
+            run = run_ros(scenario, folder, CellOptions(commanded=is_commanded(scenario)),
+                          progress=print_progress_line if show else None)
+        except (CellError, RunError) as exc:
+            return _cell_failure(exc, _latest_run_dir(folder, name))
+        if show:
+            sys.stderr.write("\n")
+        print(f"  {run.sim_seconds:.4g} s simulated at {run.real_time_factor:.3f} x real time; bag {run.bag}")
+        runs.append(run)
+    try:
+        loaded = [load_run(run.bag) for run in runs]
+        report = write_report(loaded, folder / "report.html", folder / "plots")
+    except BagError as exc:
+        return _error(str(exc), 1)
+    print()
+    for run, data in zip(runs, loaded, strict=True):
+        print(f"{run.scenario}:")
+        for line in _table(run.metrics):
+            print(f"  {line}")
+        for problem in data.problems:
+            print(f"  warning: {problem}")
+    conventional, multirate = (run.metrics["X2"]["settling_time"] for run in runs)
+    if conventional is not None and multirate is not None:
+        print(f"\nsettling time into s_range after t_acc: conventional {conventional:.3f} s, "
+              f"multirate PTC {multirate:.3f} s ({conventional / multirate:.1f} x faster)")
+    print(f"report: {report}")
+    return 0

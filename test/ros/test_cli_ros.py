@@ -1,0 +1,60 @@
+"""``stagecell demo`` and ``stagecell bench --engine ros`` through real node processes.
+
+The demo is `make demo`'s job: both gantry scans through the cell and one
+comparison report. The bench test checks that the command measures what it
+says (both ping-pong styles, the cell's steps, a ratio computed from them); its
+speed figures are printed by the command, not asserted here (shared machine).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+from pathlib import Path
+
+from stage_cell.bag import read_run_metadata
+
+
+def test_demo_compares_conventional_and_multirate_through_the_cell(
+    repo: Path, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """Two recorded ROS runs, a metric table, a report; multirate PTC settles at least twice as fast."""
+    proc = subprocess.run(
+        [str(repo / ".venv/bin/stagecell"), "demo", "--out", str(tmp_path)],
+        capture_output=True, text=True, env=ros_env, timeout=300, cwd=repo,
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    out = proc.stdout
+    assert "gantry_conventional:" in out and "gantry_multirate_vsptc:" in out
+    match = re.search(r"conventional ([0-9.]+) s, multirate PTC ([0-9.]+) s", out)
+    assert match, out
+    conventional, multirate = float(match[1]), float(match[2])
+    assert conventional >= 2 * multirate
+    report = Path(re.search(r"^report: (.+)$", out, re.MULTILINE)[1])
+    assert report.is_file() and report.parent.parent == tmp_path
+    html = report.read_text()
+    assert "gantry_conventional" in html and "gantry_multirate_vsptc" in html and "data:image/png;base64," in html
+    bags = sorted(report.parent.glob("*/bag"))
+    assert [read_run_metadata(b)["scenario"] for b in bags] == ["gantry_conventional", "gantry_multirate_vsptc"]
+    assert all(read_run_metadata(b)["engine"] == "ros" for b in bags)
+
+
+def test_bench_ros_measures_floor_cell_and_ratio(repo: Path, ros_env: dict[str, str], tmp_path: Path) -> None:
+    """The JSON holds every ping-pong variant, the floor is the fastest, the ratio is cell / floor."""
+    proc = subprocess.run(
+        [str(repo / ".venv/bin/stagecell"), "bench", "--engine", "ros", "--json", "--round-trips", "400",
+         "--out", str(tmp_path)],
+        capture_output=True, text=True, env=ros_env, timeout=300, cwd=repo,
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    result = json.loads(proc.stdout)
+    trips = result["round_trips_s"]
+    assert {"executor/any_cpu", "lean/any_cpu"} <= set(trips)
+    assert all(0 < t < 0.1 for t in trips.values())
+    assert result["floor_s"] == min(trips.values())
+    assert result["floor_mode"] == min(trips, key=trips.get)
+    assert result["steps"] == 5399  # 5400 T_y steps of the scan; the loop time starts with the first input
+    assert result["ratio"] == result["cell_wall_per_step_s"] / result["floor_s"]
+    assert result["real_time_factor"] == result["sim_seconds"] / result["loop_wall_seconds"]
+    assert Path(result["bag"]).is_dir()
