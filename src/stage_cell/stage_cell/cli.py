@@ -207,10 +207,11 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.set_defaults(func=_cmd_bench)
 
-    from stage_cell import analysis_cli, ros_cli
+    from stage_cell import analysis_cli, design_cli, ros_cli
 
     ros_cli.add_subcommands(sub, _scenario_list())
     analysis_cli.add_subcommands(sub)
+    design_cli.add_subcommands(sub)
     return parser
 
 

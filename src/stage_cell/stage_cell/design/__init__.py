@@ -1,0 +1,57 @@
+"""Design and analysis tools run by ``stagecell design SPEC`` (issue 5).
+
+A spec is ``config/designs/SPEC.yaml`` (or any path) with a ``kind`` that names
+one of :data:`KINDS`; the kind's module reads the rest of the spec through a
+strict :class:`~stage_cell.config.Section` and returns a :class:`DesignResult`:
+one JSON-able object, the lines of a readable table, and the PNG files written
+when a plots folder is given. The math lives in :mod:`stage_cell.core`; these
+modules only wire a spec to it.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from stage_cell.config import ConfigError, Section, load_yaml, resolve
+
+#: kind -> module (each has ``run(spec: Section, plots_dir: Path | None) -> DesignResult``)
+KINDS: dict[str, str] = {
+    "self_resonance_cancellation": "stage_cell.design.src",
+    "lssco": "stage_cell.design.lssco",
+    "peak_filter": "stage_cell.design.peak_filter",
+}
+
+
+@dataclass
+class DesignResult:
+    """What a design run produced: ``data`` for ``--json``, ``table`` lines for the terminal."""
+
+    spec: str
+    kind: str
+    data: dict
+    table: list[str]
+    plots: list[Path] = field(default_factory=list)
+
+
+def spec_path(name_or_path: str) -> Path:
+    """``config/designs/NAME.yaml`` or a path; ConfigError naming what was looked for."""
+    return resolve("designs", name_or_path)
+
+
+def run_design(name_or_path: str, plots_dir: Path | None = None) -> DesignResult:
+    """Load the spec, dispatch on its ``kind`` and run it."""
+    path = spec_path(name_or_path)
+    spec = load_yaml(path)
+    kind = spec.string("kind", choices=tuple(KINDS))
+    runner: Callable[[Section, Path | None], DesignResult] = importlib.import_module(KINDS[kind]).run
+    if plots_dir is not None:
+        Path(plots_dir).mkdir(parents=True, exist_ok=True)
+    result = runner(spec, plots_dir)
+    result.spec, result.kind = path.stem, kind
+    return result
+
+
+__all__ = ["KINDS", "ConfigError", "DesignResult", "run_design", "spec_path"]
