@@ -157,6 +157,23 @@ def wait_for_subscribers(node, publishers: Sequence[tuple], timeout_s: float) ->
         time.sleep(0.01)
 
 
+def wait_acked(node, publishers: Sequence, timeout_s: float = 10.0) -> None:  # noqa: ANN001
+    """Wait until every subscriber acknowledged what ``publishers`` sent (reliable topics).
+
+    A SIGINT/SIGTERM during the wait shuts the context down under rclpy's feet; that
+    is a stop, not a failure, so it surfaces as ``KeyboardInterrupt``.
+    """
+    from rclpy.duration import Duration
+
+    for publisher in publishers:
+        try:
+            publisher.wait_for_all_acked(Duration(seconds=timeout_s))
+        except Exception:
+            if not node.context.ok():
+                raise KeyboardInterrupt from None
+            raise
+
+
 def declare(node, name: str, default):  # noqa: ANN001, ANN201
     """Declare a parameter and return its value."""
     return node.declare_parameter(name, default).value

@@ -23,6 +23,7 @@ from stage_cell.nodes.common import (
     fail,
     make_block,
     reliable_qos,
+    wait_acked,
     wait_for_subscribers,
 )
 
@@ -33,7 +34,6 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901, PLR0915 - the nod
     import time
 
     import rclpy
-    from rclpy.duration import Duration
     from stage_interfaces.msg import SampleBlock
 
     from stage_cell.scenario import build_feedforward, build_servo, load_scenario
@@ -142,8 +142,7 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901, PLR0915 - the nod
                 log_first, log_rows = k, []
         if log_rows:
             pub_log.publish(make_block(log_first, n_y, [f"u_fb.{u_}" for u_ in inputs], log_rows, tick_s))
-        pub_log.wait_for_all_acked(Duration(seconds=10))
-        pub_input.wait_for_all_acked(Duration(seconds=10))
+        wait_acked(node, (pub_log, pub_input))
         print(f"DONE {NAME} ticks={k} late_measurements={late} loop_wall_s={time.perf_counter() - loop_start:.3f} "
               f"wait_s={wait_s:.3f}", flush=True)
         # Stay up until stopped: the launcher treats a required node that exits as a failure.

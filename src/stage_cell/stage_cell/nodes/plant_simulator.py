@@ -33,6 +33,7 @@ from stage_cell.nodes.common import (
     make_block,
     reliable_qos,
     stamp_of,
+    wait_acked,
     wait_for_subscribers,
 )
 
@@ -41,7 +42,6 @@ NAME = "plant_simulator"
 
 def main(argv: list[str] | None = None) -> int:  # noqa: C901, PLR0915 - the node's one loop
     import rclpy
-    from rclpy.duration import Duration
     from rosgraph_msgs.msg import Clock
     from stage_interfaces.msg import SampleBlock
 
@@ -151,8 +151,7 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901, PLR0915 - the nod
         loop_end = time.monotonic()
         flush(log_first, log_states, log_applied, log_commanded, log_measured)
         publish_clock(k)
-        for publisher in (pub_truth, pub_log, pub_measurement):
-            publisher.wait_for_all_acked(Duration(seconds=10))
+        wait_acked(node, (pub_truth, pub_log, pub_measurement))
         # loop_wall_s: from the first input (tick 0) to the last, i.e. steps - 1 lockstep round trips
         print(f"DONE {NAME} ticks={k} steps={k // n_y} late_inputs={late} startup_s={startup_s:.3f} "
               f"loop_wall_s={loop_end - wall_start:.3f} input_wait_s={wait_s:.3f}", flush=True)

@@ -12,7 +12,9 @@ the chunks hold position, so the cell can idle.
 Parameters: ``scenario_file``; ``programmed`` (start from the scenario's own
 trajectory, for profiles that are not moves); ``autostart`` (else wait for the
 ``~/start`` service); ``preview_chunks``; ``duration_ticks`` (-1: the scenario's,
-0: unlimited); ``reference_subscribers``; ``settle_window_s``; ``startup_timeout_s``.
+0: unlimited); ``reference_subscribers``; ``settle_window_s`` (evaluation window of an
+action move after its end); ``truth_window_s`` (how much true output is kept for the
+action's feedback); ``startup_timeout_s``.
 """
 
 from __future__ import annotations
@@ -66,8 +68,10 @@ class TrajectoryGenerator:
         self.channels = [f"{axis}.d{k}" for axis in self.axes for k in range(self.order + 1)]
         qos = reliable_qos()
         self.publisher = node.create_publisher(SampleBlock, TOPIC_REFERENCE, qos)
-        self.truth_ticks = np.zeros(0, dtype=np.int64)
-        self.truth_outputs: dict[str, np.ndarray] = {axis: np.zeros(0) for axis in self.axes}
+        # true outputs of the tracked axes, in the plant's blocks (for the action's feedback and result)
+        self.truth_blocks: list[tuple[np.ndarray, np.ndarray]] = []
+        self.truth_keep_ticks = round(declare(node, "truth_window_s", 120.0) / self.periods.T_u)
+        self.latest_truth_tick = -1
         self.last_truth_wall = time.monotonic()
         node.create_subscription(Clock, "/clock", self.on_clock, 10)
         node.create_subscription(SampleBlock, TOPIC_TRUTH, self.on_truth, qos)
@@ -141,22 +145,31 @@ class TrajectoryGenerator:
         names = list(msg.channel_names)
         data = block_array(msg, len(names))
         ticks = msg.tick + np.arange(msg.num_samples, dtype=np.int64)
+        columns = [names.index(f"y.{axis}") for axis in self.axes]
         with self.lock:
-            self.truth_ticks = np.concatenate([self.truth_ticks, ticks])
-            for axis in self.axes:
-                column = names.index(f"y.{axis}")
-                self.truth_outputs[axis] = np.concatenate([self.truth_outputs[axis], data[:, column]])
+            self.truth_blocks.append((ticks, data[:, columns]))
+            # keep a bounded window: an interactive cell may run for hours
+            while len(self.truth_blocks) > 1 and ticks[-1] - self.truth_blocks[0][0][-1] > self.truth_keep_ticks:
+                self.truth_blocks.pop(0)
+            self.latest_truth_tick = int(ticks[-1])
             self.last_truth_wall = time.monotonic()
 
     def errors_between(self, first: int, last: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Reference minus true output of every axis over ticks ``first .. last`` (what the window holds)."""
         with self.lock:
-            mask = (self.truth_ticks >= first) & (self.truth_ticks <= last)
-            ticks = self.truth_ticks[mask]
+            blocks = [(t, y) for t, y in self.truth_blocks if t[-1] >= first and t[0] <= last]
+            if blocks:
+                ticks = np.concatenate([t for t, _ in blocks])
+                outputs = np.vstack([y for _, y in blocks])
+                mask = (ticks >= first) & (ticks <= last)
+                ticks, outputs = ticks[mask], outputs[mask]
+            else:
+                ticks, outputs = np.zeros(0, dtype=np.int64), np.zeros((0, len(self.axes)))
             errors = {}
-            for axis in self.axes:
+            for j, axis in enumerate(self.axes):
                 sampler = self.scheduler._block.samplers[axis]
-                reference = np.array([sampler.block(int(t), 1)[0, 0] for t in ticks]) if ticks.size else np.zeros(0)
-                errors[axis] = reference - self.truth_outputs[axis][mask]
+                reference = sampler.block(int(ticks[0]), ticks.size)[:, 0] if ticks.size else np.zeros(0)
+                errors[axis] = reference - outputs[:, j]
         return ticks, errors
 
     # ---- action -------------------------------------------------------------------------------
@@ -187,7 +200,7 @@ class TrajectoryGenerator:
         feedback = self._action_type.Feedback()
         while True:
             with self.lock:
-                latest = int(self.truth_ticks[-1]) if self.truth_ticks.size else -1
+                latest = self.latest_truth_tick
                 stale = time.monotonic() - self.last_truth_wall > 5.0 and latest >= 0
             ticks, errors = self.errors_between(max(latest - 1, 0), latest)
             feedback.tick = latest
