@@ -301,6 +301,7 @@ class Cell:
                 stderr=subprocess.STDOUT,
                 env=self._node_env(node),
                 start_new_session=True,
+                preexec_fn=_die_with_parent,
             )
         if node.spec.cpus:
             try:
@@ -563,6 +564,21 @@ class Cell:
             return self._nodes[name]
         except KeyError:
             raise KeyError(f"no node {name!r} in this cell") from None
+
+
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM when the launcher dies, even by SIGKILL (Linux ``PR_SET_PDEATHSIG``).
+
+    The nodes live in sessions of their own, so nothing else would stop them if the
+    launcher vanished without its ``stop()``; a SIGTERM is a clean stop (the bag closes).
+    """
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, int(signal.SIGTERM))  # 1 = PR_SET_PDEATHSIG
+        except OSError:
+            pass
 
 
 def _sigterm_to_interrupt(signum: int, frame: FrameType | None) -> None:
