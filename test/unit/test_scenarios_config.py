@@ -46,8 +46,15 @@ def _assert_names(error: ConfigError, file: Path, key: str) -> None:
     assert error.file == str(file)
 
 
+ISSUE_3_SCENARIOS = {
+    "step_stage_singlerate_vsptc", "step_stage_multirate_vsptc", "step_stage_multirate_vsptc_fb",
+    "gantry_conventional", "gantry_multirate_vsptc", "xthy_conventional_1", "xthy_conventional_2",
+    "xthy_mimo_ptc_22", "xthy_mimo_ptc_31", "xthy_mimo_ptc_40",
+}
+
+
 def test_every_shipped_scenario_loads() -> None:
-    assert len(SHIPPED) == 10
+    assert ISSUE_3_SCENARIOS <= set(SHIPPED), sorted(ISSUE_3_SCENARIOS - set(SHIPPED))
     for name in SHIPPED:
         scenario = load_scenario(name)
         assert scenario.name == name

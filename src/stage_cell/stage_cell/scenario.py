@@ -10,6 +10,7 @@ makes the plant, trajectory, feedforward and servo blocks that both engines use.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -18,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from stage_cell.blocks.feedforward import FeedforwardBlock
-from stage_cell.blocks.plant import PlantBlock, StepDisturbance, TruthModel
+from stage_cell.blocks.plant import PeriodicDisturbance, PlantBlock, StepDisturbance, TruthModel
 from stage_cell.blocks.servo import FeedbackLoop, ServoBlock
 from stage_cell.blocks.trajectory import TrajectoryBlock
 from stage_cell.config import ConfigError, Section, load_yaml, resolve, ticks_of
@@ -27,13 +28,13 @@ from stage_cell.core import feedforward as ffm
 from stage_cell.core import trajectory as tj
 from stage_cell.core.discretize import zoh
 from stage_cell.core.lifting import LiftingError
-from stage_cell.core.models import MODEL_BUILDERS, PlantModel
+from stage_cell.core.models import MODEL_BUILDERS, PlantModel, siso_channel
 
 FEEDFORWARD_METHODS = (
     "none", "conventional", "singlerate_vsptc", "multirate_vsptc", "mimo_ptc",
     "independent_siso_ptc", "precompensated_ptc",
 )
-FEEDBACK_KINDS = ("none", "pppi", "pid", "observer_regulator")
+FEEDBACK_KINDS = ("none", "pppi", "pid", "observer_regulator", "pid_notch", "src_simo")
 TRAJECTORY_KINDS = ("point_to_point", "accel_cruise_decel", "scan", "sequence", "hold")
 
 
@@ -127,6 +128,7 @@ def load_plant(name_or_path: str) -> PlantConfig:
             None if truth.number("input_dead_time_s", 0.0, minimum=0.0) == 0.0 else truth.exact("input_dead_time_s")
         ),
         "disturbances": truth.raw("input_disturbances", []),
+        "periodic": truth.raw("periodic_input_disturbances", []),
         "quantization": truth.number_map("output_quantization", {}),
         "noise": truth.number_map("output_noise_std", {}),
         "noise_seed": truth.integer("noise_seed", 0),
@@ -205,6 +207,17 @@ def load_scenario(name_or_path: str) -> Scenario:
         if exc.key == "" and ("no plant named" in exc.reason or "file not found" in exc.reason):
             raise root.error("plant", f"{exc.file}: {exc.reason}") from None
         raise
+    channel = root.section("plant_channel", required=False)
+    if channel.data:
+        # One input of a MIMO plant as a SISO loop (the x-axis scan of 003 in the SISO engine).
+        names = plant.nominal.system
+        input_name = channel.string("input", choices=names.input_names)
+        output_name = channel.string("output", choices=names.output_names)
+        channel.done()
+        plant = dataclasses.replace(
+            plant, nominal=siso_channel(plant.nominal, input_name, output_name),
+            truth=siso_channel(plant.truth, input_name, output_name),
+        )
     periods_section = root.section("periods")
     tick = periods_section.exact("T_u_s")
     n_y = ticks_of(periods_section, "T_y_s", periods_section.exact("T_y_s", str(tick)), tick, "T_y")
@@ -275,6 +288,19 @@ def _truth_model(plant: PlantConfig, periods: Periods) -> TruthModel:
             raise section.error("time_s", f"{t} s is not a multiple of T_u = {periods.T_u} s")
         disturbances.append(StepDisturbance(tick, inputs.index(input_name), section.number("value")))
         section.done()
+    periodic = []
+    for i, item in enumerate(spec.get("periodic", [])):
+        # 003 Sec. 4.2: the repetitive scanning disturbance, amplitude_N sin(2 pi f t + phase), held over T_u.
+        section = Section(item, file, f"truth.periodic_input_disturbances[{i}]")
+        input_name = section.string("input", inputs[0], choices=inputs)
+        frequency = section.number("frequency_hz", positive=True)
+        if frequency * periods.T_u >= 0.5:
+            raise section.error("frequency_hz", f"{frequency} Hz is not below the Nyquist frequency of T_u")
+        periodic.append(PeriodicDisturbance(
+            inputs.index(input_name), section.number("amplitude_N"), 2 * math.pi * frequency * periods.T_u,
+            math.radians(section.number("phase_deg", 0.0)),
+        ))
+        section.done()
     outputs = plant.truth.system.output_names
     for key in (*spec["quantization"], *spec["noise"]):
         if key not in outputs:
@@ -282,7 +308,7 @@ def _truth_model(plant: PlantConfig, periods: Periods) -> TruthModel:
     return TruthModel(
         system=plant.truth.system, input_delay_ticks=delay, disturbances=tuple(disturbances),
         quantization=tuple(spec["quantization"].items()), noise_std=tuple(spec["noise"].items()),
-        noise_seed=spec["noise_seed"],
+        noise_seed=spec["noise_seed"], periodic=tuple(periodic),
     )
 
 
@@ -409,6 +435,8 @@ def _feedback_spec(section: Section, plant: PlantConfig, periods: Periods) -> di
     elif kind == "observer_regulator":
         spec["observer_pole_hz"] = section.number("observer_pole_hz", positive=True)
         spec["regulator_pole_hz"] = section.number("regulator_pole_hz", positive=True)
+    elif kind in ("pid_notch", "src_simo"):
+        spec.update(_src_feedback_spec(section, kind, outputs))
     dob = section.section("disturbance_observer", required=False)
     if dob.data:
         if periods.n_y != 1:
@@ -418,6 +446,18 @@ def _feedback_spec(section: Section, plant: PlantConfig, periods: Periods) -> di
             "pole_hz": dob.number("pole_hz", positive=True),
         }
         dob.done()
+    series = section.section("series_filter", required=False)
+    if series.data:
+        # A peak filter in series with the controller output (003 eq. (1), Fig. 4: C F).
+        series.string("kind", choices=("peak",))
+        spec["series_filter"] = {
+            "kind": "peak", "frequency_hz": series.number("frequency_hz", positive=True),
+            "rho": series.number("rho", minimum=0.0), "eta": series.number("eta", minimum=0.0),
+        }
+        series.done()
+    velocity_observer = section.section("velocity_observer", required=False)
+    if velocity_observer.data:
+        spec["velocity_observer"] = _velocity_observer_spec(velocity_observer, plant, periods)
     section.done()
     return spec
 
@@ -450,6 +490,9 @@ def build_feedforward(scenario: Scenario) -> FeedforwardBlock:
         tracked = _path(nominal, axis, system.input_names[0])
         vel = velocity.get(axis)
         extras = [_path(nominal, vel, system.input_names[0])] if vel else []
+        # nominal signals a feedback kind asks for (src_simo: the carriage X_1, 000 Sec. 8.4.2)
+        extras += [_path(nominal, name, system.input_names[0])
+                   for name in scenario.feedback.get("nominal_outputs", ()) if name not in (axis, vel)]
         if method in ("none", "conventional"):
             if method == "none":
                 h2, h1 = 0.0, 0.0
@@ -517,9 +560,18 @@ def build_servo(scenario: Scenario) -> ServoBlock:
         elif kind == "pid":
             gains = fb.pid_pole_placement(spec["mass_kg"], spec["viscosity"], spec["bandwidth_hz"])
             controller = fb.pid_controller(*gains, T_y)
+        elif kind in ("pid_notch", "src_simo"):
+            controller, extra_measured, extra_nominal = _src_controller(spec, scenario, ff.nominal_names, T_y)
+            measured += extra_measured
+            nominal += extra_nominal
         else:
             plant_d = zoh(system, T_y)
             controller = fb.observer_regulator(plant_d, out, spec["observer_pole_hz"], spec["regulator_pole_hz"])
+        if "series_filter" in spec:
+            from stage_cell.core.peak_filter import peak_filter_discrete, series
+
+            sf = spec["series_filter"]
+            controller = series(controller, peak_filter_discrete(sf["frequency_hz"], sf["rho"], sf["eta"], T_y))
         loops.append(FeedbackLoop(controller, tuple(measured), tuple(nominal), 0))
     observer = None
     observer_index = 0
@@ -527,7 +579,8 @@ def build_servo(scenario: Scenario) -> ServoBlock:
         dob = spec["disturbance_observer"]
         observer = fb.disturbance_observer(zoh(system, T_y), dob["measured_output"], dob["pole_hz"])
         observer_index = outputs.index(dob["measured_output"])
-    return ServoBlock(system.n_inputs, scenario.periods.n_y, loops, observer, observer_index, 0)
+    estimate = _velocity_estimate(spec["velocity_observer"], scenario) if "velocity_observer" in spec else None
+    return ServoBlock(system.n_inputs, scenario.periods.n_y, loops, observer, observer_index, 0, estimate)
 
 
 def build_blocks(scenario: Scenario) -> tuple[PlantBlock, TrajectoryBlock, FeedforwardBlock, ServoBlock]:
@@ -548,3 +601,106 @@ def scenario_names() -> list[str]:
 
 def scenario_path(name: str) -> Path:
     return resolve("scenarios", name)
+
+
+# --------------------------------------------------------------------------------------------
+# velocity observers in the loop (000 Ch. 7: LSSCO)
+
+
+def _velocity_observer_spec(section: Section, plant: PlantConfig, periods: Periods) -> dict:
+    """``feedback.velocity_observer``: ``{kind, measured_output, N, poles_hz, compensate_disturbance}``."""
+    from stage_cell.core.observers import OBSERVER_KINDS
+
+    if periods.n_y != 1:
+        raise ConfigError(section.file, section.path, "the velocity observer runs at T_u and needs T_y = T_u")
+    outputs = plant.nominal.system.output_names
+    kind = section.string("kind", choices=OBSERVER_KINDS)
+    measured = section.string("measured_output", plant.nominal.tracked_outputs[0], choices=outputs)
+    velocity = plant.velocity_outputs.get(measured)
+    if velocity is None:
+        raise section.error("measured_output", f"the plant file names no velocity output for {measured!r}")
+    spec = {
+        "kind": kind, "measured_output": measured, "velocity_output": velocity,
+        "N": section.integer("N", 4 if kind == "lssco" else 1, minimum=2 if kind == "lssco" else 1),
+        "poles_hz": section.numbers("poles_hz"),
+        "compensate_disturbance": section.boolean("compensate_disturbance", False),
+    }
+    section.done()
+    return spec
+
+
+def _velocity_estimate(spec: dict, scenario: Scenario):  # noqa: ANN202 - blocks.servo.VelocityEstimate
+    """The observer of ``spec`` on the nominal model plus a step disturbance (000 eq. (7.9), (7.21)).
+
+    It knows the truth model's input dead time; the plant block has no output dead time.
+    """
+    from stage_cell.blocks.servo import VelocityEstimate
+    from stage_cell.core import observers as obs
+
+    system = scenario.plant.nominal.system
+    outputs = system.output_names
+    c = system.C[outputs.index(spec["measured_output"])]
+    c_v = system.C[outputs.index(spec["velocity_output"])]
+    units = np.flatnonzero(c_v)
+    if system.n_inputs != 1 or units.size != 1 or c_v[units[0]] != 1.0:
+        raise ValueError(f"the velocity observer needs a SISO plant whose {spec['velocity_output']} is a state")
+    model = obs.augmented_plant(
+        system.A, system.B[:, 0], c, [[0.0]], [1.0], scenario.periods.T_u, (*system.state_names, "d")
+    )
+    estimator = obs.observer_estimator(
+        model, spec["kind"], spec["poles_hz"], spec["N"], 0, scenario.truth_model.input_delay_ticks
+    )
+    return VelocityEstimate(
+        estimator, outputs.index(spec["measured_output"]), outputs.index(spec["velocity_output"]),
+        int(units[0]), 0, spec["compensate_disturbance"],
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# self resonance cancellation feedback (000 Ch. 8)
+
+
+def _src_feedback_spec(section: Section, kind: str, outputs: tuple[str, ...]) -> dict:
+    """``pid_notch``: PID by pole placement x notch (000 Sec. 8.4.1, eq. (8.3)-(8.6));
+    ``src_simo``: the two PID-type controllers on table and carriage (000 Sec. 8.4.2, eq. (8.19)-(8.24))."""
+    spec: dict = {"bandwidth_hz": section.number("bandwidth_hz", positive=True)}
+    if kind == "pid_notch":
+        spec["mass_kg"] = section.number("mass_kg", positive=True)
+        spec["viscosity"] = section.number("viscosity", 0.0, minimum=0.0)
+        notch = section.section("notch")
+        spec["notch"] = {
+            "frequency_hz": notch.number("frequency_hz", positive=True) if notch.has("frequency_hz") else None,
+            "zeta": notch.number("zeta", positive=True),
+            "depth": notch.number("depth", minimum=0.0),
+        }
+        notch.done()
+    else:
+        spec["auxiliary_output"] = section.string("auxiliary_output", choices=outputs)
+        hpf = section.raw("hpf_hz", None)
+        spec["hpf_hz"] = None if hpf is None else section.number("hpf_hz", positive=True)
+        spec["nominal_outputs"] = (spec["auxiliary_output"],)
+    return spec
+
+
+def _src_controller(
+    spec: dict, scenario: Scenario, nominal_names: tuple[str, ...], period_s: float
+) -> tuple[object, list[int], list[int]]:
+    """The discrete SRC controller and the extra (measured, nominal) indices of its inputs."""
+    from stage_cell.core import src
+
+    plant = scenario.plant
+    if spec["kind"] == "pid_notch":
+        notch = spec["notch"]
+        frequency = notch["frequency_hz"] or src.primary_resonance_hz(plant.nominal.system)
+        design = src.siso_design(
+            spec["mass_kg"], spec["viscosity"], spec["bandwidth_hz"], frequency, notch["zeta"], notch["depth"]
+        )
+        return design.discrete(period_s), [], []
+    if plant.model != "two_inertia_stage":
+        raise ValueError(f"src_simo needs the two_inertia_stage model (000 eq. (8.22)); {plant.name} is {plant.model}")
+    design = src.nano_stage_simo_design(plant.nominal_parameters, spec["bandwidth_hz"], spec["hpf_hz"])
+    aux = spec["auxiliary_output"]
+    # The carriage follows its own nominal signal when the feedforward provides it (VSPTC);
+    # otherwise (feedback only) the reference of the table, which it equals at rest.
+    nominal_aux = nominal_names.index(aux) if aux in nominal_names else nominal_names.index(spec["output"])
+    return design.discrete(period_s), [plant.nominal.system.output_names.index(aux)], [nominal_aux]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -22,13 +23,29 @@ class StepDisturbance:
 
 
 @dataclass(frozen=True)
+class PeriodicDisturbance:
+    """A sinusoidal input disturbance ``amplitude sin(omega t + phase)``, held over each T_u.
+
+    The repetitive scanning disturbance of 003 Sec. 4.2 (Fig. 9, 17: 6.54 Hz). The value at the
+    start of tick ``k`` (``t = k T_u``) is applied over that tick, so the ZOH plant stays exact for it.
+    ``radians_per_tick = omega T_u``.
+    """
+
+    input_index: int
+    amplitude: float
+    radians_per_tick: float
+    phase_rad: float = 0.0
+
+
+@dataclass(frozen=True)
 class TruthModel:
     """What the simulator integrates and how it measures.
 
     ``system`` is continuous; it is held-input exact over T_u (ZOH of the
     augmented matrix exponential). ``input_delay_ticks`` models the dead time
     (000 Table 8.1: 0.6 ms), ``quantization`` the encoder resolution per output,
-    ``noise_std`` white measurement noise per output (seeded).
+    ``noise_std`` white measurement noise per output (seeded), ``periodic`` sinusoidal input
+    disturbances (:class:`PeriodicDisturbance`).
     """
 
     system: StateSpace
@@ -38,6 +55,7 @@ class TruthModel:
     noise_std: tuple[tuple[str, float], ...] = ()
     noise_seed: int = 0
     initial_state: tuple[float, ...] = ()
+    periodic: tuple[PeriodicDisturbance, ...] = ()
 
 
 class PlantBlock:
@@ -65,7 +83,7 @@ class PlantBlock:
         self.state_names = discrete.state_names
         self._quantization = tuple((discrete.output_index(name), float(step)) for name, step in truth.quantization)
         self._noise = tuple((discrete.output_index(name), float(std)) for name, std in truth.noise_std if std)
-        self._modifies_input = bool(truth.input_delay_ticks or truth.disturbances)
+        self._modifies_input = bool(truth.input_delay_ticks or truth.disturbances or truth.periodic)
         self.reset()
 
     @property
@@ -112,6 +130,14 @@ class PlantBlock:
             for dist in self.truth.disturbances:
                 for j in range(max(dist.tick - self.tick, 0), len(inputs)):
                     inputs[j][dist.input_index] += dist.value
+            inputs = [tuple(u) for u in inputs]
+        if self.truth.periodic:
+            inputs = [list(u) for u in inputs]
+            sin, tick = math.sin, self.tick
+            for dist in self.truth.periodic:
+                a, w, phase, i = dist.amplitude, dist.radians_per_tick, dist.phase_rad, dist.input_index
+                for j, row in enumerate(inputs):
+                    row[i] += a * sin(w * (tick + j) + phase)
             inputs = [tuple(u) for u in inputs]
         return inputs
 

@@ -1,7 +1,9 @@
 """Servo (feedback) block: feedback at T_y on y_o - y, plus the feedforward, to the plant.
 
 000 Fig. 2.1 / 2.12: ``u = u_o + C_2[z] (y_o - y)``; with a disturbance observer
-(000 eq. (2.18)-(2.20), Fig. 2.13) the estimate ``d_hat`` is subtracted.
+(000 eq. (2.18)-(2.20), Fig. 2.13) the estimate ``d_hat`` is subtracted. With a
+:class:`VelocityEstimate` (000 Ch. 7: the LSSCO) the loops see the estimated velocity
+instead of the measured one, and its ``d_hat`` can be compensated.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import numpy as np
 
 from stage_cell.core.feedback import DisturbanceObserver
 from stage_cell.core.lti import StateSpace
+from stage_cell.core.observers import StateEstimator
 from stage_cell.core.straightline import compile_linear_function
 
 
@@ -31,6 +34,24 @@ class FeedbackLoop:
     input_index: int
 
 
+@dataclass(frozen=True)
+class VelocityEstimate:
+    """An observer (000 Ch. 7, :class:`~stage_cell.core.observers.StateEstimator`) in the loop.
+
+    Each tick its estimate from ``measured[measured_index]`` (the encoder) replaces
+    ``measured[velocity_index]`` for the loops; ``velocity_state`` is the velocity's index in the
+    estimate ``[x_p; d]``. With ``compensate_disturbance`` the estimate ``d_hat`` (eq. (7.6): the
+    plant sees ``u - d``) is added to input ``input_index``. Needs ``T_y = T_u``.
+    """
+
+    estimator: StateEstimator
+    measured_index: int
+    velocity_index: int
+    velocity_state: int
+    input_index: int = 0
+    compensate_disturbance: bool = False
+
+
 class ServoBlock:
     """Computes the input block for ticks ``k .. k + n_y - 1`` from the measurement at ``k``."""
 
@@ -42,6 +63,7 @@ class ServoBlock:
         observer: DisturbanceObserver | None = None,
         observer_measured_index: int = 0,
         observer_input_index: int = 0,
+        velocity_estimate: VelocityEstimate | None = None,
     ) -> None:
         self.n_inputs = n_inputs
         self.period_ticks = period_ticks
@@ -49,6 +71,7 @@ class ServoBlock:
         self.observer = observer
         self._observer_measured = observer_measured_index
         self._observer_input = observer_input_index
+        self.velocity_estimate = velocity_estimate
         self.reset()
 
     def reset(self) -> None:
@@ -69,6 +92,9 @@ class ServoBlock:
             self.observer.reset()
         self.last_feedback = [0.0] * self.n_inputs
         self.last_disturbance_estimate = 0.0
+        if self.velocity_estimate is not None:
+            self.velocity_estimate.estimator.reset()
+        self.last_state_estimate: tuple[float, ...] = ()
 
     def step(
         self, measurement: Sequence[float], ff_inputs: Sequence[Sequence[float]], ff_nominal: Sequence[float]
@@ -79,12 +105,18 @@ class ServoBlock:
         for each tick of the block; ``ff_nominal``: the nominal signals at the first
         tick (``y_o``, ``omega_o``, ...). The feedback is held over the block.
         """
+        link = self.velocity_estimate
+        if link is not None:
+            x_hat = link.estimator.estimate(measurement[link.measured_index])
+            measurement = list(measurement)
+            measurement[link.velocity_index] = x_hat[link.velocity_state]
+            self.last_state_estimate = x_hat
         feedback = [0.0] * self.n_inputs
         for loop in self._fused:
             out = loop[0](loop[1], ff_nominal, measurement)
             feedback[loop[2]] += out[0]
             loop[1] = out[1:]
-        if self.observer is None:
+        if self.observer is None and link is None:
             self.last_feedback = feedback
             if self.n_inputs == 1:
                 f = feedback[0]
@@ -97,5 +129,9 @@ class ServoBlock:
                 row[self._observer_input] -= d_hat
             self.observer.step(rows[0], measurement[self._observer_measured])
             self.last_disturbance_estimate = d_hat
+        if link is not None:
+            if link.compensate_disturbance:
+                rows[0][link.input_index] += x_hat[-1]
+            link.estimator.commit(rows[0][link.input_index])
         self.last_feedback = feedback
         return [tuple(row) for row in rows]

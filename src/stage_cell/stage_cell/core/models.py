@@ -10,6 +10,10 @@ seeds print, so that tests can check one against the other.
   model of 000 Fig. 2.6, eq. (2.7)-(2.8), which is also the Nano-stage in the
   two-inertia mode of 000 Sec. 8.3.2, eq. (8.1)-(8.2) (same figure, Fig. 8.2).
 - :func:`xthy_stage`: translation x / pitching theta_y fine stage, 002 eq. (17)-(19).
+- :func:`single_mass_stage`: mass with viscosity, the Table 7.1 stage of 000 Ch. 7, eq. (7.20).
+- :func:`scan_stage_6dof`: 6-DOF large-scale scan stage of 003 Sec. 2.1/2.3 (Fig. 2, 4), rigid body
+  per axis, weak geometric coupling and collocated flexible modes; :func:`siso_channel` restricts
+  a model to one input (the x-axis loop simulated by the offline engine).
 """
 
 from __future__ import annotations
@@ -250,8 +254,148 @@ def _second_order_to_state_space(
     return A, B
 
 
+SCAN_STAGE_AXES = ("x", "y", "theta_z", "z", "theta_x", "theta_y")
+SCAN_STAGE_INPUTS = ("f_x", "f_y", "tau_z", "f_z", "tau_x", "tau_y")
+_SCAN_STAGE_MODES = 3
+
+
+def scan_stage_6dof(
+    m_x_kg: float, m_y_kg: float, J_z_kg_m2: float, m_z_kg: float, J_x_kg_m2: float, J_y_kg_m2: float,
+    c_x_N_s_per_m: float, c_y_N_s_per_m: float, c_theta_z_N_m_s_per_rad: float, c_z_N_s_per_m: float,
+    c_theta_x_N_m_s_per_rad: float, c_theta_y_N_m_s_per_rad: float,
+    k_z_N_per_m: float, k_theta_x_N_m_per_rad: float, k_theta_y_N_m_per_rad: float,
+    h_fx_m: float, a_fx_m: float, h_fy_m: float, a_fy_m: float, d_fz_m: float,
+    l_x_m: float, l_y_m: float, b_z_m: float,
+    mode1_hz: float, mode1_zeta: float, mode1_mass: float,
+    mode1_x: float, mode1_y: float, mode1_theta_z: float, mode1_z: float, mode1_theta_x: float, mode1_theta_y: float,
+    mode2_hz: float, mode2_zeta: float, mode2_mass: float,
+    mode2_x: float, mode2_y: float, mode2_theta_z: float, mode2_z: float, mode2_theta_x: float, mode2_theta_y: float,
+    mode3_hz: float, mode3_zeta: float, mode3_mass: float,
+    mode3_x: float, mode3_y: float, mode3_theta_z: float, mode3_z: float, mode3_theta_x: float, mode3_theta_y: float,
+) -> PlantModel:
+    """6-DOF scan stage (003 Sec. 2.1, 2.3): inputs ``(f_x, f_y, tau_z, f_z, tau_x, tau_y)``, outputs
+    ``(x, y, theta_z, z, theta_x, theta_y)``.
+
+    003 prints no model (the design uses measured data only, Fig. 2); this one has the stated
+    features. Each axis ``l`` is a second-order rigid body ``1/(m_l s^2 + c_l s + k_l)`` (003 Sec. 2.3:
+    "the diagonal term ... less than about 10 Hz is modeled as a second-order rigid body system";
+    ``k`` only for the gravity-cancelled ``z, theta_x, theta_y``). The thrust distribution and the
+    sensors are decoupled up to small offsets (003 Sec. 2.3), giving weak rigid coupling:
+
+    * generalized forces ``Q = T_in u``: ``tau_y += h_fx f_x`` (x-thrust line ``h_fx`` above the centre
+      of gravity), ``tau_z -= a_fx f_x`` (lateral offset), ``tau_x -= h_fy f_y``, ``tau_z += a_fy f_y``,
+      ``tau_y -= d_fz f_z``;
+    * measured outputs ``y = T_out q``: ``x += l_x theta_y`` (Abbe offset), ``y -= l_y theta_x``,
+      ``z -= b_z theta_y``.
+
+    There are three collocated flexible modes ``r = 1..3`` with parameters
+    ``mode{r}_hz``, ``mode{r}_zeta``, ``mode{r}_mass`` (effective modal mass in the axis whose shape
+    entry is 1) and the shape ``mode{r}_{axis}`` for every axis: ``eta_r'' + 2 zeta w eta_r' + w^2 eta_r
+    = phi_r^T u / mass``, ``y += phi_r eta_r`` (a positive-residue, collocated mode: an
+    antiresonance-resonance pair on the diagonal, coupling on the off-diagonal terms).
+
+    States: ``[q, q']`` of the rigid body (12) then ``[eta_r, eta_r']`` per mode (18). The rigid-body
+    diagonal paths ``1/(m s^2 + c s + k)`` are kept as ``transfer_functions`` and ``diagonal_models``
+    (the design models of the fixed diagonal controller, 003 Sec. 2.3); the full coupled response is
+    ``system``.
+    """
+    given = locals()
+    modes = {
+        f"mode{r}_{key}": given[f"mode{r}_{key}"]
+        for r in range(1, _SCAN_STAGE_MODES + 1) for key in ("hz", "zeta", "mass", *SCAN_STAGE_AXES)
+    }
+    mass = np.array([m_x_kg, m_y_kg, J_z_kg_m2, m_z_kg, J_x_kg_m2, J_y_kg_m2])
+    damping = np.array([c_x_N_s_per_m, c_y_N_s_per_m, c_theta_z_N_m_s_per_rad, c_z_N_s_per_m,
+                        c_theta_x_N_m_s_per_rad, c_theta_y_N_m_s_per_rad])
+    stiffness = np.array([0.0, 0.0, 0.0, k_z_N_per_m, k_theta_x_N_m_per_rad, k_theta_y_N_m_per_rad])
+    if np.any(mass <= 0) or np.any(damping < 0) or np.any(stiffness < 0):
+        raise ValueError("scan_stage_6dof: masses must be positive, damping and stiffness non-negative")
+    ix = {name: i for i, name in enumerate(SCAN_STAGE_AXES)}
+    t_in = np.eye(6)
+    t_in[ix["theta_y"], 0] += h_fx_m
+    t_in[ix["theta_z"], 0] -= a_fx_m
+    t_in[ix["theta_x"], 1] -= h_fy_m
+    t_in[ix["theta_z"], 1] += a_fy_m
+    t_in[ix["theta_y"], 3] -= d_fz_m
+    t_out = np.eye(6)
+    t_out[0, ix["theta_y"]] += l_x_m
+    t_out[1, ix["theta_x"]] -= l_y_m
+    t_out[3, ix["theta_y"]] -= b_z_m
+    A_r, B_r = _second_order_to_state_space(np.diag(mass), np.diag(damping), np.diag(stiffness), t_in)
+    blocks_A, blocks_B, blocks_C = [A_r], [B_r], [np.hstack([t_out, np.zeros((6, 6))])]
+    state_names = [*SCAN_STAGE_AXES, *(f"{a}_dot" for a in SCAN_STAGE_AXES)]
+    for r in range(1, _SCAN_STAGE_MODES + 1):
+        w = 2 * math.pi * modes[f"mode{r}_hz"]
+        zeta, m_r = modes[f"mode{r}_zeta"], modes[f"mode{r}_mass"]
+        if not (w > 0 and zeta > 0 and m_r > 0):
+            raise ValueError(f"scan_stage_6dof: mode {r} needs positive frequency, damping and mass")
+        phi = np.array([modes[f"mode{r}_{a}"] for a in SCAN_STAGE_AXES])
+        blocks_A.append(np.array([[0.0, 1.0], [-w * w, -2 * zeta * w]]))
+        blocks_B.append(np.vstack([np.zeros((1, 6)), phi[None, :] / m_r]))
+        blocks_C.append(np.hstack([phi[:, None], np.zeros((6, 1))]))
+        state_names += [f"mode{r}", f"mode{r}_dot"]
+    n = sum(a.shape[0] for a in blocks_A)
+    A = np.zeros((n, n))
+    i = 0
+    for block in blocks_A:
+        A[i:i + block.shape[0], i:i + block.shape[0]] = block
+        i += block.shape[0]
+    system = StateSpace(
+        A, np.vstack(blocks_B), np.hstack(blocks_C), np.zeros((6, 6)),
+        input_names=SCAN_STAGE_INPUTS, output_names=SCAN_STAGE_AXES, state_names=tuple(state_names),
+    )
+    rigid = {
+        (a, u): (np.array([1.0]), np.array([mass[i], damping[i], stiffness[i]]))
+        for i, (a, u) in enumerate(zip(SCAN_STAGE_AXES, SCAN_STAGE_INPUTS, strict=True))
+    }
+    return PlantModel(system, dict(rigid), SCAN_STAGE_AXES, dict(rigid))
+
+
+def siso_channel(model: PlantModel, input_name: str, output_name: str) -> PlantModel:
+    """``model`` driven by one input only (all outputs kept), tracking ``output_name``.
+
+    The other inputs are held at zero, so this is exact for a loop closed on one axis alone
+    (the x-axis scan of 003 simulated by the SISO offline engine; the other axes' loops are open).
+    """
+    system = model.system
+    if input_name not in system.input_names:
+        raise ValueError(f"no input {input_name!r}; inputs are {list(system.input_names)}")
+    if output_name not in system.output_names:
+        raise ValueError(f"no output {output_name!r}; outputs are {list(system.output_names)}")
+    j = system.input_names.index(input_name)
+    restricted = StateSpace(
+        system.A, system.B[:, [j]], system.C, system.D[:, [j]], system.dt,
+        (input_name,), system.output_names, system.state_names,
+    )
+    keep = {key: value for key, value in model.transfer_functions.items() if key[1] == input_name}
+    diagonal = {key: value for key, value in model.diagonal_models.items() if key[1] == input_name}
+    return PlantModel(restricted, keep, (output_name,), diagonal)
+
+
+def single_mass_stage(M_kg: float, B_N_s_per_m: float) -> PlantModel:
+    """Single mass with viscosity, the Table 7.1 stage of 000 Ch. 7, eq. (7.20).
+
+    ``M x'' + B x' = f``: states ``[X, V]`` (the order of eq. (7.20)), input force ``f_N`` [N],
+    outputs ``X`` [m] and ``V`` [m/s]; ``X/f = 1/(M s^2 + B s)``, ``V/f = s/(M s^2 + B s)``.
+    """
+    if not (M_kg > 0 and B_N_s_per_m >= 0):
+        raise ValueError(f"need M > 0 and B >= 0, got M = {M_kg!r}, B = {B_N_s_per_m!r}")
+    M, B = M_kg, B_N_s_per_m
+    system = StateSpace(
+        [[0.0, 1.0], [0.0, -B / M]], [[0.0], [1.0 / M]], np.eye(2), np.zeros((2, 1)),
+        input_names=("f_N",), output_names=("X", "V"), state_names=("X", "V"),
+    )
+    tfs = {
+        ("X", "f_N"): (np.array([1.0]), np.array([M, B, 0.0])),
+        ("V", "f_N"): (np.array([1.0, 0.0]), np.array([M, B, 0.0])),
+    }
+    return PlantModel(system, tfs, ("X",))
+
+
 MODEL_BUILDERS: dict[str, Callable[..., PlantModel]] = {
     "step_stage": step_stage,
     "two_inertia_stage": two_inertia_stage,
     "xthy_stage": xthy_stage,
+    "scan_stage_6dof": scan_stage_6dof,
+    "single_mass_stage": single_mass_stage,
 }

@@ -1,0 +1,95 @@
+"""``stagecell design lssco_nano_stage --json``: 000 Table 7.2 and the Fig. 7.9 noise case."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+STAGECELL = ROOT / ".venv" / "bin" / "stagecell"
+OBSERVERS = ("singlerate_minimum_order", "singlerate_full_order", "lssco")
+
+
+@pytest.fixture(scope="module")
+def result() -> dict:
+    done = subprocess.run(
+        [str(STAGECELL), "design", "lssco_nano_stage", "--json"], capture_output=True, text=True, timeout=120,
+        cwd=ROOT,
+    )
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)
+
+
+@pytest.fixture(scope="module")
+def spec() -> dict:
+    return yaml.safe_load((ROOT / "config" / "designs" / "lssco_nano_stage.yaml").read_text())
+
+
+def test_plant_is_table_7_1(result):
+    plant = result["plant"]
+    assert result["kind"] == "lssco" and result["spec"] == "lssco_nano_stage"
+    assert (plant["M_kg"], plant["B_N_s_per_m"], plant["T_u_s"], plant["N"]) == (14.3, 22.8, 0.0005, 4)
+    assert plant["input_dead_time_samples"] == 1 and plant["output_dead_time_samples"] == 1
+    assert plant["resolution_m"] == 1e-7
+
+
+def test_table_7_2_has_the_text_values_next_to_ours_and_lssco_is_smallest(result, spec):
+    rows = result["table_7_2"]
+    assert set(rows) == set(OBSERVERS)
+    for name in OBSERVERS:
+        text = spec["text_table_7_2"][name]
+        assert rows[name]["text_velocity_3sigma_m_s"] == text["velocity_m_s"]
+        assert rows[name]["text_disturbance_3sigma_N"] == text["disturbance_N"]
+    for key in ("velocity_3sigma_m_s", "disturbance_3sigma_N"):
+        values = [rows[name][key] for name in OBSERVERS]
+        # 000 Table 7.2: min-order > full-order > LSSCO
+        assert values[0] > values[1] > values[2] > 0, (key, values)
+    assert result["smallest"] == {"velocity": "lssco", "disturbance": "lssco"}
+    # the poles were chosen on the minimum-order row and the full-order velocity; the full-order
+    # disturbance is a prediction and comes out within 5 % of the text's 12.6 mN
+    full = rows["singlerate_full_order"]
+    assert abs(full["disturbance_3sigma_N"] / full["text_disturbance_3sigma_N"] - 1) < 0.05
+    minimum = rows["singlerate_minimum_order"]
+    assert abs(minimum["velocity_3sigma_m_s"] / minimum["text_velocity_3sigma_m_s"] - 1) < 0.05
+    assert abs(minimum["disturbance_3sigma_N"] / minimum["text_disturbance_3sigma_N"] - 1) < 0.05
+
+
+def test_observers_share_the_low_frequency_sensitivity(result):
+    design = result["observers"]
+    taus = [design[name]["low_frequency_sensitivity_s"] for name in OBSERVERS]
+    assert max(taus) - min(taus) < 1e-6 * taus[0]
+    assert design["lssco"]["N"] == 4 and design["lssco"]["kind"] == "minimum_order"
+    full = design["singlerate_full_order"]
+    assert full["kind"] == "full_order" and len(full["poles_hz"]) == 3
+
+
+def test_moving_difference_delay_and_noise(result):
+    md = result["moving_difference"]
+    # eq. (7.2), (7.5): N/2 samples, plus one input and one output dead time
+    assert md["moving_difference_N1"]["delay_samples"] == 2.5 and md["moving_difference_N4"]["delay_samples"] == 4.0
+    assert md["moving_difference_N4"]["velocity_3sigma_m_s"] < md["moving_difference_N1"]["velocity_3sigma_m_s"] / 2
+
+
+def test_noise_case_of_fig_7_9_leaves_only_the_lssco_unaffected(result):
+    noise = result["noise_case"]
+    assert noise["amplitude_m"] == 1e-7 and noise["frequency_hz"] == 500.0
+    methods = noise["methods"]
+    clean = result["table_7_2"]
+    lssco = methods["lssco"]
+    for name in ("singlerate_minimum_order", "singlerate_full_order"):
+        other = methods[name]
+        # the others' estimates move by more than their quantization error...
+        assert other["max_velocity_change_m_s"] > clean[name]["velocity_3sigma_m_s"]
+        assert other["max_disturbance_change_N"] > clean[name]["disturbance_3sigma_N"]
+        assert other["velocity_3sigma_m_s"] > 2 * clean[name]["velocity_3sigma_m_s"]
+        # ...the LSSCO's by a vanishing fraction of that
+        assert lssco["max_velocity_change_m_s"] < 1e-5 * other["max_velocity_change_m_s"]
+        assert lssco["max_disturbance_change_N"] < 1e-3 * other["max_disturbance_change_N"]
+    assert abs(lssco["velocity_3sigma_m_s"] / clean["lssco"]["velocity_3sigma_m_s"] - 1) < 1e-3
+    response = noise["response_at_noise_frequency"]
+    assert response["lssco"]["velocity_per_position_1_s"] < 1e-9 * response["singlerate_minimum_order"][
+        "velocity_per_position_1_s"]
