@@ -102,8 +102,13 @@ class MoveScheduler:
             start = max(self.earliest_start_tick, self.end_of_motion_tick)
         ticks = round(request.duration_s / self.T_u)
         move = tj.Move(dict(zip(request.axes, request.targets, strict=True)), request.duration_s, request.order)
+        t_start = start * self.T_u
+        if start >= self.end_of_motion_tick:
+            # The previous move ends at prev_start * T_u + duration_s, which may round one ulp
+            # above its end tick * T_u: a move queued right behind it must not be rejected for that.
+            t_start = max(t_start, *(trajectory.t_end_of_motion for trajectory in self.trajectories.values()))
         try:
-            updated = tj.append_move(self.trajectories, move, start * self.T_u, f"move {request.move_id!r}")
+            updated = tj.append_move(self.trajectories, move, t_start, f"move {request.move_id!r}")
         except ValueError as exc:
             return MoveDecision(False, str(exc))
         limit_reason = self._check_limits(updated, start, start + ticks)

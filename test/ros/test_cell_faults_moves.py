@@ -1,0 +1,449 @@
+"""The ROS cell through real processes: a node that dies, a publisher that stalls, moves sent by hand.
+
+Every test starts ``stagecell launch`` (five node processes, each in a session of its
+own) on the ``ros_env`` domain, talks to it only through the CLI and the run folder,
+and kills whatever is left (launcher and node process groups) in a ``finally`` block.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import signal
+import subprocess
+import time
+from contextlib import suppress
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from stage_cell.bag import TOPIC_REFERENCE, TOPIC_TRUTH, read_run_metadata, read_series
+from stage_cell.scenario import load_scenario
+
+SCENARIO = "gantry_multirate_vsptc"
+AXIS = "X2"
+TICKS_PER_S = 3000  # T_u = 1/3000 s in this scenario
+SCAN_S = 1.8  # simulated length of the scenario's scan
+NODES = ("bag_recorder", "plant_simulator", "trajectory_generator", "ptc_feedforward", "feedback")
+READY_TIMEOUT_S = 90.0
+CLI_TIMEOUT_S = 60.0
+
+_RUN_FOLDER = re.compile(r"^launching .*; run folder (?P<dir>\S+)$", re.MULTILINE)
+_PIDS = re.compile(r"^all nodes ready \(pids: (?P<pids>[^)]*)\)$", re.MULTILINE)
+
+
+class Launch:
+    """A ``stagecell launch`` process with stdout and stderr in files (no pipe can fill up and block it)."""
+
+    def __init__(self, repo: Path, env: dict[str, str], out: Path, *args: str) -> None:
+        out.mkdir(parents=True, exist_ok=True)
+        self.stdout_path = out / "launch.stdout"
+        self.stderr_path = out / "launch.stderr"
+        self.pids: dict[str, int] = {}
+        with open(self.stdout_path, "wb") as stdout, open(self.stderr_path, "wb") as stderr:
+            self.proc = subprocess.Popen(
+                [str(repo / ".venv" / "bin" / "stagecell"), "launch", SCENARIO, "--out", str(out / "runs"), *args],
+                cwd=repo, env=env, stdin=subprocess.DEVNULL, stdout=stdout, stderr=stderr, start_new_session=True,
+            )
+
+    @property
+    def stdout(self) -> str:
+        return self.stdout_path.read_text(errors="replace")
+
+    @property
+    def stderr(self) -> str:
+        return self.stderr_path.read_text(errors="replace")
+
+    def wait_ready(self, timeout_s: float = READY_TIMEOUT_S) -> dict[str, int]:
+        """Block until the ``all nodes ready (pids: ...)`` line; return node name -> pid."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            match = _PIDS.search(self.stdout)
+            if match:
+                break
+            if self.proc.poll() is not None:
+                pytest.fail(f"launcher exited ({self.proc.returncode}) before the cell was ready:\n"
+                            f"{self.stdout}\n{self.stderr}")
+            if time.monotonic() > deadline:
+                pytest.fail(f"no 'all nodes ready' line within {timeout_s:g} s:\n{self.stdout}\n{self.stderr}")
+            time.sleep(0.05)
+        for item in match["pids"].split(","):
+            name, pid = item.split()
+            self.pids[name] = int(pid)
+        assert sorted(self.pids) == sorted(NODES), self.stdout
+        return self.pids
+
+    @property
+    def run_dir(self) -> Path:
+        match = _RUN_FOLDER.search(self.stdout)
+        assert match, f"no 'run folder' in the launcher's output:\n{self.stdout}"
+        return Path(match["dir"])
+
+    def wait(self, timeout_s: float) -> int:
+        """The launcher's exit code; fails the test (the launcher hangs) after ``timeout_s``."""
+        try:
+            return self.proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"launcher still running {timeout_s:g} s later:\n{self.stdout}\n{self.stderr}")
+
+    def kill_everything(self) -> None:
+        """SIGKILL the launcher's process group and every node that is still ours (SIGCONT first: it may be stopped)."""
+        if self.proc.poll() is None:
+            with suppress(ProcessLookupError, PermissionError):
+                os.killpg(self.proc.pid, signal.SIGKILL)
+        with suppress(subprocess.TimeoutExpired):
+            self.proc.wait(timeout=10)
+        for pid in self.pids.values():
+            if _cmdline(pid) and _node_of_run(pid, self.run_dir):
+                for sig in (signal.SIGCONT, signal.SIGKILL):
+                    with suppress(ProcessLookupError, PermissionError):
+                        os.killpg(pid, sig)
+
+
+def _cmdline(pid: int) -> bytes:
+    """``/proc/PID/cmdline`` (empty for a zombie or a process that is gone)."""
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""
+
+
+def _node_of_run(pid: int, run_dir: Path) -> bool:
+    """Whether ``pid`` still is a process of this run (its command names the run folder), not a reused pid.
+
+    A zombie (empty command line) counts as one: nobody has reaped it.
+    """
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    command = _cmdline(pid)
+    return not command or str(run_dir).encode() in command
+
+
+def _assert_nodes_gone(pids: dict[str, int], run_dir: Path, within_s: float = 5.0) -> None:
+    deadline = time.monotonic() + within_s
+    while True:
+        alive = {name: pid for name, pid in pids.items() if _node_of_run(pid, run_dir)}
+        if not alive:
+            return
+        if time.monotonic() > deadline:
+            states = {name: _proc_state(pid) for name, pid in alive.items()}
+            pytest.fail(f"node processes still running {within_s:g} s after the launcher exited: {states}")
+        time.sleep(0.1)
+
+
+def _proc_state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return "?"
+
+
+def _cli(repo: Path, env: dict[str, str], *args: str) -> subprocess.Popen:
+    """Start ``stagecell ARGS`` in a session of its own, output piped (collect with :func:`_finish`)."""
+    return subprocess.Popen(
+        [str(repo / ".venv" / "bin" / "stagecell"), *args], cwd=repo, env=env, stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )
+
+
+def _finish(proc: subprocess.Popen, timeout_s: float = CLI_TIMEOUT_S) -> tuple[int, str, str]:
+    """Wait for a :func:`_cli` process (killing its process group on timeout or error); (code, stdout, stderr)."""
+    try:
+        out, err = proc.communicate(timeout=timeout_s)
+        return proc.returncode, out, err
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"{proc.args} did not finish within {timeout_s:g} s")
+    finally:
+        if proc.poll() is None:
+            with suppress(ProcessLookupError, PermissionError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+
+
+def _run_cli(repo: Path, env: dict[str, str], *args: str, timeout_s: float = CLI_TIMEOUT_S) -> tuple[int, str, str]:
+    return _finish(_cli(repo, env, *args), timeout_s)
+
+
+# Once the plant's /clock reaches argv[1] simulated seconds, sends signal argv[4] to pid argv[3] at once (no
+# process exit in between) and prints "SIGNALLED <clock ns>"; exits 1 if the clock does not get there in argv[2] s.
+_SIGNAL_AT_SIM_TIME = """
+import os, sys, time
+import rclpy
+from rosgraph_msgs.msg import Clock
+target_ns, limit, pid, sig = round(float(sys.argv[1]) * 1e9), float(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+rclpy.init()
+node = rclpy.create_node("test_signal_at_sim_time")
+seen = [0]
+node.create_subscription(Clock, "/clock", lambda m: seen.append(m.clock.sec * 10**9 + m.clock.nanosec), 10)
+deadline = time.monotonic() + limit
+while time.monotonic() < deadline:
+    rclpy.spin_once(node, timeout_sec=0.02)
+    if max(seen) >= target_ns:
+        os.kill(pid, sig)
+        print("SIGNALLED", max(seen), flush=True)
+        sys.exit(0)
+sys.exit(1)
+"""
+
+
+def _signal_at_sim_time(
+    python: str, env: dict[str, str], sim_s: float, pid: int, sig: signal.Signals, timeout_s: float = 60.0,
+) -> float:
+    """Send ``sig`` to ``pid`` as soon as the cell's /clock reaches ``sim_s``; returns the clock then (s).
+
+    The ready line comes before the nodes have found each other, so a fault injected a fixed
+    wall time after it may land before the lockstep starts; the clock says it runs.
+    """
+    proc = subprocess.Popen(
+        [python, "-c", _SIGNAL_AT_SIM_TIME, str(sim_s), str(timeout_s), str(pid), str(int(sig))], env=env,
+        stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )
+    rc, out, err = _finish(proc, timeout_s + 30.0)
+    assert rc == 0 and out.startswith("SIGNALLED"), f"/clock did not reach {sim_s} s within {timeout_s:g} s: {out}{err}"
+    return int(out.split()[1]) * 1e-9
+
+
+def _json_line(stdout: str) -> dict:
+    lines = [line for line in stdout.splitlines() if line.startswith("{")]
+    assert len(lines) == 1, f"expected one JSON line, got:\n{stdout}"
+    return json.loads(lines[0])
+
+
+def _assert_bag_closed_and_readable(bag: Path) -> dict[str, int]:
+    """The bag is a closed rosbag2 MCAP bag that AnyReader reads to the end; returns messages per topic.
+
+    Closed means metadata.yaml exists and its message count and storage file name are
+    those of the file on disk (the writer fills them in only when it closes).
+    """
+    from rosbags.highlevel import AnyReader
+
+    metadata = bag / "metadata.yaml"
+    assert metadata.is_file(), f"{bag} has no metadata.yaml (bag not closed); contents: {list(bag.iterdir())}"
+    info = yaml.safe_load(metadata.read_text())["rosbag2_bagfile_information"]
+    assert info["storage_identifier"] == "mcap"
+    files = [entry["path"] for entry in info["files"]]
+    assert files and all(name.endswith(".mcap") for name in files), files
+    assert all((bag / name).is_file() for name in files), files
+    counts: dict[str, int] = {}
+    with AnyReader([bag]) as reader:
+        for connection, _, raw in reader.messages():
+            msg = reader.deserialize(raw, connection.msgtype)
+            assert msg.num_samples * len(msg.channel_names) == len(msg.data), connection.topic
+            counts[connection.topic] = counts.get(connection.topic, 0) + 1
+    assert sum(counts.values()) == info["message_count"], (counts, info["message_count"])
+    assert counts.get(TOPIC_TRUTH, 0) >= 1, f"no {TOPIC_TRUTH} message in the bag: {counts}"
+    return counts
+
+
+def _assert_truth_from_tick_zero(bag: Path) -> np.ndarray:
+    """``read_series`` joins the truth without gaps from tick 0; returns its ticks."""
+    truth = read_series(bag, [TOPIC_TRUTH])[TOPIC_TRUTH]
+    assert truth.problems == [], truth.problems
+    assert truth.ticks.size > 0 and truth.ticks[0] == 0
+    assert np.all(np.diff(truth.ticks) == 1)
+    assert np.all(np.isfinite(truth.channel(f"y.{AXIS}")))
+    return truth.ticks
+
+
+def test_killing_feedback_ends_launch_naming_the_node(
+    repo: Path, python: str, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """A node killed mid-run ends the launch with an error naming it, a closed bag and no node left.
+
+    SIGKILL to ``feedback`` while the scan runs: the launcher must notice (not wait for the
+    plant's input timeout of 10 s, nor hang), exit 1 naming ``feedback`` and its exit code
+    -9, stop every other node, and stop the recorder last so the bag is closed and complete
+    up to where the plant got.
+    """
+    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.5")
+    try:
+        pids = launch.wait_ready()
+        sim_s = _signal_at_sim_time(python, ros_env, 0.3, pids["feedback"], signal.SIGKILL)  # 0.6 s into 3.6 s
+        killed_at = time.monotonic()
+        assert sim_s < SCAN_S, sim_s
+        rc = launch.wait(30.0)
+        took = time.monotonic() - killed_at
+        stderr = launch.stderr
+        assert "plant finished" not in launch.stdout, "the scan ended before the kill: the test proves nothing"
+        assert rc == 1, (rc, launch.stdout, stderr)
+        assert "error: node feedback exited with code -9" in stderr, stderr
+        # The plant would time out on /stage/input only after 10 s: the launcher saw the exit itself.
+        assert took < 9.0, f"the launcher took {took:.1f} s to notice the dead node"
+        bag = launch.run_dir / "bag"
+        assert re.search(rf"^bag \(closed\): {re.escape(str(bag))}\b", stderr, re.MULTILINE), stderr
+        _assert_nodes_gone(pids, launch.run_dir)
+        counts = _assert_bag_closed_and_readable(bag)
+        assert counts.get(TOPIC_REFERENCE, 0) >= 1, counts
+        ticks = _assert_truth_from_tick_zero(bag)
+        duration = read_run_metadata(bag)["duration_ticks"]
+        assert ticks[-1] + 1 < duration, "the truth covers the whole scan although feedback was killed mid-run"
+    finally:
+        launch.kill_everything()
+
+
+def test_stopped_upstream_publisher_times_out_naming_topic_and_tick(
+    repo: Path, python: str, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """A publisher that stops (SIGSTOP, not dead) makes its consumer time out naming the topic and tick.
+
+    With ``--timeout 2`` and ``ptc_feedforward`` frozen, ``feedback`` runs out of buffered
+    feedforward chunks and must fail after 2 s with ``timeout after 2 s waiting for
+    /stage/feedforward tick K``; the launcher reports it (with that log line) and stops the
+    cell, including the frozen node (SIGTERM cannot end it: the launcher must escalate to
+    SIGKILL), within the grace period, and the bag is still closed.
+    """
+    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.5", "--timeout", "2")
+    try:
+        pids = launch.wait_ready()
+        sim_s = _signal_at_sim_time(python, ros_env, 0.3, pids["ptc_feedforward"], signal.SIGSTOP)
+        stopped_at = time.monotonic()
+        assert sim_s < SCAN_S, sim_s
+        rc = launch.wait(40.0)
+        took = time.monotonic() - stopped_at
+        stderr = launch.stderr
+        assert "plant finished" not in launch.stdout, "the scan ended before the stall: the test proves nothing"
+        assert rc == 1, (rc, launch.stdout, stderr)
+        match = re.search(r"timeout after 2 s waiting for /stage/feedforward tick (\d+)", stderr)
+        assert match, stderr
+        assert "error: node feedback exited with code 1" in stderr, stderr
+        # chunks are 256 ticks: the feedback waits at the start of the first chunk it does not have
+        assert int(match[1]) > 0 and int(match[1]) % 256 == 0, match[0]
+        assert took >= 2.0, f"the cell failed {took:.2f} s after the stall, before the 2 s timeout"
+        bag = launch.run_dir / "bag"
+        assert re.search(rf"^bag \(closed\): {re.escape(str(bag))}\b", stderr, re.MULTILINE), stderr
+        _assert_nodes_gone(pids, launch.run_dir)
+        _assert_bag_closed_and_readable(bag)
+        _assert_truth_from_tick_zero(bag)
+    finally:
+        launch.kill_everything()
+
+
+def _move(repo: Path, env: dict[str, str], *args: str) -> subprocess.Popen:
+    return _cli(repo, env, "move", *args, "--json")
+
+
+def _log_line(path: Path, pattern: str, timeout_s: float) -> re.Match:
+    deadline = time.monotonic() + timeout_s
+    while True:
+        text = path.read_text(errors="replace") if path.exists() else ""
+        match = re.search(pattern, text, re.MULTILINE)
+        if match:
+            return match
+        if time.monotonic() > deadline:
+            pytest.fail(f"no line matching {pattern!r} in {path} within {timeout_s:g} s:\n{text}")
+        time.sleep(0.1)
+
+
+def test_rejected_moves_then_valid_move(repo: Path, ros_env: dict[str, str], tmp_path: Path) -> None:
+    """Invalid moves are rejected with their reason and change nothing; valid ones queue up; Ctrl-C ends cleanly.
+
+    Over the service: beyond the travel, NaN, too fast for the velocity limit and an
+    unknown axis each exit 1 with ``accepted: false`` and the matching reason; a valid
+    move is accepted for exactly 0.3 s worth of ticks. A move over the action (at a given
+    start tick) reports success with a finite final error; a move over the topic sent before
+    that move has begun is accepted (as logged) from its end tick on, back to back. The cell
+    keeps running throughout; SIGINT stops it with exit 0 and a closed bag whose reference
+    never went beyond the valid targets (no rejected move leaked in), which ``stagecell
+    analyze`` reads.
+    """
+    duration_ticks = round(0.3 * TICKS_PER_S)
+    launch = Launch(repo, ros_env, tmp_path, "--interactive", "--max-real-time-factor", "1")
+    try:
+        launch.wait_ready()
+        log = launch.run_dir / "logs" / "trajectory_generator.log"
+
+        invalid = {
+            "travel": ("X2=5", "--duration", "0.3"),
+            "finite": ("X2=nan", "--duration", "0.3"),
+            "velocity": ("X2=1.0", "--duration", "0.01"),
+            "does not exist": ("Y=0.1", "--duration", "0.3"),
+        }
+        procs = {
+            word: _move(repo, ros_env, *args, "--id", f"bad-{i}") for i, (word, args) in enumerate(invalid.items())
+        }
+        for word, proc in procs.items():
+            rc, out, err = _finish(proc)
+            assert rc == 1, (word, rc, out, err)
+            answer = _json_line(out)
+            assert answer["accepted"] is False, answer
+            assert word in answer["reason"], answer
+            assert (answer["start_tick"], answer["end_tick"]) == (-1, -1), answer
+        assert launch.proc.poll() is None, launch.stderr
+
+        rc, out, err = _run_cli(repo, ros_env, "move", "X2=0.01", "--duration", "0.3", "--id", "svc", "--json")
+        assert rc == 0, (out, err)
+        service = _json_line(out)
+        assert service["accepted"] is True and service["reason"] == "", service
+        assert service["end_tick"] - service["start_tick"] == duration_ticks, service
+        assert launch.proc.poll() is None, launch.stderr
+
+        # The action's move starts at a given tick, 8 s of cell time ahead (the CLI needs a few seconds to start);
+        # the topic move, sent while that move is still ahead, must be queued at its end tick. The tick is one at
+        # which start * T_u + 0.3 s is a float above (start + 900) * T_u (about 4 in 10 ticks are).
+        tick_s = load_scenario(SCENARIO).periods.T_u
+        start = service["end_tick"] + 8 * TICKS_PER_S
+        while not start * tick_s + 0.3 > (start + duration_ticks) * tick_s:
+            start += 1
+        action_proc = _move(repo, ros_env, "X2=0.02", "--duration", "0.3", "--start-tick", str(start),
+                            "--via", "action", "--id", "act")
+        accepted = _log_line(log, r"move 'act' (accepted|rejected): (.*)$", CLI_TIMEOUT_S)
+        assert accepted[2] == f"ticks {start} .. {start + duration_ticks}", accepted[0]
+        rc, out, err = _run_cli(repo, ros_env, "move", "X2=0.0", "--duration", "0.3", "--via", "topic",
+                                "--id", "tpc", "--json")
+        assert rc == 0, (out, err)
+        assert _json_line(out)["sent"] is True
+        topic = _log_line(log, r"move 'tpc' (accepted|rejected): (.*)$", 20.0)
+        rc, out, err = _finish(action_proc)
+        assert rc == 0, (out, err)
+        action = _json_line(out)
+        assert action["success"] is True and action["reason"] == "", action
+        assert (action["start_tick"], action["end_tick"]) == (start, start + duration_ticks), action
+        final_error = action["final_error"][AXIS]
+        assert isinstance(final_error, float) and math.isfinite(final_error) and abs(final_error) < 1e-3, action
+        for i in range(len(invalid)):
+            assert re.search(rf"move 'bad-{i}' rejected: ", log.read_text()), log.read_text()
+        assert launch.proc.poll() is None, launch.stderr
+
+        os.kill(launch.proc.pid, signal.SIGINT)
+        rc = launch.wait(30.0)
+        bag = launch.run_dir / "bag"
+        assert rc == 0, (rc, launch.stdout, launch.stderr)
+        assert re.search(rf"^bag: {re.escape(str(bag))}$", launch.stdout, re.MULTILINE), launch.stdout
+        _assert_nodes_gone(launch.pids, launch.run_dir)
+        _assert_bag_closed_and_readable(bag)
+        ticks = _assert_truth_from_tick_zero(bag)
+        assert ticks[-1] > action["end_tick"], "the plant did not get past the action's move"
+        # an open-ended run: the recorder stores the length it recorded
+        assert read_run_metadata(bag)["duration_ticks"] == ticks[-1] + 1
+
+        reference = read_series(bag, [TOPIC_REFERENCE])[TOPIC_REFERENCE]
+        position = dict(zip(reference.ticks.tolist(), reference.channel(f"{AXIS}.d0").tolist(), strict=True))
+        assert position[service["start_tick"]] == pytest.approx(position[0], abs=1e-12)
+        assert position[service["end_tick"]] == pytest.approx(0.01, abs=1e-12)
+        assert position[action["end_tick"]] == pytest.approx(0.02, abs=1e-12)
+        assert max(position.values()) <= 0.02 + 1e-12, "a rejected move got into the reference"
+
+        rc, out, err = _run_cli(repo, ros_env, "analyze", str(bag), "--json")
+        assert rc == 0, (out, err)
+        metrics = json.loads(out)["metrics"]
+        assert set(metrics) == {AXIS}, metrics
+        assert math.isfinite(metrics[AXIS]["max_error"]) and metrics[AXIS]["max_error"] < 1e-3, metrics
+        assert metrics[AXIS]["samples"] == ticks[-1] + 1 and metrics[AXIS]["missing_ticks"] == 0, metrics
+
+        # Checked last so that everything above is still verified. Fails because of a bug in
+        # stage_cell/blocks/moves.py MoveScheduler.request: the queued move's start time is
+        # end_of_motion_tick * T_u, the previous move's end is start * T_u + duration_s; the two
+        # floats differ by one ulp here and PiecewisePolynomial.concatenate rejects the move.
+        expected = f"ticks {action['end_tick']} .. {action['end_tick'] + duration_ticks}"
+        assert (topic[1], topic[2]) == ("accepted", expected), (
+            f"a valid move queued right behind the previous one must be accepted ({expected}); "
+            f"the generator logged: {topic[0]!r}"
+        )
+    finally:
+        launch.kill_everything()
