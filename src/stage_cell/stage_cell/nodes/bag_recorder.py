@@ -90,6 +90,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         return 0
     except Exception as exc:  # noqa: BLE001 - report, then exit non-zero (the bag is closed below)
+        if not node.context.ok():  # SIGINT/SIGTERM shut the context down mid-call: a stop
+            return 0
         return fail(NAME, f"{type(exc).__name__}: {exc}")
     finally:
         if writer is not None:

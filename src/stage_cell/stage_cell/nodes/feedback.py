@@ -154,6 +154,8 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901, PLR0915 - the nod
     except NodeFailure as exc:
         return fail(NAME, str(exc))
     except Exception as exc:  # noqa: BLE001 - report, then exit non-zero
+        if not node.context.ok():  # SIGINT/SIGTERM shut the context down mid-call: a stop
+            return 0
         return fail(NAME, f"{type(exc).__name__}: {exc}")
     finally:
         if receiver is not None:
