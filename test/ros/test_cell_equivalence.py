@@ -83,9 +83,13 @@ def _compare_with_offline(bag: Path, scenario_name: str) -> None:
         _assert_close(f"{TOPIC_FEEDBACK_LOG} u_fb.{name}", feedback.channel(f"u_fb.{name}"), s["feedback"][:, j])
 
 
-@pytest.mark.parametrize("scenario", ["gantry_multirate_vsptc", "xthy_mimo_ptc_22"])
+@pytest.mark.parametrize("scenario", ["gantry_multirate_vsptc", "xthy_mimo_ptc_22", "lssco_nano_stage_fb"])
 def test_ros_engine_equals_offline_engine(repo: Path, ros_env: dict[str, str], tmp_path: Path, scenario: str) -> None:
-    """Every sample of every recorded topic equals the offline engine's within 1e-12 relative."""
+    """Every sample of every recorded topic equals the offline engine's within 1e-12 relative.
+
+    ``lssco_nano_stage_fb`` runs the LSSCO (000 Ch. 7) inside the feedback node: the
+    observer selected in the feedback block works in the ROS cell as it does offline.
+    """
     summary = _ros_run(repo, ros_env, scenario, tmp_path)
     assert summary["engine"] == "ros" and summary["scenario"] == scenario
     assert summary["real_time_factor"] > 0
