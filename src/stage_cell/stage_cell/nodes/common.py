@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from array import array
 from collections.abc import Sequence
 from fractions import Fraction
 
@@ -33,14 +34,18 @@ def reliable_qos():  # noqa: ANN201 - rclpy QoSProfile
     )
 
 
+def stamp_ns(tick: int, tick_s: Fraction) -> int:
+    """``tick * T_u`` in integer nanoseconds, rounded half to even (as ``round(Fraction)``), in integers."""
+    quotient, remainder = divmod(tick * tick_s.numerator * 1_000_000_000, tick_s.denominator)
+    twice = 2 * remainder
+    if twice > tick_s.denominator or (twice == tick_s.denominator and quotient % 2):
+        quotient += 1
+    return quotient
+
+
 def stamp_of(tick: int, tick_s: Fraction) -> tuple[int, int]:
     """``tick * T_u`` as (sec, nanosec), exactly (rounded to the nanosecond)."""
-    ns = round(tick * tick_s * 1_000_000_000)
-    return ns // 1_000_000_000, ns % 1_000_000_000
-
-
-def stamp_ns(tick: int, tick_s: Fraction) -> int:
-    return round(tick * tick_s * 1_000_000_000)
+    return divmod(stamp_ns(tick, tick_s), 1_000_000_000)
 
 
 def make_block(
@@ -64,6 +69,36 @@ def make_block(
         msg.num_samples = len(rows)
         msg.data = [float(v) for row in rows for v in row]
     return msg
+
+
+class BlockWriter:
+    """One reusable SampleBlock with a fixed channel layout, for the lockstep's hot path.
+
+    Building a message field by field costs about 10 us in rclpy (every setter checks
+    its value); refilling one costs about 1 us: ``data`` takes an ``array('d')`` as it
+    is. ``publish`` copies the message, so reusing it afterwards is safe. The result
+    is the message :func:`make_block` builds.
+    """
+
+    def __init__(self, channels: Sequence[str], period_ticks: int, tick_s: Fraction, frame_id: str = "stage") -> None:
+        from stage_interfaces.msg import SampleBlock
+
+        self.tick_s = tick_s
+        self.width = len(channels)
+        self.msg = SampleBlock()
+        self.msg.header.frame_id = frame_id
+        self.msg.period_ticks = int(period_ticks)
+        self.msg.base_period_s = float(tick_s)
+        self.msg.channel_names = list(channels)
+
+    def block(self, tick: int, values: Sequence[float]):  # noqa: ANN201 - stage_interfaces.msg.SampleBlock
+        """The message for samples from ``tick`` on; ``values`` is sample-major, a multiple of the width."""
+        msg = self.msg
+        msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_of(tick, self.tick_s)
+        msg.tick = tick
+        msg.num_samples = len(values) // self.width
+        msg.data = array("d", values)
+        return msg
 
 
 def block_rows(msg, width: int) -> list[list[float]]:  # noqa: ANN001

@@ -15,6 +15,7 @@ from collections import deque
 
 from stage_cell.bag import TOPIC_FEEDBACK_LOG, TOPIC_FEEDFORWARD, TOPIC_INPUT, TOPIC_MEASUREMENT
 from stage_cell.nodes.common import (
+    BlockWriter,
     LeanReceiver,
     NodeFailure,
     announce_ready,
@@ -93,6 +94,7 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901, PLR0915 - the nod
                     ff_nominal.append(row[m:])
                 ff_end += msg.num_samples
 
+        input_writer = BlockWriter(inputs, 1, tick_s)
         k = 0
         wait_s = 0.0
         loop_start = time.perf_counter()
@@ -134,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901, PLR0915 - the nod
                 ff_first += 1
             rows = [ff_inputs[j] for j in range(n_y)]
             u = servo.step(measurement, rows, ff_nominal[0])
-            pub_input.publish(make_block(k, 1, inputs, u, tick_s))
+            pub_input.publish(input_writer.block(k, [v for row in u for v in row]))
             log_rows.append(list(servo.last_feedback))
             k += n_y
             if k - log_first >= log_ticks:

@@ -7,8 +7,9 @@ round trip. Two ways of waiting (DESIGN.md "Building on pip-installed ROS 2"):
 ``executor`` (a subscription callback on rclpy's default SingleThreadedExecutor)
 and ``lean`` (``take_message`` on the subscription handle, WaitSet wait only when
 nothing is pending: what the cell's hot loops do). The payload is a SampleBlock
-of one sample of two channels, made by the same helper the cell uses, so the
-floor includes the message cost the cell cannot avoid either.
+of one sample of two channels, filled by the same :class:`BlockWriter` the cell's
+lockstep pair uses, so the floor includes the message cost the cell cannot avoid
+either.
 
     python -m stage_cell.nodes.pingpong echo --mode lean
     python -m stage_cell.nodes.pingpong ping --mode lean --count 3000
@@ -23,7 +24,7 @@ import sys
 import time
 from fractions import Fraction
 
-from stage_cell.nodes.common import LeanReceiver, make_block, reliable_qos, wait_for_subscribers
+from stage_cell.nodes.common import BlockWriter, LeanReceiver, reliable_qos, wait_for_subscribers
 
 PING, PONG = "/pingpong/ping", "/pingpong/pong"
 TICK_S = Fraction(1, 3000)
@@ -34,13 +35,14 @@ def _echo(node, mode: str, count: int) -> None:  # noqa: ANN001
 
     qos = reliable_qos()
     pub = node.create_publisher(SampleBlock, PONG, qos)
+    writer = BlockWriter(("a", "b"), 1, TICK_S)
     if mode == "executor":
         import rclpy
 
         done = []
 
         def on_ping(msg) -> None:  # noqa: ANN001
-            pub.publish(make_block(msg.tick, 1, ("a", "b"), [[float(msg.tick), 0.0]], TICK_S))
+            pub.publish(writer.block(msg.tick, (float(msg.tick), 0.0)))
             if msg.tick >= count - 1:
                 done.append(True)
 
@@ -55,7 +57,7 @@ def _echo(node, mode: str, count: int) -> None:  # noqa: ANN001
     print("READY echo", flush=True)
     for _ in range(count):
         msg = receiver.receive(sub, 30.0, PING)
-        pub.publish(make_block(msg.tick, 1, ("a", "b"), [[float(msg.tick), 0.0]], TICK_S))
+        pub.publish(writer.block(msg.tick, (float(msg.tick), 0.0)))
     from rclpy.duration import Duration
 
     pub.wait_for_all_acked(Duration(seconds=5))
@@ -66,6 +68,7 @@ def _ping(node, mode: str, count: int, warmup: int) -> dict:  # noqa: ANN001
 
     qos = reliable_qos()
     pub = node.create_publisher(SampleBlock, PING, qos)
+    writer = BlockWriter(("a", "b"), 1, TICK_S)
     times: list[float] = []
     if mode == "executor":
         import rclpy
@@ -76,7 +79,7 @@ def _ping(node, mode: str, count: int, warmup: int) -> dict:  # noqa: ANN001
         time.sleep(0.2)  # the echo's publisher must also have matched us
         for k in range(count):
             start = time.perf_counter()
-            pub.publish(make_block(k, 1, ("a", "b"), [[float(k), 0.0]], TICK_S))
+            pub.publish(writer.block(k, (float(k), 0.0)))
             while not got:
                 rclpy.spin_once(node, timeout_sec=10.0)
             got.clear()
@@ -88,7 +91,7 @@ def _ping(node, mode: str, count: int, warmup: int) -> dict:  # noqa: ANN001
         time.sleep(0.2)
         for k in range(count):
             start = time.perf_counter()
-            pub.publish(make_block(k, 1, ("a", "b"), [[float(k), 0.0]], TICK_S))
+            pub.publish(writer.block(k, (float(k), 0.0)))
             receiver.receive(sub, 10.0, f"{PONG} {k}")
             times.append(time.perf_counter() - start)
     measured = times[warmup:]

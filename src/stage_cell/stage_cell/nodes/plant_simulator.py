@@ -24,6 +24,7 @@ import numpy as np
 
 from stage_cell.bag import TOPIC_INPUT, TOPIC_MEASUREMENT, TOPIC_MEASUREMENT_LOG, TOPIC_TRUTH
 from stage_cell.nodes.common import (
+    BlockWriter,
     LeanReceiver,
     NodeFailure,
     announce_ready,
@@ -100,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901, PLR0915 - the nod
             pub_truth.publish(make_block(first, 1, truth_channels, rows, tick_s))
             pub_log.publish(make_block(first, n_y, meas_channels, np.array(measured), tick_s))
 
+        measurement_writer = BlockWriter(outputs, n_y, tick_s)
         late = 0
         wait_s = 0.0  # time spent waiting for inputs (the rest of the loop is this node's own work)
         k = 0
@@ -109,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901, PLR0915 - the nod
         startup_s = 0.0
         while total is None or k < total:
             y = plant.measure()
-            pub_measurement.publish(make_block(k, n_y, outputs, [y], tick_s))
+            pub_measurement.publish(measurement_writer.block(k, y))
             timeout = startup_timeout if k == 0 else input_timeout
             waited_from = time.perf_counter()
             while True:
