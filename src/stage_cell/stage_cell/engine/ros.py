@@ -73,7 +73,7 @@ def cpu_sets(pin: bool) -> tuple[tuple[int, ...] | None, tuple[int, ...] | None]
 
     The critical path is one round trip per T_y between the plant and the feedback
     node. Waking a process on another core costs more than the round trip itself on
-    a small VM (here: 0.19 ms per lean round trip on one core, 0.45 ms across two), so
+    a small VM (here: 0.14-0.27 ms per lean round trip on one core, 0.35-0.63 ms across two), so
     the pair shares one core and everything off the critical path (trajectory,
     feedforward, recorder) runs on the others. With fewer than two CPUs, or
     ``pin=False``, nothing is pinned.
