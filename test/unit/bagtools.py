@@ -56,23 +56,10 @@ def sample_block(
 
 
 def run_metadata(scenario: Scenario, result: RunResult, engine: str = "offline") -> dict:
-    """The ``custom_data["stage_cell.run"]`` object of docs/ros_cell.md."""
-    return {
-        "scenario": scenario.name,
-        "scenario_file": scenario.file,
-        "engine": engine,
-        "T_u_s": scenario.periods.T_u,
-        "n_y": scenario.periods.n_y,
-        "n_r": scenario.periods.n_r,
-        "frame_ticks": result.frame_ticks,
-        "duration_ticks": scenario.duration_ticks,
-        "tracked_outputs": list(result.names["reference"]),
-        "tolerances": dict(result.tolerances),
-        "settle_start_tick": result.settle_start_tick,
-        "inputs": list(result.names["inputs"]),
-        "outputs": list(result.names["outputs"]),
-        "states": list(result.names["states"]),
-    }
+    """The ``custom_data["stage_cell.run"]`` object of docs/ros_cell.md, as the ROS engine writes it."""
+    from stage_cell.engine.ros import run_metadata as cell_run_metadata
+
+    return cell_run_metadata(scenario, len(result.ticks), engine)
 
 
 def offline_messages(

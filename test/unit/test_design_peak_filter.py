@@ -17,6 +17,7 @@ import pytest
 from stage_cell.core import feedback as fb
 from stage_cell.core import peak_filter as pf
 from stage_cell.core.discretize import zoh
+from stage_cell.core.lti import series
 from stage_cell.scenario import load_plant
 
 REPO = Path(__file__).resolve().parents[2]
@@ -87,7 +88,7 @@ def test_mimo_closed_loop_with_the_filter_is_stable_on_the_model(design: dict) -
         ctrl = fb.pid_controller(*fb.pid_pole_placement(c["mass_kg"], c["viscosity"], c["bandwidth_hz"]), T)
         if axis == "x":
             peak = pf.peak_filter_discrete(design["peak_frequency_hz"], design["rho"], design["eta"], T)
-            ctrl = pf.series(ctrl, peak)
+            ctrl = series(ctrl, peak)
         blocks.append(ctrl)
     # block-diagonal controller, u = Cc e, e = -y
     n = sum(b.n_states for b in blocks)

@@ -10,7 +10,7 @@ import pytest
 from stage_cell.blocks.plant import PeriodicDisturbance, PlantBlock, TruthModel
 from stage_cell.core import feedback as fb
 from stage_cell.core import peak_filter as pf
-from stage_cell.core.lti import StateSpace
+from stage_cell.core.lti import StateSpace, series
 
 F0 = 6.54
 T = 1 / 4000
@@ -57,7 +57,7 @@ def test_series_connection_multiplies_the_responses() -> None:
     c = fb.pid_controller(*fb.pid_pole_placement(800, 200, 8.0), T)
     flt = pf.peak_filter_discrete(F0, 0.05, 0.01, T)
     f = np.array([1.0, 6.54, 30.0, 300.0])
-    both = pf.series(c, flt).frequency_response(f)[:, 0, 0]
+    both = series(c, flt).frequency_response(f)[:, 0, 0]
     np.testing.assert_allclose(both, c.frequency_response(f)[:, 0, 0] * flt.frequency_response(f)[:, 0, 0], rtol=1e-9)
 
 

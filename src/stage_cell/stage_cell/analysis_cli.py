@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
+
+from stage_cell.json_values import jsonable
 
 _METRICS_HELP = (
     "Errors are reference (/stage/reference channel <axis>.d0) minus true output\n"
@@ -25,26 +26,6 @@ _METRICS_HELP = (
     "the JSON 'problems' list); metrics are then computed on the samples present.\n"
     "Exit status: 0 ok, 2 when a path is not a readable bag of the cell, 1 when an output cannot be written."
 )
-
-
-def jsonable(value: object) -> object:
-    """``value`` with infinities and NaN as the strings ``"inf"``, ``"-inf"``, ``"nan"`` (None stays null)."""
-    if isinstance(value, dict):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [jsonable(v) for v in value]
-    if isinstance(value, bool) or value is None or isinstance(value, str):
-        return value
-    if hasattr(value, "item") and not isinstance(value, int | float):  # numpy scalars
-        value = value.item()
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-    if isinstance(value, Path):
-        return str(value)
-    return value
 
 
 def _table(metrics: dict[str, dict]) -> list[str]:
@@ -98,7 +79,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         print(f"error: cannot write output: {exc}", file=sys.stderr)
         return 1
     if args.json:
-        print(json.dumps(jsonable(summary)))
+        print(json.dumps(jsonable(summary, nan="nan")))
         return 0
     print(f"{args.bag}")
     print(_describe(run))
@@ -142,7 +123,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         print(f"error: cannot write output: {exc}", file=sys.stderr)
         return 1
     if args.json:
-        print(json.dumps(jsonable(summary)))
+        print(json.dumps(jsonable(summary, nan="nan")))
         return 0
     for number, (path, run, m) in enumerate(zip(args.bags, runs, metrics, strict=True), start=1):
         if number > 1:

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
+
+from stage_cell.json_values import jsonable
 
 BENCH_SCENARIO = "gantry_multirate_vsptc"
 
@@ -19,14 +20,6 @@ def _scenario_list() -> str:
         return ", ".join(scenario_names())
     except Exception:  # noqa: BLE001 - help text must never fail
         return "(config/scenarios not found)"
-
-
-def _json_number(value: float | None) -> float | str | None:
-    if value is None:
-        return None
-    if isinstance(value, float) and math.isinf(value):
-        return "inf" if value > 0 else "-inf"
-    return value
 
 
 def _cmd_exchange(args: argparse.Namespace) -> int:
@@ -60,7 +53,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - started
     keys = ("max_error_at_frames", "max_error", "rms_error", "settling_time")
     metrics = {
-        axis: {k: _json_number(m.as_dict()[k]) for k in keys} for axis, m in result.metrics().items()
+        axis: {k: jsonable(m.as_dict()[k]) for k in keys} for axis, m in result.metrics().items()
     }
     summary = {
         "scenario": scenario.name,

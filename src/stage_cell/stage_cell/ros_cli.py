@@ -16,25 +16,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from stage_cell.json_values import jsonable
+
 DEFAULT_RUNS = Path("runs")
 
 
 def _error(message: str, code: int = 2) -> int:
     print(f"error: {message}", file=sys.stderr)
     return code
-
-
-def _json_value(value: object) -> object:
-    if isinstance(value, float):
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        if math.isnan(value):
-            return None
-    if isinstance(value, dict):
-        return {k: _json_value(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_value(v) for v in value]
-    return value
 
 
 def _load(name: str):  # noqa: ANN202 - Scenario or None (error printed)
@@ -96,7 +85,7 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
         "engine": "ros",
         "sim_seconds": run.sim_seconds,
         "wall_seconds": run.total_wall_seconds,
-        "metrics": {axis: {k: _json_value(m[k]) for k in keys} for axis, m in run.metrics.items()},
+        "metrics": {axis: {k: jsonable(m[k]) for k in keys} for axis, m in run.metrics.items()},
         "bag": str(run.bag),
         "real_time_factor": run.real_time_factor,
     }
@@ -218,7 +207,7 @@ def cmd_move(args: argparse.Namespace) -> int:
         result = client.move_action(request, args.timeout, feedback)
         if not args.json:
             sys.stderr.write("\n")
-        out = _json_value({
+        out = jsonable({
             "move_id": request.move_id, "success": result.success, "reason": result.reason,
             "start_tick": result.start_tick, "end_tick": result.end_tick,
             "final_error": dict(zip(axes, result.final_error, strict=False)),

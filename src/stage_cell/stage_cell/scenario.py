@@ -568,7 +568,8 @@ def build_servo(scenario: Scenario) -> ServoBlock:
             plant_d = zoh(system, T_y)
             controller = fb.observer_regulator(plant_d, out, spec["observer_pole_hz"], spec["regulator_pole_hz"])
         if "series_filter" in spec:
-            from stage_cell.core.peak_filter import peak_filter_discrete, series
+            from stage_cell.core.lti import series
+            from stage_cell.core.peak_filter import peak_filter_discrete
 
             sf = spec["series_filter"]
             controller = series(controller, peak_filter_discrete(sf["frequency_hz"], sf["rho"], sf["eta"], T_y))

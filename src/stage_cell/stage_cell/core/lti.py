@@ -109,6 +109,25 @@ class StateSpace:
         return out
 
 
+def series(first: StateSpace, second: StateSpace) -> StateSpace:
+    """``second(first(u))``: the outputs of ``first`` drive the inputs of ``second``.
+
+    Both must be in the same time domain (equal ``dt``). States are ``[x_first; x_second]``;
+    names are kept (inputs of ``first``, outputs of ``second``).
+    """
+    if first.dt != second.dt:
+        raise ValueError(f"series connection of systems with dt {first.dt} and {second.dt}")
+    if first.n_outputs != second.n_inputs:
+        raise ValueError(f"{first.n_outputs} outputs cannot drive {second.n_inputs} inputs")
+    n1, n2 = first.n_states, second.n_states
+    A = np.block([[first.A, np.zeros((n1, n2))], [second.B @ first.C, second.A]])
+    B = np.vstack([first.B, second.B @ first.D])
+    C = np.hstack([second.D @ first.C, second.C])
+    D = second.D @ first.D
+    return StateSpace(A, B, C, D, first.dt, first.input_names, second.output_names,
+                      (*first.state_names, *second.state_names))
+
+
 def to_control(system: StateSpace):  # noqa: ANN201 - python-control type
     """The same system as a ``control.StateSpace`` (for margins, Bode plots, ...)."""
     import control

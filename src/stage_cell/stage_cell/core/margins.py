@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
-from stage_cell.core.lti import StateSpace
+from stage_cell.core.lti import StateSpace, series
 
 Response = Callable[[float], complex]
 
@@ -273,18 +273,8 @@ def delay_system(dead_time_s: float, dt: float | None = None, pade_order: int = 
     section = StateSpace(A1, B1, C1, D1)
     out = section
     for _ in range(sections - 1):
-        out = _series(out, section)
+        out = series(out, section)
     return out
-
-
-def _series(first: StateSpace, second: StateSpace) -> StateSpace:
-    """``second(first(u))`` for SISO (or compatible) systems of the same time domain."""
-    n1, n2 = first.n_states, second.n_states
-    A = np.block([[first.A, np.zeros((n1, n2))], [second.B @ first.C, second.A]])
-    B = np.vstack([first.B, second.B @ first.D])
-    C = np.hstack([second.D @ first.C, second.C])
-    D = second.D @ first.D
-    return StateSpace(A, B, C, D, first.dt)
 
 
 @dataclass(frozen=True)
@@ -332,7 +322,7 @@ def closed_loop_stability(
         raise ValueError(f"the loop must be SISO, got {loop.n_outputs}x{loop.n_inputs}")
     if dead_time_s < 0:
         raise ValueError(f"dead time must be >= 0, got {dead_time_s}")
-    full = _series(delay_system(dead_time_s, loop.dt, pade_order), loop) if dead_time_s > 0 else loop
+    full = series(delay_system(dead_time_s, loop.dt, pade_order), loop) if dead_time_s > 0 else loop
     gain = 1.0 + full.D[0, 0]
     if abs(gain) < 1e-14:
         raise ValueError("1 + L(infinity) = 0: the closed loop is not proper")

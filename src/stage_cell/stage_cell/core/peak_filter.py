@@ -80,21 +80,6 @@ def peak_filter_discrete(frequency_hz: float, rho: float, eta: float, period_s: 
     return tustin(peak_filter_continuous(frequency_hz, rho, eta), period_s, prewarp_hz=frequency_hz)
 
 
-def series(first: StateSpace, second: StateSpace) -> StateSpace:
-    """``second(first(.))``: the output of ``first`` (one signal) drives ``second`` (same ``dt``)."""
-    if first.dt != second.dt:
-        raise ValueError(f"series connection of systems with dt {first.dt} and {second.dt}")
-    if first.n_outputs != second.n_inputs:
-        raise ValueError(f"{first.n_outputs} outputs cannot drive {second.n_inputs} inputs")
-    n1, n2 = first.n_states, second.n_states
-    A = np.block([[first.A, np.zeros((n1, n2))], [second.B @ first.C, second.A]])
-    B = np.vstack([first.B, second.B @ first.D])
-    C = np.hstack([second.D @ first.C, second.C])
-    D = second.D @ first.D
-    return StateSpace(A, B, C, D, first.dt, first.input_names, second.output_names,
-                      (*first.state_names, *second.state_names))
-
-
 def filter_frequency_points(frequencies_hz: ArrayLike, frequency_hz: float, period_s: float | None) -> Real:
     """Angular frequencies at which eq. (1) equals the implemented filter at ``frequencies_hz``.
 

@@ -34,23 +34,10 @@ import numpy as np
 
 from stage_cell.core.discretize import tustin
 from stage_cell.core.feedback import pid_continuous, pid_pole_placement
-from stage_cell.core.lti import StateSpace
+from stage_cell.core.lti import StateSpace, series
 from stage_cell.core.models import GRAVITY_M_S2
 
 _TWO_PI = 2.0 * math.pi
-
-
-def _series(first: StateSpace, second: StateSpace) -> StateSpace:
-    """``second(first(u))``: outputs of ``first`` feed the inputs of ``second``."""
-    n1, n2 = first.n_states, second.n_states
-    A = np.block([[first.A, np.zeros((n1, n2))], [second.B @ first.C, second.A]])
-    B = np.vstack([first.B, second.B @ first.D])
-    C = np.hstack([second.D @ first.C, second.C])
-    D = second.D @ first.D
-    return StateSpace(
-        A, B, C, D, first.dt, first.input_names, second.output_names,
-        tuple(first.state_names) + tuple(second.state_names),
-    )
 
 
 # --------------------------------------------------------------------------------------------------
@@ -150,13 +137,13 @@ class SisoSrcDesign:
     def continuous(self) -> StateSpace:
         """Continuous controller, input ``"position_error"``, output ``"u"``."""
         pid = pid_continuous(self.kp, self.ki, self.kd, self.tau_d)
-        return _series(pid, notch_filter(self.notch_hz, self.notch_zeta, self.notch_depth))
+        return series(pid, notch_filter(self.notch_hz, self.notch_zeta, self.notch_depth))
 
     def discrete(self, period_s: float) -> StateSpace:
         """Tustin PID times the Tustin notch prewarped at ``notch_hz`` (000 Sec. 8.5)."""
         pid = tustin(pid_continuous(self.kp, self.ki, self.kd, self.tau_d), period_s)
         notch = tustin(notch_filter(self.notch_hz, self.notch_zeta, self.notch_depth), period_s, self.notch_hz)
-        return _series(pid, notch)
+        return series(pid, notch)
 
 
 def siso_design(
@@ -251,7 +238,7 @@ class SimoSrcDesign:
             hpf.A, np.hstack([np.zeros((1, 1)), hpf.B]), self.b * hpf.C, [[self.a, self.b * hpf.D[0, 0]]],
             dt, state_names=("hpf",),
         )
-        out = _series(mix, pid)
+        out = series(mix, pid)
         return StateSpace(
             out.A, out.B, out.C, out.D, dt, ("error_controlled", "error_auxiliary"), ("u",), out.state_names,
         )
@@ -348,14 +335,14 @@ def nano_stage_resonance_polynomials(parameters: Mapping[str, float]) -> dict[st
 
 def siso_loop(controller: StateSpace, plant: StateSpace, output: str) -> StateSpace:
     """``L = C P_output`` (controller input = error = -output), loop broken at the plant input."""
-    return _series(plant.select_outputs([output]), controller)
+    return series(plant.select_outputs([output]), controller)
 
 
 def simo_loop(controller: StateSpace, plant: StateSpace, outputs: Sequence[str]) -> StateSpace:
     """``L = C(s) [P_controlled; P_auxiliary]`` (000 eq. (8.15)), loop broken at the plant input."""
     if controller.n_inputs != len(outputs):
         raise ValueError(f"controller has {controller.n_inputs} inputs for outputs {list(outputs)}")
-    return _series(plant.select_outputs(list(outputs)), controller)
+    return series(plant.select_outputs(list(outputs)), controller)
 
 
 # --------------------------------------------------------------------------------------------------

@@ -84,13 +84,13 @@ def cpu_sets(pin: bool) -> tuple[tuple[int, ...] | None, tuple[int, ...] | None]
     return (cpus[0],), tuple(cpus[1:])
 
 
-def run_metadata(scenario: Scenario, duration_ticks: int | None) -> dict:
-    """The ``custom_data["stage_cell.run"]`` object of docs/ros_cell.md."""
+def run_metadata(scenario: Scenario, duration_ticks: int | None, engine: str = "ros") -> dict:
+    """The ``custom_data["stage_cell.run"]`` object of docs/ros_cell.md (``duration_ticks`` None: open-ended)."""
     plant, trajectory, feedforward, _ = build_blocks(scenario)
     return {
         "scenario": scenario.name,
         "scenario_file": str(scenario.file),
-        "engine": "ros",
+        "engine": engine,
         "T_u_s": scenario.periods.T_u,
         "n_y": scenario.periods.n_y,
         "n_r": scenario.periods.n_r,

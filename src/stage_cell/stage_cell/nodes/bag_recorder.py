@@ -17,9 +17,10 @@ from __future__ import annotations
 import json
 import struct
 import sys
+from contextlib import ExitStack
 
 from stage_cell.bag import RECORDED_TOPICS, TOPIC_TRUTH, BagWriter
-from stage_cell.nodes.common import announce_ready, declare, fail, reliable_qos
+from stage_cell.nodes.common import announce_ready, declare, fail, reliable_qos, run_node
 
 NAME = "bag_recorder"
 
@@ -35,72 +36,64 @@ def header_stamp_ns(data: bytes) -> int:
     return sec * 1_000_000_000 + nanosec
 
 
-def main(argv: list[str] | None = None) -> int:
-    import rclpy
+def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.serialization import deserialize_message
     from stage_interfaces.msg import SampleBlock
     from std_srvs.srv import Trigger
 
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = rclpy.create_node(NAME)
-    writer = None
-    open_ended, metadata, truth_end = False, {}, [0]
+    path = declare(node, "bag_path", "")
+    if not path:
+        return fail(NAME, "parameter bag_path is required")
+    metadata = json.loads(declare(node, "run_metadata", "{}"))
+    # An open-ended run (interactive) learns its length from the truth blocks it recorded.
+    open_ended = metadata.get("duration_ticks") is None
+    truth_end = [0]
+    writer = BagWriter(path)
+    writer.set_run_metadata(metadata)
+
+    def close_bag() -> None:  # on every way out, also after an error
+        if open_ended:
+            writer.set_run_metadata({**metadata, "duration_ticks": truth_end[0]})
+        writer.close()
+        print(f"CLOSED {NAME} messages={writer.messages}", flush=True)
+
+    stack.callback(close_bag)
+    qos = reliable_qos()
+    stop_requested = []
+
+    def make_callback(topic: str):  # noqa: ANN202
+        def callback(data: bytes) -> None:
+            writer.write(topic, header_stamp_ns(data), data)
+            if open_ended and topic == TOPIC_TRUTH:
+                msg = deserialize_message(data, SampleBlock)
+                truth_end[0] = max(truth_end[0], msg.tick + msg.num_samples)
+        return callback
+
+    types = {"stage_interfaces/msg/SampleBlock": SampleBlock}
+    for topic, msgtype in RECORDED_TOPICS.items():
+        node.create_subscription(types[msgtype], topic, make_callback(topic), qos, raw=True)
+
+    def on_stop(_request, response):  # noqa: ANN001, ANN202
+        stop_requested.append(True)
+        response.success = True
+        response.message = f"bag closed with {writer.messages} messages"
+        return response
+
+    node.create_service(Trigger, "~/stop", on_stop)
+    announce_ready(NAME)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
-        path = declare(node, "bag_path", "")
-        if not path:
-            return fail(NAME, "parameter bag_path is required")
-        metadata = json.loads(declare(node, "run_metadata", "{}"))
-        writer = BagWriter(path)
-        writer.set_run_metadata(metadata)
-        qos = reliable_qos()
-        stop_requested = []
-        # An open-ended run (interactive) learns its length from the truth blocks it recorded.
-        open_ended = metadata.get("duration_ticks") is None
-        truth_end = [0]
+        while not stop_requested:
+            executor.spin_once(timeout_sec=0.2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    return 0
 
-        def make_callback(topic: str):  # noqa: ANN202
-            def callback(data: bytes) -> None:
-                writer.write(topic, header_stamp_ns(data), data)
-                if open_ended and topic == TOPIC_TRUTH:
-                    msg = deserialize_message(data, SampleBlock)
-                    truth_end[0] = max(truth_end[0], msg.tick + msg.num_samples)
-            return callback
 
-        types = {"stage_interfaces/msg/SampleBlock": SampleBlock}
-        for topic, msgtype in RECORDED_TOPICS.items():
-            node.create_subscription(types[msgtype], topic, make_callback(topic), qos, raw=True)
-
-        def on_stop(_request, response):  # noqa: ANN001, ANN202
-            stop_requested.append(True)
-            response.success = True
-            response.message = f"bag closed with {writer.messages} messages"
-            return response
-
-        node.create_service(Trigger, "~/stop", on_stop)
-        announce_ready(NAME)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        try:
-            while not stop_requested:
-                executor.spin_once(timeout_sec=0.2)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        return 0
-    except KeyboardInterrupt:
-        return 0
-    except Exception as exc:  # noqa: BLE001 - report, then exit non-zero (the bag is closed below)
-        if not node.context.ok():  # SIGINT/SIGTERM shut the context down mid-call: a stop
-            return 0
-        return fail(NAME, f"{type(exc).__name__}: {exc}")
-    finally:
-        if writer is not None:
-            if open_ended:
-                writer.set_run_metadata({**metadata, "duration_ticks": truth_end[0]})
-            writer.close()
-            print(f"CLOSED {NAME} messages={writer.messages}", flush=True)
-        node.destroy_node()
-        rclpy.try_shutdown()
+def main(argv: list[str] | None = None) -> int:
+    return run_node(NAME, _run, argv)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,8 @@ import math
 import sys
 import time
 from array import array
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from contextlib import ExitStack
 from fractions import Fraction
 
 import numpy as np
@@ -212,6 +213,35 @@ def wait_acked(node, publishers: Sequence, timeout_s: float = 10.0) -> None:  # 
 def declare(node, name: str, default):  # noqa: ANN001, ANN201
     """Declare a parameter and return its value."""
     return node.declare_parameter(name, default).value
+
+
+def run_node(name: str, body: Callable[[object, ExitStack], int], argv: list[str] | None = None) -> int:
+    """The life of one node process: ``rclpy.init``, the node, ``body(node, stack)``, teardown.
+
+    One place decides what an exit code means: a SIGINT/SIGTERM (``KeyboardInterrupt``, or
+    any error raised because the signal shut the context down mid-call) is a stop, exit 0;
+    a :class:`NodeFailure` (timeout, protocol violation) or any other error is printed as
+    ``ERROR <name>: ...`` and exits 1. Whatever ``body`` puts on ``stack`` (a receiver to
+    destroy, a bag to close) is closed first, on every path.
+    """
+    import rclpy
+
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = rclpy.create_node(name)
+    try:
+        with ExitStack() as stack:
+            return body(node, stack)
+    except KeyboardInterrupt:
+        return 0
+    except NodeFailure as exc:
+        return fail(name, str(exc))
+    except Exception as exc:  # noqa: BLE001 - report, then exit non-zero
+        if not node.context.ok():  # SIGINT/SIGTERM shut the context down mid-call: a stop
+            return 0
+        return fail(name, f"{type(exc).__name__}: {exc}")
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
 
 
 def announce_ready(name: str) -> None:

@@ -11,6 +11,7 @@ Chunks must arrive in order; a gap or a repeat ends the node with an error.
 from __future__ import annotations
 
 import sys
+from contextlib import ExitStack
 
 import numpy as np
 
@@ -21,82 +22,69 @@ from stage_cell.nodes.common import (
     announce_ready,
     block_array,
     declare,
-    fail,
     make_block,
     reliable_qos,
+    run_node,
     wait_for_subscribers,
 )
 
 NAME = "ptc_feedforward"
 
 
-def main(argv: list[str] | None = None) -> int:
-    import rclpy
+def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
     from stage_interfaces.msg import SampleBlock
 
     from stage_cell.blocks.trajectory import TrajectoryBlock
     from stage_cell.scenario import build_feedforward, load_scenario
 
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = rclpy.create_node(NAME)
-    receiver = None
-    try:
-        scenario = load_scenario(declare(node, "scenario_file", ""))
-        periods = scenario.periods
-        tick_s = periods.tick_s
-        duration = declare(node, "duration_ticks", -1)
-        total = scenario.duration_ticks if duration < 0 else (duration or None)
-        timeout = declare(node, "timeout_s", 10.0)
-        startup_timeout = declare(node, "startup_timeout_s", 60.0)
-        subscribers = declare(node, "feedforward_subscribers", 1)
-        feedforward = build_feedforward(scenario)
-        chunk_frames = TrajectoryBlock.CHUNK_FRAMES
-        chunk_ticks = chunk_frames * periods.n_r
-        axes = scenario.tracked_outputs
-        order = scenario.max_trajectory_order
-        reference_channels = tuple(f"{axis}.d{k}" for axis in axes for k in range(order + 1))
-        channels = [f"u_o.{u}" for u in feedforward.input_names] + [f"nominal.{s}" for s in feedforward.nominal_names]
-        qos = reliable_qos()
-        pub = node.create_publisher(SampleBlock, TOPIC_FEEDFORWARD, qos)
-        sub = node.create_subscription(SampleBlock, TOPIC_REFERENCE, lambda _m: None, qos)
-        receiver = LeanReceiver(node, [sub])
-        announce_ready(NAME)
-        wait_for_subscribers(node, [(pub, subscribers)], startup_timeout)
-        chunk = 0
-        while total is None or chunk * chunk_ticks < total:
-            first = chunk * chunk_ticks
-            msg = receiver.receive(sub, startup_timeout if chunk == 0 else timeout, f"{TOPIC_REFERENCE} tick {first}")
-            if msg.tick != first or msg.num_samples != chunk_ticks + 1:
-                raise NodeFailure(
-                    f"{TOPIC_REFERENCE}: got {msg.num_samples} samples from tick {msg.tick}, expected the chunk of "
-                    f"{chunk_ticks + 1} samples from tick {first}"
-                )
-            if tuple(msg.channel_names) != reference_channels:
-                raise NodeFailure(f"{TOPIC_REFERENCE}: channels {list(msg.channel_names)}, "
-                                  f"expected {list(reference_channels)}")
-            data = block_array(msg, len(reference_channels))
-            width = order + 1
-            reference = {axis: data[:, i * width:(i + 1) * width] for i, axis in enumerate(axes)}
-            frames = feedforward.step_chunk(reference, chunk_frames)
-            pub.publish(make_block(first, 1, channels, np.hstack([frames.inputs, frames.nominal]), tick_s))
-            chunk += 1
-        print(f"DONE {NAME} chunks={chunk}", flush=True)
-        while True:  # stay up until stopped
-            receiver.wait(1.0)
-            receiver.take(sub)
-    except KeyboardInterrupt:
-        return 0
-    except NodeFailure as exc:
-        return fail(NAME, str(exc))
-    except Exception as exc:  # noqa: BLE001 - report, then exit non-zero
-        if not node.context.ok():  # SIGINT/SIGTERM shut the context down mid-call: a stop
-            return 0
-        return fail(NAME, f"{type(exc).__name__}: {exc}")
-    finally:
-        if receiver is not None:
-            receiver.destroy()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    scenario = load_scenario(declare(node, "scenario_file", ""))
+    periods = scenario.periods
+    tick_s = periods.tick_s
+    duration = declare(node, "duration_ticks", -1)
+    total = scenario.duration_ticks if duration < 0 else (duration or None)
+    timeout = declare(node, "timeout_s", 10.0)
+    startup_timeout = declare(node, "startup_timeout_s", 60.0)
+    subscribers = declare(node, "feedforward_subscribers", 1)
+    feedforward = build_feedforward(scenario)
+    chunk_frames = TrajectoryBlock.CHUNK_FRAMES
+    chunk_ticks = chunk_frames * periods.n_r
+    axes = scenario.tracked_outputs
+    order = scenario.max_trajectory_order
+    reference_channels = tuple(f"{axis}.d{k}" for axis in axes for k in range(order + 1))
+    channels = [f"u_o.{u}" for u in feedforward.input_names] + [f"nominal.{s}" for s in feedforward.nominal_names]
+    qos = reliable_qos()
+    pub = node.create_publisher(SampleBlock, TOPIC_FEEDFORWARD, qos)
+    sub = node.create_subscription(SampleBlock, TOPIC_REFERENCE, lambda _m: None, qos)
+    receiver = LeanReceiver(node, [sub])
+    stack.callback(receiver.destroy)
+    announce_ready(NAME)
+    wait_for_subscribers(node, [(pub, subscribers)], startup_timeout)
+    chunk = 0
+    while total is None or chunk * chunk_ticks < total:
+        first = chunk * chunk_ticks
+        msg = receiver.receive(sub, startup_timeout if chunk == 0 else timeout, f"{TOPIC_REFERENCE} tick {first}")
+        if msg.tick != first or msg.num_samples != chunk_ticks + 1:
+            raise NodeFailure(
+                f"{TOPIC_REFERENCE}: got {msg.num_samples} samples from tick {msg.tick}, expected the chunk of "
+                f"{chunk_ticks + 1} samples from tick {first}"
+            )
+        if tuple(msg.channel_names) != reference_channels:
+            raise NodeFailure(f"{TOPIC_REFERENCE}: channels {list(msg.channel_names)}, "
+                              f"expected {list(reference_channels)}")
+        data = block_array(msg, len(reference_channels))
+        width = order + 1
+        reference = {axis: data[:, i * width:(i + 1) * width] for i, axis in enumerate(axes)}
+        frames = feedforward.step_chunk(reference, chunk_frames)
+        pub.publish(make_block(first, 1, channels, np.hstack([frames.inputs, frames.nominal]), tick_s))
+        chunk += 1
+    print(f"DONE {NAME} chunks={chunk}", flush=True)
+    while True:  # stay up until stopped
+        receiver.wait(1.0)
+        receiver.take(sub)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(NAME, _run, argv)
 
 
 if __name__ == "__main__":

@@ -23,18 +23,18 @@ import math
 import sys
 import threading
 import time
+from contextlib import ExitStack
 
 import numpy as np
 
 from stage_cell.bag import TOPIC_REFERENCE, TOPIC_TRUTH
 from stage_cell.nodes.common import (
-    NodeFailure,
     announce_ready,
     block_array,
     declare,
-    fail,
     make_block,
     reliable_qos,
+    run_node,
     wait_for_subscribers,
 )
 
@@ -230,44 +230,33 @@ class TrajectoryGenerator:
         return result
 
 
-def main(argv: list[str] | None = None) -> int:
-    import rclpy
+def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
     from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
     from stage_cell.scenario import load_scenario
 
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = rclpy.create_node(NAME)
+    scenario = load_scenario(declare(node, "scenario_file", ""))
+    generator = TrajectoryGenerator(node, scenario, declare(node, "programmed", True))
+    subscribers = declare(node, "reference_subscribers", 1)
+    startup_timeout = declare(node, "startup_timeout_s", 60.0)
+    autostart = declare(node, "autostart", True)
+    announce_ready(NAME)
+    wait_for_subscribers(node, [(generator.publisher, subscribers)], startup_timeout)
+    if autostart:
+        with generator.lock:
+            generator.started = True
+            generator.publish_ahead()
+    executor = MultiThreadedExecutor(num_threads=3)
+    executor.add_node(node)
     try:
-        scenario = load_scenario(declare(node, "scenario_file", ""))
-        generator = TrajectoryGenerator(node, scenario, declare(node, "programmed", True))
-        subscribers = declare(node, "reference_subscribers", 1)
-        startup_timeout = declare(node, "startup_timeout_s", 60.0)
-        autostart = declare(node, "autostart", True)
-        announce_ready(NAME)
-        wait_for_subscribers(node, [(generator.publisher, subscribers)], startup_timeout)
-        if autostart:
-            with generator.lock:
-                generator.started = True
-                generator.publish_ahead()
-        executor = MultiThreadedExecutor(num_threads=3)
-        executor.add_node(node)
-        try:
-            executor.spin()
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        return 0
-    except KeyboardInterrupt:
-        return 0
-    except NodeFailure as exc:
-        return fail(NAME, str(exc))
-    except Exception as exc:  # noqa: BLE001 - report, then exit non-zero
-        if not node.context.ok():  # SIGINT/SIGTERM shut the context down mid-call: a stop
-            return 0
-        return fail(NAME, f"{type(exc).__name__}: {exc}")
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(NAME, _run, argv)
 
 
 if __name__ == "__main__":
