@@ -37,7 +37,7 @@ def header_stamp_ns(data: bytes) -> int:
 
 
 def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.serialization import deserialize_message
     from stage_interfaces.msg import SampleBlock
     from std_srvs.srv import Trigger
@@ -84,11 +84,8 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
     announce_ready(NAME)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    try:
-        while not stop_requested:
-            executor.spin_once(timeout_sec=0.2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+    while not stop_requested:  # SIGINT/SIGTERM end this by an exception that run_node turns into exit 0
+        executor.spin_once(timeout_sec=0.2)
     return 0
 
 

@@ -231,7 +231,7 @@ class TrajectoryGenerator:
 
 
 def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+    from rclpy.executors import MultiThreadedExecutor
 
     from stage_cell.scenario import load_scenario
 
@@ -248,10 +248,7 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
             generator.publish_ahead()
     executor = MultiThreadedExecutor(num_threads=3)
     executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+    executor.spin()  # until SIGINT/SIGTERM, which run_node turns into exit 0
     return 0
 
 
