@@ -17,6 +17,7 @@ import pytest
 import yaml
 
 from stage_cell import launcher
+from stage_cell.launch.process_group import node_command, params_document
 from stage_cell.launcher import Cell, CellError, NodeSpec, make_run_dir, supervise
 
 # A helper module shared by the fake nodes: the node name comes from ``-r __node:=NAME``
@@ -463,3 +464,101 @@ def test_rclpy_node_stops_on_sigterm_within_grace(spec, run_dir: Path, ros_env: 
     assert elapsed < 8
     assert "spin ended" in cell.last_lines("stage_probe")
     assert _gone(pid)
+
+
+# -- namespaces -------------------------------------------------------------------------------
+
+
+def test_node_in_the_root_namespace_is_built_as_before(tmp_path: Path) -> None:
+    for namespace in ("", "/"):
+        spec = NodeSpec("plant_simulator", "pkg.plant", {"gain": 2.5, "axes": ("X1",)}, namespace=namespace)
+        assert spec.label == "plant_simulator"
+        assert spec.fully_qualified_name == "/plant_simulator"
+        params = tmp_path / "params" / "plant_simulator.yaml"
+        assert node_command(spec, params, python="PY") == [
+            "PY", "-m", "pkg.plant", "--ros-args", "--params-file", str(params), "-r", "__node:=plant_simulator",
+        ]
+        assert params_document(spec) == {"plant_simulator": {"ros__parameters": {"gain": 2.5, "axes": ["X1"]}}}
+
+
+@pytest.mark.parametrize(
+    ("namespace", "label", "fqn"),
+    [
+        ("step", "step.plant_simulator", "/step/plant_simulator"),
+        ("/step", "step.plant_simulator", "/step/plant_simulator"),
+        ("/master/x", "master.x.plant_simulator", "/master/x/plant_simulator"),
+    ],
+)
+def test_node_in_a_namespace_command_and_params_key(namespace: str, label: str, fqn: str, tmp_path: Path) -> None:
+    spec = NodeSpec("plant_simulator", "pkg.plant", {"gain": 2.5}, namespace=namespace)
+    assert spec.label == label
+    assert spec.fully_qualified_name == fqn
+    params = tmp_path / f"{label}.yaml"
+    assert node_command(spec, params, python="PY") == [
+        "PY", "-m", "pkg.plant", "--ros-args", "--params-file", str(params),
+        "-r", "__node:=plant_simulator", "-r", f"__ns:={fqn.rsplit('/', 1)[0]}",
+    ]
+    assert params_document(spec) == {fqn: {"ros__parameters": {"gain": 2.5}}}
+
+
+def test_namespaces_are_checked(tmp_path: Path) -> None:
+    Cell([NodeSpec("plant", "m", namespace="a"), NodeSpec("plant", "m", namespace="b"), NodeSpec("plant", "m")],
+         tmp_path)
+    with pytest.raises(ValueError, match="duplicate node names: a.plant"):
+        Cell([NodeSpec("plant", "m", namespace="a"), NodeSpec("plant", "m", namespace="/a")], tmp_path)
+    for bad in ("a/", "//a", "1a", "a//b", "a.b", "a-b"):
+        with pytest.raises(ValueError, match="invalid ROS namespace"):
+            Cell([NodeSpec("plant", "m", namespace=bad)], tmp_path)
+
+
+def test_two_namespaced_nodes_of_one_name(spec, run_dir: Path) -> None:
+    specs = [
+        spec("plant_simulator", "n_sleeper", parameters={"gain": 1.0}, namespace="master"),
+        spec("plant_simulator", "n_exit3", parameters={"gain": 2.0}, namespace="/slave", env={"EXIT_AFTER_S": "1.5"}),
+    ]
+    cell = Cell(specs, run_dir, ready_timeout_s=10, grace_s=2)
+    with cell, pytest.raises(CellError) as info:
+        assert set(cell.pids) == {"master.plant_simulator", "slave.plant_simulator"}
+        assert cell.params_path("master.plant_simulator") == run_dir / "params" / "master.plant_simulator.yaml"
+        assert cell.log_path("slave.plant_simulator") == run_dir / "logs" / "slave.plant_simulator.log"
+        doc = yaml.safe_load(cell.params_path("slave.plant_simulator").read_text())
+        assert doc == {"/slave/plant_simulator": {"ros__parameters": {"gain": 2.0}}}
+        log = cell.last_lines("master.plant_simulator")
+        assert "READY plant_simulator" in log, "the READY line carries the bare node name"
+        argv = next(line for line in log if line.startswith("ARGV "))
+        assert argv.endswith("-r __node:=plant_simulator -r __ns:=/master"), argv
+        supervise(cell, until=lambda: False, poll_s=0.02, timeout_s=10)
+    assert info.value.node == "slave.plant_simulator" and info.value.returncode == 3
+    assert str(info.value).startswith("node slave.plant_simulator exited with code 3")
+    assert cell.stop() == {"master.plant_simulator": -signal.SIGTERM, "slave.plant_simulator": 3}
+
+
+def test_rclpy_node_in_a_namespace_gets_its_params(
+    spec, run_dir: Path, nodes_dir: Path, ros_env: dict[str, str]
+) -> None:
+    (nodes_dir / "n_rclpy_ns.py").write_text(
+        "import sys\n"
+        "import rclpy\n"
+        "rclpy.init(args=sys.argv)\n"
+        "node = rclpy.create_node('unnamed')\n"
+        "node.declare_parameter('gain', 0.0)\n"
+        "print(f\"gain={node.get_parameter('gain').value}\", flush=True)\n"
+        "print('FQN ' + node.get_fully_qualified_name(), flush=True)\n"
+        "print('READY ' + node.get_name(), flush=True)\n"
+        "try:\n"
+        "    rclpy.spin(node)\n"
+        "finally:\n"
+        "    rclpy.try_shutdown()\n"
+    )
+    cell = Cell(
+        [spec("stage_probe", "n_rclpy_ns", parameters={"gain": 2.5}, namespace="step")],
+        run_dir,
+        env=ros_env,
+        ready_timeout_s=30,
+        grace_s=8,
+    )
+    with cell:
+        lines = cell.last_lines("step.stage_probe")
+        assert "gain=2.5" in lines, "the params file keyed /step/stage_probe reached the node"
+        assert "FQN /step/stage_probe" in lines
+    assert cell.stop()["step.stage_probe"] not in (None, -signal.SIGKILL)

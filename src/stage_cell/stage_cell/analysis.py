@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stage_cell import plotting
 from stage_cell.bag import (
     RECORDED_TOPICS,
     TOPIC_FEEDBACK_LOG,
@@ -385,22 +386,6 @@ def _safe_name(name: str) -> str:
 # plots
 
 
-def _figure(rows: int, height_per_row: float = 2.4):  # noqa: ANN202 - matplotlib Figure
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    figure = Figure(figsize=(10, 1.2 + height_per_row * rows), layout="constrained")
-    FigureCanvasAgg(figure)
-    axes = figure.subplots(rows, 1, squeeze=False, sharex=False)[:, 0]
-    return figure, axes
-
-
-def _save(figure, path: Path) -> Path:  # noqa: ANN001
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, format="png", dpi=100)
-    return path
-
-
 def write_plots(run: RunData, directory: Path) -> list[Path]:
     """PNG plots of ``run`` in ``directory``; returns their paths.
 
@@ -414,7 +399,7 @@ def write_plots(run: RunData, directory: Path) -> list[Path]:
     title = run.label if run.scenario in ("", run.label) else f"{run.scenario} ({run.label})"
     paths = []
 
-    figure, panels = _figure(len(run.axes))
+    figure, panels = plotting.figure(len(run.axes))
     for panel, axis in zip(panels, run.axes, strict=True):
         panel.plot(run.reference.ticks * T, run.reference[axis], label=f"reference {axis}", linewidth=1.2)
         panel.plot(run.outputs.ticks * T, run.outputs[axis], "--", label=f"true output {axis}", linewidth=1.0)
@@ -425,9 +410,9 @@ def write_plots(run: RunData, directory: Path) -> list[Path]:
         panel.grid(True, alpha=0.3)
     panels[-1].set_xlabel("time [s]")
     figure.suptitle(f"{title}: reference and output")
-    paths.append(_save(figure, directory / "tracking.png"))
+    paths.append(plotting.save(figure, directory / "tracking.png"))
 
-    figure, panels = _figure(len(run.axes))
+    figure, panels = plotting.figure(len(run.axes))
     for panel, axis in zip(panels, run.axes, strict=True):
         ticks, error = run.error(axis)
         panel.plot(ticks * T, error, linewidth=0.8, label=f"error {axis}")
@@ -440,11 +425,11 @@ def write_plots(run: RunData, directory: Path) -> list[Path]:
         panel.grid(True, alpha=0.3)
     panels[-1].set_xlabel("time [s]")
     figure.suptitle(f"{title}: tracking error (reference - true output)")
-    paths.append(_save(figure, directory / "error.png"))
+    paths.append(plotting.save(figure, directory / "error.png"))
 
     names = run.inputs.names or (run.feedforward.names if run.feedforward is not None else ())
     if names:
-        figure, panels = _figure(len(names))
+        figure, panels = plotting.figure(len(names))
         for panel, name in zip(panels, names, strict=True):
             if name in run.inputs:
                 panel.step(run.inputs.ticks * T, run.inputs[name], where="post", label="applied u", linewidth=1.0)
@@ -459,9 +444,9 @@ def write_plots(run: RunData, directory: Path) -> list[Path]:
             panel.grid(True, alpha=0.3)
         panels[-1].set_xlabel("time [s]")
         figure.suptitle(f"{title}: inputs")
-        paths.append(_save(figure, directory / "inputs.png"))
+        paths.append(plotting.save(figure, directory / "inputs.png"))
 
-    figure, panels = _figure(len(run.axes))
+    figure, panels = plotting.figure(len(run.axes))
     for panel, axis in zip(panels, run.axes, strict=True):
         _, error = run.error(axis)
         if error.size >= 2:
@@ -471,7 +456,7 @@ def write_plots(run: RunData, directory: Path) -> list[Path]:
         panel.grid(True, which="both", alpha=0.3)
     panels[-1].set_xlabel("frequency [Hz]")
     figure.suptitle(f"{title}: error amplitude spectrum (Hann window)")
-    paths.append(_save(figure, directory / "spectrum.png"))
+    paths.append(plotting.save(figure, directory / "spectrum.png"))
     return paths
 
 
@@ -500,7 +485,7 @@ def compare(runs: list[RunData], directory: Path | None) -> Comparison:
         for run in runs:
             axes.extend(axis for axis in run.axes if axis not in axes)
         for axis in axes:
-            figure, (panel,) = _figure(1, 3.5)
+            figure, (panel,) = plotting.figure(1, 3.5)
             for number, run in enumerate(runs, start=1):
                 if axis in run.axes:
                     ticks, error = run.error(axis)
@@ -510,7 +495,7 @@ def compare(runs: list[RunData], directory: Path | None) -> Comparison:
             panel.legend(loc="best", fontsize="small")
             panel.grid(True, alpha=0.3)
             figure.suptitle(f"tracking error of {axis}, {len(runs)} runs")
-            plots.append(_save(figure, Path(directory) / f"compare_error_{_safe_name(axis)}.png"))
+            plots.append(plotting.save(figure, Path(directory) / f"compare_error_{_safe_name(axis)}.png"))
     return Comparison(rows, plots)
 
 

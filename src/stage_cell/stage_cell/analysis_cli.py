@@ -28,7 +28,22 @@ _METRICS_HELP = (
 )
 
 
-def _table(metrics: dict[str, dict]) -> list[str]:
+def metric_table(metrics: dict[str, dict]) -> list[str]:
+    """Tracking metrics as a plain-text table, one row per axis, for the terminal.
+
+    Parameters
+    ----------
+    metrics : dict of str to dict
+        Per-axis metrics as returned by :func:`stage_cell.analysis.run_metrics` (or the ``metrics``
+        of a run result), keyed by axis name.
+
+    Returns
+    -------
+    list of str
+        A header line followed by one line per axis, in the order of ``metrics``; the columns are
+        :data:`stage_cell.analysis.METRIC_COLUMNS`, formatted by
+        :func:`stage_cell.analysis.metric_cells` and right-aligned.
+    """
     from stage_cell.analysis import METRIC_COLUMNS, metric_cells
 
     width = max([len("axis"), *(len(axis) for axis in metrics)])
@@ -83,7 +98,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         return 0
     print(f"{args.bag}")
     print(_describe(run))
-    for line in _table(metrics):
+    for line in metric_table(metrics):
         print(line)
     if run.problems:
         print(f"{len(run.problems)} problem(s) in the bag, see the warnings")
@@ -130,7 +145,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             print()
         print(f"[{number}] {path}")
         print(f"    {_describe(run)}")
-        for line in _table(m):
+        for line in metric_table(m):
             print(f"    {line}")
         if run.problems:
             print(f"    {len(run.problems)} problem(s) in the bag, see the warnings")

@@ -379,7 +379,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from datetime import datetime
 
     from stage_cell.analysis import BagError, load_run, write_report
-    from stage_cell.analysis_cli import _table
+    from stage_cell.analysis_cli import metric_table
     from stage_cell.engine.ros import CellOptions, RunError, ensure_rclpy, is_commanded, print_progress_line, run_ros
     from stage_cell.launcher import CellError
 
@@ -410,7 +410,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     print()
     for run, data in zip(runs, loaded, strict=True):
         print(f"{run.scenario}:")
-        for line in _table(run.metrics):
+        for line in metric_table(run.metrics):
             print(f"  {line}")
         for problem in data.problems:
             print(f"  warning: {problem}")

@@ -329,19 +329,48 @@ def discrete_poles(pole_hz: float | Sequence[float], count: int, period_s: float
     return np.exp(-_TWO_PI * freqs * period_s)
 
 
-def _ackermann(A: Array, b: Array, poles: Array, period_s: float) -> Array | None:
-    """Row ``K`` with ``eig(A - b K) = poles`` for a single-input discrete pair, ``None`` if uncontrollable.
+def ackermann_gain(A: ArrayLike, b: ArrayLike, poles: ArrayLike, period_s: float) -> Array:
+    """Single-input state feedback ``K`` with ``eig(A - b K) = poles`` for a discrete pair.
 
-    Ackermann's formula ``K = e_n^T [b, A b, ..., A^{n-1} b]^{-1} phi(A)`` handles repeated poles
-    (``scipy.signal.place_poles`` does not beyond the input rank). For conditioning it is applied
-    to the delta-operator form ``A_delta = (A - I)/T`` (poles ``(z - 1)/T``), whose powers do not
-    all crowd around ``I`` at fast sampling, scaled by the fastest pole and diagonally balanced;
-    the single-input gain is unique, so these transformations do not change the result.
+    Ackermann's formula ``K = e_n^T [b, A b, ..., A^{n-1} b]^{-1} phi(A)`` (``control.acker``),
+    which, unlike ``scipy.signal.place_poles``, places repeated poles with a single input. Applied
+    directly to a fast-sampled pair it loses digits (the powers of ``A ~ I`` crowd together and the
+    coefficients of ``phi`` cancel: ~1e-10 relative at ``n = 5``, ``T = 1/6000 s``), so it is applied
+    to the delta-operator form ``A_delta = (A - I)/T`` with the poles ``(z - 1)/T``, scaled by the
+    fastest pole and diagonally balanced. The single-input gain is unique, so these
+    transformations do not change the result, only its accuracy.
+
+    Parameters
+    ----------
+    A : array_like
+        ``(n, n)`` discrete state matrix.
+    b : array_like
+        Input column, ``n`` elements (shape ``(n,)`` or ``(n, 1)``).
+    poles : array_like
+        ``n`` desired eigenvalues of ``A - b K`` in the ``z`` domain (e.g. from
+        :func:`discrete_poles`); repeated poles and complex-conjugate pairs are allowed.
+    period_s : float
+        Sampling period ``T`` of the pair in seconds (> 0), used only for the conditioning.
+
+    Returns
+    -------
+    ndarray
+        ``K`` of shape ``(1, n)``. For an observer gain ``L`` with ``eig(A - L c) = poles`` use the
+        dual pair: ``ackermann_gain(A.T, c.T, poles, T).T``.
+
+    Raises
+    ------
+    ValueError
+        If ``(A, b)`` is not controllable (relative singular-value threshold 1e-10 of the
+        column-normalized controllability matrix of the conditioned pair).
     """
+    import control  # python-control pulls in matplotlib; import it only when a gain is designed.
+
+    A = np.atleast_2d(np.asarray(A, dtype=float))
     n = A.shape[0]
     eye = np.eye(n)
     a_delta = (A - eye) / period_s
-    deltas = (np.asarray(poles, dtype=complex) - 1.0) / period_s
+    deltas = (np.asarray(poles, dtype=complex).reshape(-1) - 1.0) / period_s
     scale = float(np.max(np.abs(deltas)))
     if scale == 0.0:
         scale = float(np.linalg.norm(a_delta)) or 1.0
@@ -352,23 +381,14 @@ def _ackermann(A: Array, b: Array, poles: Array, period_s: float) -> Array | Non
     b_h = (np.asarray(b, float).reshape(n) / period_s / scale) / s
     beta = float(np.linalg.norm(b_h))
     if beta == 0.0:
-        return None
+        raise ValueError("the pair (A, b) is not controllable: b = 0")
     b_h = b_h / beta
-    ctrb = np.empty((n, n))
-    col = b_h
-    for i in range(n):
-        ctrb[:, i] = col
-        col = a_h @ col
+    ctrb = control.ctrb(a_h, b_h[:, None])
     norms = np.linalg.norm(ctrb, axis=0)
     sv = np.linalg.svd(ctrb / np.where(norms > 0, norms, 1.0), compute_uv=False)
     if sv[-1] <= _RANK_RTOL * sv[0]:
-        return None
-    phi = np.eye(n, dtype=complex)
-    for d in d_t:
-        phi = phi @ (a_h - d * eye)
-    last = np.zeros(n)
-    last[-1] = 1.0
-    k_h = np.linalg.solve(ctrb.T, last) @ phi.real
+        raise ValueError("the pair (A, b) is not controllable")
+    k_h = np.asarray(control.acker(a_h, b_h[:, None], d_t), dtype=float).reshape(n)
     # undo: b_h scaled by 1/beta, b by 1/(T scale), coordinates by S.
     return (k_h / beta / s)[None, :]
 
@@ -376,10 +396,10 @@ def _ackermann(A: Array, b: Array, poles: Array, period_s: float) -> Array | Non
 def _place(A: Array, B: Array, poles: Array, period_s: float, what: str) -> Array:
     """``K`` with ``eig(A - B K) = poles``; Ackermann for one input, ``place_poles`` otherwise."""
     if B.shape[1] == 1:
-        K = _ackermann(A, B, poles, period_s)
-        if K is None:
-            raise ValueError(f"{what} is not controllable; the poles cannot be placed")
-        return K
+        try:
+            return ackermann_gain(A, B, poles, period_s)
+        except ValueError as exc:
+            raise ValueError(f"{what} is not controllable; the poles cannot be placed") from exc
     try:
         return place_poles(A, B, poles).gain_matrix
     except ValueError as exc:
@@ -557,13 +577,14 @@ def disturbance_observer(
     T = _check_discrete(plant_discrete)
     A_f, b_f, c_f = _augmented_model(plant_discrete, measured_output, disturbance_input)
     poles = discrete_poles(pole_hz, A_f.shape[0], T)
-    H_t = _ackermann(A_f.T, c_f.T, poles, T)
-    if H_t is None:
+    try:
+        H_t = ackermann_gain(A_f.T, c_f.T, poles, T)
+    except ValueError as exc:
         raise ValueError(
             f"the augmented pair (A_f, c_f) is not observable from output {measured_output!r} "
             f"(disturbance on input {plant_discrete.input_names[disturbance_input]!r}); "
             "measure an output that sees every state and the disturbance (e.g. a position)"
-        )
+        ) from exc
     return DisturbanceObserver(
         A_f, b_f, c_f, H_t.T, T, measured_output, disturbance_input,
         tuple(plant_discrete.state_names) + ("d",),

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from stage_cell.core.discretize import zoh_matrices
-from stage_cell.core.feedback import _ackermann
+from stage_cell.core.feedback import ackermann_gain
 from stage_cell.core.lti import Array
 from stage_cell.core.straightline import compile_matrix
 
@@ -212,9 +212,10 @@ def observer_gain(A: ArrayLike, c: ArrayLike, poles: ArrayLike, period_s: float)
     """
     A = np.atleast_2d(np.asarray(A, dtype=float))
     c = np.asarray(c, dtype=float).reshape(1, A.shape[0])
-    gain = _ackermann(A.T, c.T, np.asarray(poles, dtype=complex), period_s)
-    if gain is None:
-        raise ValueError("the pair (A, c) is not observable; the observer poles cannot be placed")
+    try:
+        gain = ackermann_gain(A.T, c.T, np.asarray(poles, dtype=complex), period_s)
+    except ValueError as exc:
+        raise ValueError("the pair (A, c) is not observable; the observer poles cannot be placed") from exc
     return gain.T
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stage_cell import plotting
 from stage_cell.blocks.plant import PlantBlock, StepDisturbance, TruthModel
 from stage_cell.config import ConfigError, Section
 from stage_cell.core import observers as obs
@@ -290,13 +291,11 @@ def _table(data: dict) -> list[str]:
 
 def _plots(directory: Path, s: Spec, sim: dict, matched: dict, estimates: dict, noisy: dict,
            differences: dict, d_true: np.ndarray) -> list[Path]:
-    from stage_cell.analysis import _figure, _save
-
     directory = Path(directory)
     t, v_true = sim["t"], sim["states"][:, 1]
     paths = []
     # 000 Fig. 7.5 / 7.8: velocity and disturbance estimates and their errors
-    figure, axes = _figure(4)
+    figure, axes = plotting.figure(4)
     for name, v in differences.items():
         axes[0].plot(t, v * 1e3, lw=0.6, label=name)
     for name, x_hat in estimates.items():
@@ -315,9 +314,9 @@ def _plots(directory: Path, s: Spec, sim: dict, matched: dict, estimates: dict, 
     axes[3].set_ylim(-40, 40)
     axes[-1].set_xlabel("time [s]")
     axes[0].set_title(f"000 Fig. 7.5 / 7.8: estimates from the 0.1 um encoder, N = {s.N}")
-    paths.append(_save(figure, directory / "lssco_time_response.png"))
+    paths.append(plotting.save(figure, directory / "lssco_time_response.png"))
     # 000 Fig. 7.9: with the 500 Hz sensor noise
-    figure, axes = _figure(2)
+    figure, axes = plotting.figure(2)
     zoom = (t >= s.evaluate_from_s) & (t < s.evaluate_from_s + 0.05)
     for name, x_hat in noisy.items():
         axes[0].plot(t[zoom], x_hat[zoom, 1] * 1e3, lw=0.8, label=LABELS[name])
@@ -331,12 +330,12 @@ def _plots(directory: Path, s: Spec, sim: dict, matched: dict, estimates: dict, 
     for ax in axes:
         ax.legend(fontsize=7, loc="upper right")
         ax.grid(True, alpha=0.3)
-    paths.append(_save(figure, directory / "lssco_noise_case.png"))
+    paths.append(plotting.save(figure, directory / "lssco_noise_case.png"))
     # 000 Fig. 7.4 / 7.6 / 7.7: responses from y to the estimates, and the disturbance sensitivity
     f = np.logspace(np.log10(s.frequency_grid[0]), np.log10(min(s.frequency_grid[1], 0.5 / float(s.T_u))),
                     s.frequency_grid[2])
     f = np.union1d(f, [s.noise_frequency_hz])  # show the notch of the LSSCO at 1/(N T_u)
-    figure, axes = _figure(3)
+    figure, axes = plotting.figure(3)
     for n in s.moving_difference_N:
         axes[0].loglog(f, np.abs(obs.MovingDifference(n, float(s.T_u)).frequency_response(f)), "--", lw=0.8,
                        label=f"moving difference N={n}")
@@ -350,5 +349,5 @@ def _plots(directory: Path, s: Spec, sim: dict, matched: dict, estimates: dict, 
         ax.legend(fontsize=7)
         ax.grid(True, which="both", alpha=0.3)
     axes[-1].set_xlabel("frequency [Hz]")
-    paths.append(_save(figure, directory / "lssco_frequency_response.png"))
+    paths.append(plotting.save(figure, directory / "lssco_frequency_response.png"))
     return paths

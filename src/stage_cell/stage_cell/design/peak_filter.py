@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stage_cell import plotting
 from stage_cell.config import CONFIG_DIR, ConfigError, Section
 from stage_cell.core import peak_filter as pf
 from stage_cell.design import DesignResult
@@ -262,16 +263,11 @@ def _table(d: dict) -> list[str]:
 def _plots(plots_dir: Path, d: dict, problem: pf.PeakFilterProblem, response: np.ndarray, f: np.ndarray,
            loop: np.ndarray, lam: np.ndarray, e_abs: np.ndarray, sf: np.ndarray, amp_wo: np.ndarray,
            amp_w: np.ndarray, error_wo: np.ndarray, error_w: np.ndarray, T_u: float, alpha: float) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     plots_dir = Path(plots_dir)
     out = []
     lf = loop * response
     # Bode: filter and open loop
-    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
+    fig, (ax1, ax2) = plotting.figure(2, width=7.0, sharex=True)
     for values, label in ((response, "F (peak filter)"), (loop, "P_xx C_x"), (lf, "P_xx C_x F")):
         ax1.semilogx(f, 20 * np.log10(np.abs(values)), label=label)
         ax2.semilogx(f, np.degrees(np.angle(values)), label=label)
@@ -282,9 +278,9 @@ def _plots(plots_dir: Path, d: dict, problem: pf.PeakFilterProblem, response: np
     ax1.grid(True, which="both")
     ax2.grid(True, which="both")
     ax1.set_title(f"peak filter rho={d['rho']:.5f}, eta={d['eta']:.5f} at {d['peak_frequency_hz']} Hz")
-    out.append(_save(fig, plots_dir / "peak_filter_bode.png"))
+    out.append(plotting.save(fig, plots_dir / "peak_filter_bode.png", dpi=110))
     # Nyquist with the circle condition and the Gershgorin bands (003 Fig. 6, 14)
-    fig, ax = plt.subplots(figsize=(6, 6))
+    fig, (ax,) = plotting.figure(1, 4.8, width=6.0)
     theta = np.linspace(0, 2 * np.pi, 400)
     ax.plot(-problem.sigma + problem.r_m * np.cos(theta), problem.r_m * np.sin(theta), "k--", label="circle condition")
     ax.plot(loop.real, loop.imag, label="without F")
@@ -299,9 +295,9 @@ def _plots(plots_dir: Path, d: dict, problem: pf.PeakFilterProblem, response: np
     ax.grid(True)
     ax.legend(loc="lower right")
     ax.set_title("Nyquist (x axis), Gershgorin bands in green")
-    out.append(_save(fig, plots_dir / "peak_filter_nyquist.png"))
+    out.append(plotting.save(fig, plots_dir / "peak_filter_nyquist.png", dpi=110))
     # sensitivity and weighting (003 Fig. 13)
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, (ax,) = plotting.figure(1, 2.8, width=7.0)
     ax.semilogx(f, 20 * np.log10(np.abs(1 / (1 + loop))), label="S without F")
     ax.semilogx(f, 20 * np.log10(np.abs(1 / (1 + lf))), label="S with F")
     ax.semilogx(f, -20 * np.log10(alpha * problem.disturbance), "k--", label="1/W_S (alpha opt)")
@@ -309,9 +305,9 @@ def _plots(plots_dir: Path, d: dict, problem: pf.PeakFilterProblem, response: np
     ax.set_ylabel("[dB]")
     ax.grid(True, which="both")
     ax.legend()
-    out.append(_save(fig, plots_dir / "peak_filter_sensitivity.png"))
+    out.append(plotting.save(fig, plots_dir / "peak_filter_sensitivity.png", dpi=110))
     # error spectra before / after (003 Fig. 17)
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, (ax,) = plotting.figure(1, 2.8, width=7.0)
     ax.plot(sf, amp_wo, label="w/o peak filter")
     ax.plot(sf, amp_w, label="w/ peak filter")
     ax.axvspan(d["peak_frequency_hz"] - 0.5, d["peak_frequency_hz"] + 0.5, color="0.9")
@@ -320,9 +316,9 @@ def _plots(plots_dir: Path, d: dict, problem: pf.PeakFilterProblem, response: np
     ax.set_ylabel("amplitude [m]")
     ax.grid(True)
     ax.legend()
-    out.append(_save(fig, plots_dir / "peak_filter_error_spectrum.png"))
+    out.append(plotting.save(fig, plots_dir / "peak_filter_error_spectrum.png", dpi=110))
     # time response (003 Fig. 16)
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, (ax,) = plotting.figure(1, 2.8, width=7.0)
     t = np.arange(len(error_wo)) * T_u
     ax.plot(t, error_wo, label="w/o peak filter", lw=0.6)
     ax.plot(t, error_w, label="w/ peak filter", lw=0.6)
@@ -331,14 +327,5 @@ def _plots(plots_dir: Path, d: dict, problem: pf.PeakFilterProblem, response: np
     ax.set_ylabel("x error [m]")
     ax.grid(True)
     ax.legend()
-    out.append(_save(fig, plots_dir / "peak_filter_error_time.png"))
+    out.append(plotting.save(fig, plots_dir / "peak_filter_error_time.png", dpi=110))
     return out
-
-
-def _save(fig, path: Path) -> Path:  # noqa: ANN001
-    import matplotlib.pyplot as plt
-
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path

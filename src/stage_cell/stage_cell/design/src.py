@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stage_cell import plotting
 from stage_cell.config import ConfigError, Section
 from stage_cell.core import src as core_src
 from stage_cell.core.margins import Margins, loop_frequency_response, lti_loop_margins
@@ -214,18 +215,11 @@ def _table(data: dict, reference: dict) -> list[str]:
 
 
 def _plots(folder: Path, loops_by_case: dict, dead_time: float, sims: dict) -> list[Path]:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     written = []
     f = np.logspace(-1, 3, 3000)
     for case, loops in loops_by_case.items():
-        fig = Figure(figsize=(8, 6))
-        FigureCanvasAgg(fig)
-        ax_mag, ax_ph = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2)
-        nyq = Figure(figsize=(6, 6))
-        FigureCanvasAgg(nyq)
-        ax_n = nyq.add_subplot(1, 1, 1)
+        fig, (ax_mag, ax_ph) = plotting.figure(2, width=8.0)
+        nyq, (ax_n,) = plotting.figure(1, 4.8, width=6.0)
         for key, loop in loops.items():
             grid = f if loop.dt is None else f[f < 0.5 / loop.dt]
             resp = loop_frequency_response(loop, grid, dead_time)
@@ -242,9 +236,7 @@ def _plots(folder: Path, loops_by_case: dict, dead_time: float, sims: dict) -> l
         ax_mag.legend(fontsize=7)
         ax_mag.grid(True, which="both", lw=0.3)
         ax_ph.grid(True, which="both", lw=0.3)
-        path = folder / f"src_bode_{case}.png"
-        fig.savefig(path, dpi=110)
-        written.append(path)
+        written.append(plotting.save(fig, folder / f"src_bode_{case}.png", dpi=110))
         ax_n.plot([-1], [0], "r+", ms=12)
         ax_n.set_xlim(-3, 1.5)
         ax_n.set_ylim(-2.5, 2.5)
@@ -252,13 +244,9 @@ def _plots(folder: Path, loops_by_case: dict, dead_time: float, sims: dict) -> l
         ax_n.grid(True, lw=0.3)
         ax_n.set_title(f"Nyquist (w > 0), case {case}")
         ax_n.legend(fontsize=7)
-        path = folder / f"src_nyquist_{case}.png"
-        nyq.savefig(path, dpi=110)
-        written.append(path)
+        written.append(plotting.save(nyq, folder / f"src_nyquist_{case}.png", dpi=110))
     if sims:
-        fig = Figure(figsize=(8, 6))
-        FigureCanvasAgg(fig)
-        ax_r, ax_e = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2)
+        fig, (ax_r, ax_e) = plotting.figure(2, width=8.0)
         for name, (info, result) in sims.items():
             t = result.ticks * result.tick_period_s
             if name == next(iter(sims)):
@@ -270,9 +258,7 @@ def _plots(folder: Path, loops_by_case: dict, dead_time: float, sims: dict) -> l
         ax_e.legend(fontsize=7)
         ax_r.set_title("tracking of the table position (000 Fig. 8.12-8.13)")
         ax_e.grid(True, which="both", lw=0.3)
-        path = folder / "src_tracking.png"
-        fig.savefig(path, dpi=110)
-        written.append(path)
+        written.append(plotting.save(fig, folder / "src_tracking.png", dpi=110))
     return written
 
 

@@ -1,11 +1,15 @@
-"""The offline engine: the blocks wired in one Python loop, integer ticks throughout.
+"""The offline engine: the cell's blocks wired in one Python loop, integer ticks throughout.
 
-Per T_y period starting at tick ``k`` (DESIGN.md lockstep order): make sure the
-feedforward covers ticks ``k .. k + n_y - 1`` (computing reference and
-feedforward frames in order as needed), measure the plant at ``k``, let the
-servo compute the input block, advance the plant over it. Every signal is kept
-at T_u resolution. The ROS engine runs the same blocks in separate processes
-and must reproduce these samples.
+It runs the graph of :class:`~stage_cell.scenario.Scenario` in the order of the lockstep
+(DESIGN.md "Lockstep, generalized"). Every plant steps by the greatest common divisor of
+its controllers' periods (:class:`~stage_cell.blocks.lockstep.InputAssembler`); at the
+start of a step at tick ``k`` it is measured, every controller whose period divides ``k``
+computes its input block from that measurement (pulling the reference and feedforward
+chunks it needs first, in chunk order, exactly as the ROS nodes receive them), and the
+plant advances over the step. Every signal is kept at T_u resolution, and every topic the
+ROS cell records is produced here as well (:attr:`CellRun.topics`, same channel layout,
+:mod:`stage_cell.channels`): the ROS engine runs the same blocks in separate processes and
+must reproduce these samples.
 """
 
 from __future__ import annotations
@@ -14,16 +18,25 @@ import itertools
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from stage_cell import channels
+from stage_cell.bag import Series
+from stage_cell.blocks.trajectory import TrajectoryBlock
+from stage_cell.kinds.feedforward import output_channels
 from stage_cell.metrics import TrackingMetrics, tracking_metrics
-from stage_cell.scenario import Scenario, build_blocks
+from stage_cell.scenario import Scenario
 
 
 @dataclass
 class RunResult:
-    """All signals of a run at T_u resolution; row ``k`` is tick ``k``."""
+    """All signals of one plant of a run at T_u resolution; row ``k`` is tick ``k``.
+
+    ``measured`` and ``feedback`` are at the plant's step (T_u when one controller runs
+    at T_u; T_y = n_y T_u for a single controller at n_y).
+    """
 
     scenario: str
     tick_period_s: float
@@ -69,71 +82,263 @@ class RunResult:
         return path
 
 
+@dataclass
+class CellRun:
+    """A run of a whole cell: one :class:`RunResult` per plant and every recorded topic.
+
+    With one plant, ``signals``, ``names``, ``error`` and the other :class:`RunResult`
+    members are that plant's. :meth:`metrics` names the tracked outputs ``<output>`` in a
+    one-plant cell and ``<plant>.<output>`` otherwise (:func:`stage_cell.channels.qualified_name`).
+    """
+
+    scenario: str
+    tick_period_s: float
+    plants: dict[str, RunResult]
+    topics: dict[str, Series]
+    wall_seconds: float = 0.0
+
+    @property
+    def only(self) -> RunResult:
+        if len(self.plants) != 1:
+            raise AttributeError(f"{self.scenario} has plants {list(self.plants)}; use .plants[name]")
+        return next(iter(self.plants.values()))
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("_") or name in ("plants", "topics"):
+            raise AttributeError(name)
+        return getattr(self.only, name)
+
+    @property
+    def sim_seconds(self) -> float:
+        return next(iter(self.plants.values())).sim_seconds
+
+    def metrics(self) -> dict[str, TrackingMetrics]:
+        several = len(self.plants) > 1
+        return {
+            channels.qualified_name(plant, axis, several): m
+            for plant, run in self.plants.items() for axis, m in run.metrics().items()
+        }
+
+    def save_npz(self, path: Path) -> Path:
+        """One plant: its signals as before; several: ``<plant>/<signal>`` keys."""
+        if len(self.plants) == 1:
+            return self.only.save_npz(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays: dict[str, np.ndarray] = {}
+        for plant, run in self.plants.items():
+            for key, value in run.signals.items():
+                arrays[f"{plant}/{key}"] = value
+            for key, names in run.names.items():
+                arrays[f"{plant}/{key}_names"] = np.array(names)
+            arrays[f"{plant}/frame_ticks"] = np.array(run.frame_ticks)
+        arrays["tick_period_s"] = np.array(self.tick_period_s)
+        np.savez(path, **arrays)
+        return path
+
+
 def _to_array(rows: list, width: int) -> np.ndarray:
     """Rows of floats as a ``(len(rows), width)`` array (``fromiter`` beats ``np.array`` on tuples)."""
     flat = np.fromiter(itertools.chain.from_iterable(rows), dtype=float, count=len(rows) * width)
     return flat.reshape(len(rows), width)
 
 
-def run_offline(scenario: Scenario) -> RunResult:
-    """Run ``scenario`` through the blocks; returns every signal at T_u."""
+class _PreviewChain:
+    """A feedforward block and its trajectory, advanced chunk by chunk; every chunk goes to all consumers."""
+
+    def __init__(self, trajectory: TrajectoryBlock, feedforward: Any, consumers: list[Any]) -> None:
+        self.trajectory = trajectory
+        self.feedforward = feedforward
+        self.consumers = consumers
+        self.chunk_index = 0
+        self.chunk_ticks = TrajectoryBlock.CHUNK_FRAMES * trajectory.frame_ticks
+        self.reference_chunks: list[np.ndarray] = []
+        self.feedforward_chunks: list[np.ndarray] = []
+
+    def next_chunk(self) -> None:
+        reference = self.trajectory.chunk(self.chunk_index)
+        frames = self.feedforward.step_chunk(reference, TrajectoryBlock.CHUNK_FRAMES)
+        rows = np.hstack([frames.inputs, frames.nominal])
+        first = self.chunk_index * self.chunk_ticks
+        for consumer in self.consumers:
+            consumer.add_feedforward(first, rows)
+        self.reference_chunks.append(np.hstack([reference[axis] for axis in self.trajectory.axes]))
+        self.feedforward_chunks.append(rows)
+        self.chunk_index += 1
+
+
+def run_offline(scenario: Scenario) -> CellRun:
+    """Run ``scenario`` through its blocks; returns every signal at T_u and every topic."""
     started = time.perf_counter()
-    plant, trajectory, feedforward, servo = build_blocks(scenario)
-    n_y, total = scenario.periods.n_y, scenario.duration_ticks
-    ff_inputs: list[list[float]] = []
-    ff_nominal: list[list[float]] = []
-    inputs: list[tuple[float, ...]] = []
-    applied: list[tuple[float, ...]] = []
-    modifies_input = plant.modifies_input
-    states: list[tuple[float, ...]] = []
-    measured: list[list[float]] = []
-    feedback: list[list[float]] = []
-    chunk_index = 0
-    for k in range(0, total, n_y):
-        while len(ff_inputs) < k + n_y:
-            ff = feedforward.step_chunk(trajectory.chunk(chunk_index), trajectory.CHUNK_FRAMES)
-            ff_inputs.extend(ff.inputs.tolist())
-            ff_nominal.extend(ff.nominal.tolist())
-            chunk_index += 1
-        y = plant.measure()
-        u = servo.step(y, ff_inputs[k:k + n_y] if n_y > 1 else (ff_inputs[k],), ff_nominal[k])
-        block_states, block_applied = plant.advance(u)
-        states.extend(block_states)
-        if modifies_input:
-            applied.extend(block_applied)
-        inputs.extend(u)
-        measured.append(y)
-        feedback.append(servo.last_feedback)
-    states_array = _to_array(states, plant.n_states)
-    inputs_array = _to_array(inputs, plant.n_inputs)
+    total = scenario.duration_ticks
+    built = {name: scenario.build(name) for name in scenario.blocks}
+    chains: dict[str, _PreviewChain] = {}
+    for spec in scenario.of_kind("feedforward"):
+        consumers = [built[c.name] for c in scenario.consumers_of(spec.name)]
+        chains[spec.name] = _PreviewChain(built[spec.reference], built[spec.name], consumers)
+    loops = []
+    for plant_name in scenario.plants:
+        plant = scenario.plant_block(plant_name)
+        assembler = scenario.input_assembler(plant_name)
+        drivers = scenario.drivers_of(plant_name)
+        loops.append(_PlantLoop(plant_name, plant, assembler, [built[d.name] for d in drivers],
+                                [chains[d.feedforward] for d in drivers], [d.name for d in drivers]))
+    # Plants are not coupled by streams yet: each runs its lockstep to the end in turn.
+    for loop in loops:
+        loop.run(total)
+    wall = time.perf_counter() - started
+    plants = {loop.name: _plant_result(scenario, loop, built, chains, total, wall) for loop in loops}
+    topics = _topics(scenario, loops, built, chains, total)
+    return CellRun(scenario.name, scenario.T_u, plants, topics, wall)
+
+
+class _PlantLoop:
+    """One plant and the controllers driving it, stepped in lockstep (see the module docstring)."""
+
+    def __init__(self, name: str, plant: Any, assembler: Any, controllers: list[Any], chains: list[_PreviewChain],
+                 controller_names: list[str]) -> None:
+        self.name = name
+        self.plant = plant
+        self.assembler = assembler
+        self.controllers = controllers
+        self.chains = chains
+        self.controller_names = controller_names
+        self.states: list[tuple[float, ...]] = []
+        self.applied: list[tuple[float, ...]] = []
+        self.inputs: list[tuple[float, ...]] = []
+        self.measured: list[list[float]] = []
+        self.feedback: list[list[list[float]]] = [[] for _ in controllers]
+
+    def run(self, total: int) -> None:
+        plant, assembler = self.plant, self.assembler
+        step = assembler.step_ticks
+        states, inputs, measured = self.states, self.inputs, self.measured
+        applied, modifies_input = self.applied, plant.modifies_input
+        pairs = list(zip(self.controllers, self.chains, self.feedback, strict=True))
+        single = len(pairs) == 1
+        for k in range(0, total, step):
+            y = plant.measure()
+            measured.append(y)
+            for j in (0,) if single else assembler.due(k):
+                controller, chain, log = pairs[j]
+                need = k + controller.period_ticks
+                while controller.feedforward_end < need:
+                    chain.next_chunk()
+                assembler.set_block(j, k, controller.step(k, y))
+                log.append(controller.last_feedback)
+            u = assembler.rows(k)
+            block_states, block_applied = plant.advance(u)
+            states.extend(block_states)
+            if modifies_input:
+                applied.extend(block_applied)
+            inputs.extend(u)
+
+
+def _plant_result(scenario: Scenario, loop: _PlantLoop, built: dict, chains: dict, total: int,
+                  wall: float) -> RunResult:
+    plant = loop.plant
+    states = _to_array(loop.states, plant.n_states)
+    inputs = _to_array(loop.inputs, plant.n_inputs)
+    trajectories = scenario.of_kind("trajectory", loop.name)
+    axes = tuple(axis for spec in trajectories for axis in spec.axes)
+    reference = np.hstack([built[spec.name].positions(0, total) for spec in trajectories])
+    # u_o of each input from the feedforward its driver reads; nominal signals of every feedforward block
+    ff_inputs = np.zeros((total, plant.n_inputs))
+    nominal_names: list[str] = []
+    nominal_columns: list[np.ndarray] = []
+    seen: set[str] = set()
+    for controller, spec in zip(loop.controllers, scenario.drivers_of(loop.name), strict=True):
+        chain = chains[spec.feedforward]
+        rows = np.vstack(chain.feedforward_chunks)[:total] if chain.feedforward_chunks else np.zeros((0, 0))
+        ff = built[spec.feedforward]
+        for i in controller.driven:
+            ff_inputs[:, i] = rows[:, ff.input_names.index(plant.input_names[i])]
+        if spec.feedforward not in seen:
+            seen.add(spec.feedforward)
+            nominal_names.extend(ff.nominal_names)
+            nominal_columns.append(rows[:, len(ff.input_names):])
+    nominal = np.hstack(nominal_columns) if nominal_columns else np.zeros((total, 0))
+    step = loop.assembler.step_ticks
+    feedback = np.zeros((len(loop.measured), plant.n_inputs))
+    for controller, log in zip(loop.controllers, loop.feedback, strict=True):
+        values = _to_array(log, controller.n_inputs)
+        held = np.repeat(values, controller.period_ticks // step, axis=0)[: len(loop.measured)]
+        feedback[:, list(controller.driven)] = held
+    first = trajectories[0] if trajectories else None
     return RunResult(
         scenario=scenario.name,
-        tick_period_s=scenario.periods.T_u,
-        frame_ticks=feedforward.frame_ticks,
+        tick_period_s=scenario.T_u,
+        frame_ticks=first.frame_ticks if first else 1,
         signals={
             "tick": np.arange(total, dtype=np.int64),
-            "reference": trajectory.positions(0, total),
-            "outputs": plant.outputs_of(states_array),
-            "states": states_array,
-            "inputs": inputs_array,
-            "applied_inputs": _to_array(applied, plant.n_inputs) if modifies_input else inputs_array,
-            "ff_inputs": _to_array(ff_inputs[:total], plant.n_inputs),
-            "nominal": _to_array(ff_nominal[:total], len(feedforward.nominal_names)),
-            "measured": _to_array(measured, plant.n_outputs),
-            "feedback": _to_array(feedback, plant.n_inputs),
+            "reference": reference,
+            "outputs": plant.outputs_of(states),
+            "states": states,
+            "inputs": inputs,
+            "applied_inputs": _to_array(loop.applied, plant.n_inputs) if plant.modifies_input else inputs,
+            "ff_inputs": ff_inputs,
+            "nominal": nominal,
+            "measured": _to_array(loop.measured, plant.n_outputs),
+            "feedback": feedback,
         },
         names={
-            "reference": trajectory.axes,
+            "reference": axes,
             "outputs": plant.output_names,
             "states": plant.state_names,
             "inputs": plant.input_names,
             "applied_inputs": plant.input_names,
-            "ff_inputs": feedforward.input_names,
-            "nominal": feedforward.nominal_names,
+            "ff_inputs": plant.input_names,
+            "nominal": tuple(nominal_names),
             "measured": plant.output_names,
             "feedback": plant.input_names,
         },
-        settle_start_tick=trajectory.end_of_motion_tick,
-        tolerances=dict(scenario.tolerances),
-        wall_seconds=time.perf_counter() - started,
+        settle_start_tick=max((built[s.name].end_of_motion_tick for s in trajectories), default=0),
+        tolerances={axis: t for s in trajectories for axis, t in s.tolerances.items()},
+        wall_seconds=wall,
     )
+
+
+def _series(topic: str, channel_names: tuple[str, ...], first: int, period: int, data: np.ndarray,
+            tick_s: float) -> Series:
+    ticks = first + period * np.arange(data.shape[0], dtype=np.int64)
+    return Series(topic, tuple(channel_names), ticks, np.asarray(data, dtype=float), tick_s, period)
+
+
+def _chunks_series(topic: str, channel_names: tuple[str, ...], chunks: list[np.ndarray], chunk_ticks: int,
+                   total: int, tick_s: float) -> Series:
+    """Chunks of ``chunk_ticks`` (+1 overlapping tick for the reference) joined, ticks below ``total``."""
+    rows = np.vstack([c[:chunk_ticks] for c in chunks]) if chunks else np.zeros((0, len(channel_names)))
+    return _series(topic, channel_names, 0, 1, rows[:total], tick_s)
+
+
+def _topics(scenario: Scenario, loops: list[_PlantLoop], built: dict, chains: dict, total: int) -> dict[str, Series]:
+    """Every topic the ROS cell records, with the samples of ticks ``0 .. total - 1``."""
+    T_u = scenario.T_u
+    topics: dict[str, Series] = {}
+    for loop in loops:
+        plant = loop.plant
+        states = _to_array(loop.states, plant.n_states)
+        inputs = _to_array(loop.inputs, plant.n_inputs)
+        applied = _to_array(loop.applied, plant.n_inputs) if plant.modifies_input else inputs
+        truth = np.hstack([states, plant.outputs_of(states), applied, inputs])
+        name = scenario.plant_topic(loop.name, channels.PORT_TRUTH)
+        topics[name] = _series(name, channels.truth_channels(plant.state_names, plant.output_names,
+                                                             plant.input_names), 0, 1, truth, T_u)
+        name = scenario.plant_topic(loop.name, channels.PORT_MEASUREMENT_LOG)
+        topics[name] = _series(name, channels.measurement_log_channels(plant.output_names), 0,
+                               loop.assembler.step_ticks, _to_array(loop.measured, plant.n_outputs), T_u)
+        for controller, block, log in zip(loop.controllers, loop.controller_names, loop.feedback, strict=True):
+            name = scenario.block_topic(block, channels.PORT_FEEDBACK_LOG)
+            driven = [plant.input_names[i] for i in controller.driven]
+            topics[name] = _series(name, channels.feedback_channels(driven), 0, controller.period_ticks,
+                                   _to_array(log, controller.n_inputs), T_u)
+    for ff_name, chain in chains.items():
+        spec = scenario.blocks[ff_name]
+        trajectory_spec = scenario.blocks[spec.reference]
+        name = scenario.block_topic(spec.reference)
+        if name not in topics:
+            topics[name] = _chunks_series(name, trajectory_spec.channels, chain.reference_chunks, chain.chunk_ticks,
+                                          total, T_u)
+        name = scenario.block_topic(ff_name)
+        topics[name] = _chunks_series(name, output_channels(built[ff_name]), chain.feedforward_chunks,
+                                      chain.chunk_ticks, total, T_u)
+    return topics

@@ -50,6 +50,7 @@ class TrajectoryGenerator:
         from stage_interfaces.srv import Move
         from std_srvs.srv import Trigger
 
+        from stage_cell.blocks.evaluation import MoveEvaluator, per_tick_reference
         from stage_cell.blocks.moves import MoveScheduler
 
         self.node = node
@@ -68,10 +69,12 @@ class TrajectoryGenerator:
         self.channels = [f"{axis}.d{k}" for axis in self.axes for k in range(self.order + 1)]
         qos = reliable_qos()
         self.publisher = node.create_publisher(SampleBlock, TOPIC_REFERENCE, qos)
-        # true outputs of the tracked axes, in the plant's blocks (for the action's feedback and result)
-        self.truth_blocks: list[tuple[np.ndarray, np.ndarray]] = []
+        # true outputs of the tracked axes, in the plant's blocks (for the action's feedback and result);
+        # the reference through MoveScheduler's public per-tick position_at (no vectorized public accessor yet)
         self.truth_keep_ticks = round(declare(node, "truth_window_s", 120.0) / self.periods.T_u)
-        self.latest_truth_tick = -1
+        self.evaluator = MoveEvaluator(
+            self.axes, self.periods.T_u, self.truth_keep_ticks, per_tick_reference(self.scheduler.position_at),
+        )
         self.last_truth_wall = time.monotonic()
         node.create_subscription(Clock, "/clock", self.on_clock, 10)
         node.create_subscription(SampleBlock, TOPIC_TRUTH, self.on_truth, qos)
@@ -144,33 +147,15 @@ class TrajectoryGenerator:
     def on_truth(self, msg) -> None:  # noqa: ANN001
         names = list(msg.channel_names)
         data = block_array(msg, len(names))
-        ticks = msg.tick + np.arange(msg.num_samples, dtype=np.int64)
         columns = [names.index(f"y.{axis}") for axis in self.axes]
         with self.lock:
-            self.truth_blocks.append((ticks, data[:, columns]))
-            # keep a bounded window: an interactive cell may run for hours
-            while len(self.truth_blocks) > 1 and ticks[-1] - self.truth_blocks[0][0][-1] > self.truth_keep_ticks:
-                self.truth_blocks.pop(0)
-            self.latest_truth_tick = int(ticks[-1])
+            self.evaluator.add_truth(int(msg.tick), data[:, columns])
             self.last_truth_wall = time.monotonic()
 
     def errors_between(self, first: int, last: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Reference minus true output of every axis over ticks ``first .. last`` (what the window holds)."""
         with self.lock:
-            blocks = [(t, y) for t, y in self.truth_blocks if t[-1] >= first and t[0] <= last]
-            if blocks:
-                ticks = np.concatenate([t for t, _ in blocks])
-                outputs = np.vstack([y for _, y in blocks])
-                mask = (ticks >= first) & (ticks <= last)
-                ticks, outputs = ticks[mask], outputs[mask]
-            else:
-                ticks, outputs = np.zeros(0, dtype=np.int64), np.zeros((0, len(self.axes)))
-            errors = {}
-            for j, axis in enumerate(self.axes):
-                sampler = self.scheduler._block.samplers[axis]
-                reference = sampler.block(int(ticks[0]), ticks.size)[:, 0] if ticks.size else np.zeros(0)
-                errors[axis] = reference - outputs[:, j]
-        return ticks, errors
+            return self.evaluator.errors_between(first, last)
 
     # ---- action -------------------------------------------------------------------------------
 
@@ -200,30 +185,20 @@ class TrajectoryGenerator:
         feedback = self._action_type.Feedback()
         while True:
             with self.lock:
-                latest = self.latest_truth_tick
+                latest = self.evaluator.latest_tick
                 stale = time.monotonic() - self.last_truth_wall > 5.0 and latest >= 0
-            ticks, errors = self.errors_between(max(latest - 1, 0), latest)
+                current_error = self.evaluator.current_error(axes)
             feedback.tick = latest
-            span = max(decision.end_tick - decision.start_tick, 1)
-            feedback.progress = float(min(max((latest - decision.start_tick) / span, 0.0), 1.0))
-            feedback.current_error = [float(errors[a][-1]) if errors[a].size else math.nan for a in axes]
+            feedback.progress = self.evaluator.progress(latest, decision.start_tick, decision.end_tick)
+            feedback.current_error = current_error
             goal_handle.publish_feedback(feedback)
             if latest >= window_end or stale:
                 break
             time.sleep(0.05)
-        ticks, errors = self.errors_between(decision.end_tick, window_end)
-        result.final_error = [float(errors[a][-1]) if errors[a].size else math.nan for a in axes]
-        settle = 0.0
-        for axis in axes:
-            tolerance = self.scenario.tolerances.get(axis)
-            e = np.abs(errors[axis])
-            if tolerance is None or not e.size or e[-1] > tolerance:
-                settle = math.nan
-                break
-            outside = np.flatnonzero(e > tolerance)
-            if outside.size:
-                settle = max(settle, float((ticks[outside[-1]] + 1 - decision.end_tick) * self.periods.T_u))
-        result.settling_time_s = settle
+        with self.lock:
+            outcome = self.evaluator.result(decision.end_tick, window_end, self.scenario.tolerances, axes)
+        result.final_error = list(outcome.final_error)
+        result.settling_time_s = outcome.settling_time_s
         result.success = True
         result.reason = "" if not stale else "the plant stopped before the settling window ended"
         goal_handle.succeed()

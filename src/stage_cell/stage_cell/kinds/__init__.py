@@ -1,0 +1,45 @@
+"""The registry of block kinds: every kind of the cell, one module each.
+
+A kind (:class:`~stage_cell.kinds.base.BlockKind`) is a typed spec parsed from YAML, a
+builder and a block; the engines and the launcher look kinds up here and never name
+one. Adding a kind is one module in this package plus one line below (the model is
+ros2_control's controller registry: a new controller never changes the manager).
+
+=============  ==========  =====================================  ==============================
+kind           role        spec                                   block
+===========  ==========  ====================================  ======================================
+kind         role        spec (``stage_cell.kinds``)           block (``stage_cell.blocks``)
+===========  ==========  ====================================  ======================================
+trajectory   preview     ``trajectory.TrajectorySpec``          ``trajectory.TrajectoryBlock``
+feedforward  preview     ``feedforward.FeedforwardSpec``        ``feedforward.FeedforwardBlock``
+feedback     controller  ``feedback.FeedbackSpec``              ``feedback.FeedbackBlock``
+===========  ==========  ====================================  ======================================
+"""
+
+from __future__ import annotations
+
+from stage_cell.kinds import feedback, feedforward, trajectory
+from stage_cell.kinds.base import BlockKind, BlockSpec, ParseContext
+
+KINDS: dict[str, BlockKind] = {}
+
+
+def register(kind: BlockKind) -> None:
+    """Add ``kind`` to the registry (its name must be new)."""
+    if kind.name in KINDS:
+        raise ValueError(f"block kind {kind.name!r} is registered twice")
+    KINDS[kind.name] = kind
+
+
+def kind_of(name: str) -> BlockKind:
+    try:
+        return KINDS[name]
+    except KeyError:
+        raise KeyError(f"no block kind {name!r}; kinds are {sorted(KINDS)}") from None
+
+
+register(trajectory.KIND)
+register(feedforward.KIND)
+register(feedback.KIND)
+
+__all__ = ["KINDS", "BlockKind", "BlockSpec", "ParseContext", "kind_of", "register"]

@@ -1,0 +1,411 @@
+"""Block kind ``feedback``: a servo at T_y that drives some inputs of a plant (000 Fig. 2.1).
+
+YAML (graph form, under ``blocks.<name>``)::
+
+    kind: feedback
+    plant: xthy
+    T_y_s: 0.0008               # its period: a whole multiple of T_u
+    feedforward: xthy_ff        # the feedforward block whose u_o and nominal signals it reads
+    drives: [tau_y]             # the plant inputs it drives (default: all of them)
+    controller: pid             # the control law, see LAWS; its keys follow
+    output: theta_y
+    bandwidth_hz: 40.0
+    mass_kg: 0.1
+
+The short form's ``feedback`` section is the same with the law under ``kind``. Laws:
+``none`` (feedforward only), ``pppi`` (000 Sec. 2.5.1: P + LPF position loop around a PI + lead
+velocity loop), ``pid`` (pole placement on a mass, 000 eq. (8.3)-(8.4)), ``observer_regulator``
+(000 Sec. 2.5.2), ``pid_notch`` and ``src_simo`` (000 Sec. 8.4: self resonance cancellation).
+Options: ``disturbance_observer`` (000 Sec. 2.5.5, eq. (2.18)-(2.20)), ``series_filter`` (003
+eq. (1): a peak filter after the controller), ``velocity_observer`` (000 Ch. 7: minimum-order,
+full-order or LSSCO velocity estimate in the loop). Every law is SISO: it drives one input.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stage_cell import channels
+from stage_cell.blocks.feedback import FeedbackBlock
+from stage_cell.blocks.servo import FeedbackLoop, ServoBlock, VelocityEstimate
+from stage_cell.config import ConfigError, Section
+from stage_cell.core import feedback as fb
+from stage_cell.core.discretize import zoh
+from stage_cell.kinds.base import BlockKind, BlockSpec, ParseContext
+
+LAWS = ("none", "pppi", "pid", "observer_regulator", "pid_notch", "src_simo")
+
+
+@dataclass(frozen=True)
+class PPPISpec:
+    """000 Sec. 2.5.1: ``kp_pos`` (velocity command per position error), position LPF, PI + lead."""
+
+    output: str
+    velocity_output: str
+    kp_pos: float
+    kv: float
+    lpf_hz: float
+    integral_hz: float
+    lead_zero_hz: float
+    lead_pole_hz: float
+
+
+@dataclass(frozen=True)
+class PIDSpec:
+    """PID by pole placement on ``mass_kg`` (kg, or kg m^2 for a rotation) with ``viscosity``."""
+
+    output: str
+    bandwidth_hz: float
+    mass_kg: float
+    viscosity: float
+
+
+@dataclass(frozen=True)
+class ObserverRegulatorSpec:
+    """000 Sec. 2.5.2: state feedback with an observer on the discretized plant."""
+
+    output: str
+    observer_pole_hz: float
+    regulator_pole_hz: float
+
+
+@dataclass(frozen=True)
+class NotchSpec:
+    """000 eq. (8.5)-(8.6); ``frequency_hz`` None: the plant's primary resonance."""
+
+    frequency_hz: float | None
+    zeta: float
+    depth: float
+
+
+@dataclass(frozen=True)
+class PIDNotchSpec:
+    """000 Sec. 8.4.1: PID by pole placement times a notch."""
+
+    output: str
+    bandwidth_hz: float
+    mass_kg: float
+    viscosity: float
+    notch: NotchSpec
+
+
+@dataclass(frozen=True)
+class SRCSimoSpec:
+    """000 Sec. 8.4.2, eq. (8.19)-(8.24): PID-type controllers on table and carriage."""
+
+    output: str
+    bandwidth_hz: float
+    auxiliary_output: str
+    hpf_hz: float | None
+
+
+@dataclass(frozen=True)
+class DisturbanceObserverSpec:
+    measured_output: str
+    pole_hz: float
+
+
+@dataclass(frozen=True)
+class PeakFilterSpec:
+    """003 eq. (1), Fig. 4: ``C F`` with the peak filter F at ``frequency_hz``."""
+
+    frequency_hz: float
+    rho: float
+    eta: float
+
+
+@dataclass(frozen=True)
+class VelocityObserverSpec:
+    """000 Ch. 7: an observer's velocity estimate replaces the measured velocity in the loops."""
+
+    kind: str
+    measured_output: str
+    velocity_output: str
+    N: int
+    poles_hz: tuple[float, ...]
+    compensate_disturbance: bool
+
+
+Law = PPPISpec | PIDSpec | ObserverRegulatorSpec | PIDNotchSpec | SRCSimoSpec | None
+
+
+@dataclass(frozen=True)
+class FeedbackSpec(BlockSpec):
+    """A feedback block; ``period_ticks`` is n_y (T_y = n_y T_u)."""
+
+    feedforward: str
+    drives: tuple[str, ...]
+    law: str
+    controller: Law
+    disturbance_observer: DisturbanceObserverSpec | None = None
+    series_filter: PeakFilterSpec | None = None
+    velocity_observer: VelocityObserverSpec | None = None
+    file: str = ""
+    key: str = ""
+
+    @property
+    def nominal_outputs(self) -> tuple[str, ...]:
+        """Nominal signals the law needs from the feedforward beyond the tracked output and its velocity."""
+        return (self.controller.auxiliary_output,) if isinstance(self.controller, SRCSimoSpec) else ()
+
+    @property
+    def reads(self) -> tuple[str, ...]:
+        """The plant outputs the block reads from the measurement."""
+        names: list[str] = []
+        c = self.controller
+        if c is not None:
+            names.append(c.output)
+            if isinstance(c, PPPISpec):
+                names.append(c.velocity_output)
+            if isinstance(c, SRCSimoSpec):
+                names.append(c.auxiliary_output)
+        if self.disturbance_observer is not None:
+            names.append(self.disturbance_observer.measured_output)
+        if self.velocity_observer is not None:
+            names.append(self.velocity_observer.measured_output)
+        return tuple(dict.fromkeys(names))
+
+
+def parse_law(
+    section: Section, law_key: str, name: str, plant_instance, period_ticks: int, feedforward: str,  # noqa: ANN001
+    drives: tuple[str, ...] | None,
+) -> FeedbackSpec:
+    """The law and options of ``section`` (shared by the graph and the short form)."""
+    plant = plant_instance.config
+    outputs = plant.nominal.system.output_names
+    inputs = plant.nominal.system.input_names
+    law = section.string(law_key, "none", choices=LAWS)
+    if drives is None:
+        drives = inputs
+    controller: Law = None
+    if law != "none":
+        output = section.string("output", plant.nominal.tracked_outputs[0], choices=outputs)
+        if law == "pppi":
+            controller = PPPISpec(
+                output, section.string("velocity_output", plant.velocity_outputs.get(output, ""), choices=outputs),
+                section.number("kp_pos", positive=True), section.number("kv", positive=True),
+                *(section.number(key, minimum=0.0) for key in ("lpf_hz", "integral_hz", "lead_zero_hz",
+                                                                "lead_pole_hz")),
+            )
+        elif law == "pid":
+            controller = PIDSpec(output, section.number("bandwidth_hz", positive=True),
+                                 section.number("mass_kg", positive=True),
+                                 section.number("viscosity", 0.0, minimum=0.0))
+        elif law == "observer_regulator":
+            controller = ObserverRegulatorSpec(output, section.number("observer_pole_hz", positive=True),
+                                               section.number("regulator_pole_hz", positive=True))
+        elif law == "pid_notch":
+            bandwidth = section.number("bandwidth_hz", positive=True)
+            mass, viscosity = section.number("mass_kg", positive=True), section.number("viscosity", 0.0, minimum=0.0)
+            notch = section.section("notch")
+            controller = PIDNotchSpec(output, bandwidth, mass, viscosity, NotchSpec(
+                notch.number("frequency_hz", positive=True) if notch.has("frequency_hz") else None,
+                notch.number("zeta", positive=True), notch.number("depth", minimum=0.0),
+            ))
+            notch.done()
+        else:
+            bandwidth = section.number("bandwidth_hz", positive=True)
+            auxiliary = section.string("auxiliary_output", choices=outputs)
+            hpf = section.raw("hpf_hz", None)
+            controller = SRCSimoSpec(output, bandwidth, auxiliary,
+                                     None if hpf is None else section.number("hpf_hz", positive=True))
+        if len(drives) != 1:
+            raise section.error(law_key, f"the {law} law is SISO: it drives one input, but the block drives "
+                                         f"{list(drives)}; name one with drives: [...]")
+    dob = section.section("disturbance_observer", required=False)
+    disturbance_observer = None
+    if dob.data:
+        if period_ticks != 1:
+            raise ConfigError(dob.file, dob.path, "the disturbance observer runs at T_u and needs T_y = T_u")
+        disturbance_observer = DisturbanceObserverSpec(dob.string("measured_output", choices=outputs),
+                                                       dob.number("pole_hz", positive=True))
+        dob.done()
+    series = section.section("series_filter", required=False)
+    series_filter = None
+    if series.data:
+        series.string("kind", choices=("peak",))
+        series_filter = PeakFilterSpec(series.number("frequency_hz", positive=True),
+                                       series.number("rho", minimum=0.0), series.number("eta", minimum=0.0))
+        series.done()
+    observer = section.section("velocity_observer", required=False)
+    velocity_observer = _velocity_observer_spec(observer, plant, period_ticks) if observer.data else None
+    return FeedbackSpec(
+        name=name, kind="feedback", plant=plant_instance.name, period_ticks=period_ticks, feedforward=feedforward,
+        drives=tuple(drives), law=law, controller=controller, disturbance_observer=disturbance_observer,
+        series_filter=series_filter, velocity_observer=velocity_observer, file=str(section.file), key=section.path,
+    )
+
+
+def _velocity_observer_spec(section: Section, plant, period_ticks: int) -> VelocityObserverSpec:  # noqa: ANN001
+    """``velocity_observer``: ``{kind, measured_output, N, poles_hz, compensate_disturbance}``."""
+    from stage_cell.core.observers import OBSERVER_KINDS
+
+    if period_ticks != 1:
+        raise ConfigError(section.file, section.path, "the velocity observer runs at T_u and needs T_y = T_u")
+    outputs = plant.nominal.system.output_names
+    kind = section.string("kind", choices=OBSERVER_KINDS)
+    measured = section.string("measured_output", plant.nominal.tracked_outputs[0], choices=outputs)
+    velocity = plant.velocity_outputs.get(measured)
+    if velocity is None:
+        raise section.error("measured_output", f"the plant file names no velocity output for {measured!r}")
+    spec = VelocityObserverSpec(
+        kind, measured, velocity,
+        section.integer("N", 4 if kind == "lssco" else 1, minimum=2 if kind == "lssco" else 1),
+        tuple(section.numbers("poles_hz")), section.boolean("compensate_disturbance", False),
+    )
+    section.done()
+    return spec
+
+
+def _parse(section: Section, name: str, plant: str, period_ticks: int, context: ParseContext) -> FeedbackSpec:
+    instance = context.plants[plant]
+    inputs = instance.config.nominal.system.input_names
+    feedforward = section.string("feedforward")
+    drives = tuple(section.strings("drives", list(inputs)))
+    for item in drives:
+        if item not in inputs:
+            raise section.error("drives", f"{item!r} is not an input of {instance.config.name}: {list(inputs)}")
+    if len(set(drives)) != len(drives) or not drives:
+        raise section.error("drives", f"expected distinct inputs of {instance.config.name}, got {list(drives)}")
+    spec = parse_law(section, "controller", name, instance, period_ticks, feedforward, drives)
+    section.done()
+    return spec
+
+
+# --------------------------------------------------------------------------------------------
+# building
+
+
+def build(spec: FeedbackSpec, scenario, feedforward_channels: tuple[str, ...] | None = None) -> FeedbackBlock:  # noqa: ANN001
+    """The block of ``spec``; ``feedforward_channels`` is the layout of the stream it reads.
+
+    Without it, the feedforward block is built to learn its channel names (the offline
+    engine); a node is given the layout by the launcher instead.
+    """
+    if feedforward_channels is None:
+        from stage_cell.kinds.feedforward import output_channels
+
+        feedforward_channels = output_channels(scenario.build(spec.feedforward))
+    u_o_names = [c[len(channels.FEEDFORWARD_INPUT):] for c in feedforward_channels
+                 if c.startswith(channels.FEEDFORWARD_INPUT)]
+    nominal_names = tuple(c[len(channels.FEEDFORWARD_NOMINAL):] for c in feedforward_channels
+                          if c.startswith(channels.FEEDFORWARD_NOMINAL))
+    try:
+        servo = build_servo(spec, scenario, nominal_names)
+    except ValueError as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(spec.file, spec.key, str(exc)) from None
+    inputs = scenario.plants[spec.plant].config.nominal.system.input_names
+    return FeedbackBlock(
+        servo, spec.period_ticks, tuple(inputs.index(u) for u in spec.drives),
+        tuple(u_o_names.index(u) for u in spec.drives), len(u_o_names), len(feedforward_channels),
+    )
+
+
+def build_servo(spec: FeedbackSpec, scenario, nominal_names: tuple[str, ...]) -> ServoBlock:  # noqa: ANN001
+    """The servo of ``spec`` at its T_y: loops on ``nominal - measured`` (000 Fig. 2.1 / 2.12)."""
+    instance = scenario.plants[spec.plant]
+    plant = instance.config
+    system = plant.nominal.system
+    outputs = system.output_names
+    T_y = float(scenario.tick_s) * spec.period_ticks
+    c = spec.controller
+    loops = []
+    if c is not None:
+        out = c.output
+        if out not in nominal_names:
+            raise ValueError(f"the feedforward provides no nominal signal for {out}; it has {list(nominal_names)}")
+        measured, nominal = [outputs.index(out)], [nominal_names.index(out)]
+        if isinstance(c, PPPISpec):
+            if c.velocity_output not in nominal_names:
+                raise ValueError(
+                    f"the feedforward provides no nominal velocity {c.velocity_output}; it has {list(nominal_names)}"
+                )
+            measured.append(outputs.index(c.velocity_output))
+            nominal.append(nominal_names.index(c.velocity_output))
+            controller = fb.pppi_controller(c.kp_pos, c.lpf_hz, c.kv, c.integral_hz, c.lead_zero_hz, c.lead_pole_hz,
+                                            T_y)
+        elif isinstance(c, PIDSpec):
+            controller = fb.pid_controller(*fb.pid_pole_placement(c.mass_kg, c.viscosity, c.bandwidth_hz), T_y)
+        elif isinstance(c, PIDNotchSpec | SRCSimoSpec):
+            controller, extra_measured, extra_nominal = _src_controller(c, plant, nominal_names, T_y)
+            measured += extra_measured
+            nominal += extra_nominal
+        else:
+            if system.n_inputs != 1:
+                raise ValueError(f"observer_regulator needs a single-input plant; {plant.name} has "
+                                 f"{list(system.input_names)}")
+            controller = fb.observer_regulator(zoh(system, T_y), out, c.observer_pole_hz, c.regulator_pole_hz)
+        if spec.series_filter is not None:
+            from stage_cell.core.lti import series
+            from stage_cell.core.peak_filter import peak_filter_discrete
+
+            sf = spec.series_filter
+            controller = series(controller, peak_filter_discrete(sf.frequency_hz, sf.rho, sf.eta, T_y))
+        loops.append(FeedbackLoop(controller, tuple(measured), tuple(nominal), 0))
+    observer = None
+    observer_index = 0
+    if spec.disturbance_observer is not None:
+        if system.n_inputs != 1:
+            raise ValueError(f"the disturbance observer needs a single-input plant; {plant.name} has "
+                             f"{list(system.input_names)}")
+        dob = spec.disturbance_observer
+        observer = fb.disturbance_observer(zoh(system, T_y), dob.measured_output, dob.pole_hz)
+        observer_index = outputs.index(dob.measured_output)
+    estimate = _velocity_estimate(spec.velocity_observer, instance) if spec.velocity_observer else None
+    return ServoBlock(len(spec.drives), spec.period_ticks, loops, observer, observer_index, 0, estimate)
+
+
+def _velocity_estimate(spec: VelocityObserverSpec, instance) -> VelocityEstimate:  # noqa: ANN001
+    """The observer of ``spec`` on the nominal model plus a step disturbance (000 eq. (7.9), (7.21)).
+
+    It knows the truth model's input dead time; the plant block has no output dead time.
+    """
+    from stage_cell.core import observers as obs
+
+    system = instance.config.nominal.system
+    outputs = system.output_names
+    c = system.C[outputs.index(spec.measured_output)]
+    c_v = system.C[outputs.index(spec.velocity_output)]
+    units = np.flatnonzero(c_v)
+    if system.n_inputs != 1 or units.size != 1 or c_v[units[0]] != 1.0:
+        raise ValueError(f"the velocity observer needs a SISO plant whose {spec.velocity_output} is a state")
+    model = obs.augmented_plant(
+        system.A, system.B[:, 0], c, [[0.0]], [1.0], float(instance.tick_s), (*system.state_names, "d")
+    )
+    estimator = obs.observer_estimator(
+        model, spec.kind, list(spec.poles_hz), spec.N, 0, instance.truth.input_delay_ticks
+    )
+    return VelocityEstimate(
+        estimator, outputs.index(spec.measured_output), outputs.index(spec.velocity_output),
+        int(units[0]), 0, spec.compensate_disturbance,
+    )
+
+
+def _src_controller(
+    c: PIDNotchSpec | SRCSimoSpec, plant, nominal_names: tuple[str, ...], period_s: float,  # noqa: ANN001
+) -> tuple[object, list[int], list[int]]:
+    """The discrete SRC controller and the extra (measured, nominal) indices of its inputs."""
+    from stage_cell.core import src
+
+    if isinstance(c, PIDNotchSpec):
+        frequency = c.notch.frequency_hz or src.primary_resonance_hz(plant.nominal.system)
+        design = src.siso_design(c.mass_kg, c.viscosity, c.bandwidth_hz, frequency, c.notch.zeta, c.notch.depth)
+        return design.discrete(period_s), [], []
+    if plant.model != "two_inertia_stage":
+        raise ValueError(f"src_simo needs the two_inertia_stage model (000 eq. (8.22)); {plant.name} is {plant.model}")
+    design = src.nano_stage_simo_design(plant.nominal_parameters, c.bandwidth_hz, c.hpf_hz)
+    aux = c.auxiliary_output
+    # The carriage follows its own nominal signal when the feedforward provides it (VSPTC);
+    # otherwise (feedback only) the reference of the table, which it equals at rest.
+    nominal_aux = nominal_names.index(aux) if aux in nominal_names else nominal_names.index(c.output)
+    return design.discrete(period_s), [plant.nominal.system.output_names.index(aux)], [nominal_aux]
+
+
+KIND = BlockKind(
+    name="feedback", spec_type=FeedbackSpec, role="controller", period_key="T_y_s", parse=_parse, build=build,
+    node_module="stage_cell.nodes.feedback", node_name="feedback", port=channels.PORT_INPUT,
+)

@@ -1,0 +1,171 @@
+"""Block kind ``feedforward``: lifted feedforward frames from reference frames (000 Ch. 2, 002).
+
+YAML (graph form, under ``blocks.<name>``)::
+
+    kind: feedforward
+    plant: step
+    T_r_s: 4/6000             # its frames: the period of the trajectory it reads
+    reference: step_trajectory # the trajectory block it consumes
+    method: multirate_vsptc    # see METHODS
+    virtual_position: exact    # multirate_vsptc only: exact or tustin (000 Sec. 2.4.3)
+
+Methods: ``none``, ``conventional`` (000 Sec. 2.8: rigid-body acceleration and velocity
+feedforward, ``h2``/``h1`` optional), ``singlerate_vsptc`` and ``multirate_vsptc`` (000
+Sec. 2.4), ``mimo_ptc`` (002 Sec. 2.2: generalized controllability ``indices``),
+``independent_siso_ptc`` and ``precompensated_ptc`` (002 Sec. 4.2's comparisons). The block
+produces ``u_o`` for every input of its plant and the nominal signals (``y_o``, ``omega_o``, ...)
+that feedback blocks compare with the measurement.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from stage_cell import channels
+from stage_cell.blocks.feedforward import FeedforwardBlock
+from stage_cell.config import ConfigError, Section
+from stage_cell.core import feedforward as ffm
+from stage_cell.core.lifting import LiftingError
+from stage_cell.core.models import PlantModel
+from stage_cell.kinds.base import BlockKind, BlockSpec, ParseContext
+
+METHODS = (
+    "none", "conventional", "singlerate_vsptc", "multirate_vsptc", "mimo_ptc",
+    "independent_siso_ptc", "precompensated_ptc",
+)
+
+
+@dataclass(frozen=True)
+class FeedforwardSpec(BlockSpec):
+    """A feedforward block; ``period_ticks`` is n_r, the frame of the trajectory ``reference``."""
+
+    reference: str
+    method: str
+    virtual_position: str = "exact"
+    indices: tuple[int, ...] = ()
+    h2: float | None = None
+    h1: float | None = None
+    file: str = ""
+    key: str = ""
+
+
+def parse_method(
+    section: Section, name: str, plant: str, period_ticks: int, reference: str, key: str | None = None
+) -> FeedforwardSpec:
+    """The method keys of ``section`` (shared by the graph and the short form)."""
+    method = section.string("method", choices=METHODS)
+    virtual_position = "exact"
+    indices: tuple[int, ...] = ()
+    h2 = h1 = None
+    if method == "multirate_vsptc":
+        virtual_position = section.string("virtual_position", "exact", choices=("exact", "tustin"))
+    if method == "mimo_ptc":
+        raw = section.raw("indices")
+        if not (isinstance(raw, list) and raw and all(isinstance(v, int) and not isinstance(v, bool)
+                                                      and v >= 0 for v in raw)):
+            raise section.error("indices", f"expected a list of non-negative integers (sigma_1, ...), got {raw!r}")
+        indices = tuple(raw)
+    if method == "conventional":
+        h2 = section.number("h2", None) if section.has("h2") else None
+        h1 = section.number("h1", None) if section.has("h1") else None
+    return FeedforwardSpec(
+        name=name, kind="feedforward", plant=plant, period_ticks=period_ticks, reference=reference, method=method,
+        virtual_position=virtual_position, indices=indices, h2=h2, h1=h1, file=str(section.file),
+        key=key if key is not None else section.path,
+    )
+
+
+def _parse(section: Section, name: str, plant: str, period_ticks: int, context: ParseContext) -> FeedforwardSpec:
+    reference = section.string("reference")
+    spec = parse_method(section, name, plant, period_ticks, reference)
+    section.done()
+    return spec
+
+
+def _path(model: PlantModel, output: str, input_name: str) -> ffm.SisoPath:
+    try:
+        num, den = model.transfer_functions[(output, input_name)]
+    except KeyError:
+        raise ValueError(f"the plant model has no transfer function {output}/{input_name}") from None
+    return ffm.SisoPath(output, input_name, num, den)
+
+
+def build(spec: FeedforwardSpec, scenario) -> FeedforwardBlock:  # noqa: ANN001 - stage_cell.scenario.Scenario
+    """The feedforward block of ``spec`` on its plant's nominal model (000 Ch. 2, 002 Sec. 2)."""
+    try:
+        return _build(spec, scenario)
+    except (LiftingError, ValueError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(spec.file, spec.key, str(exc)) from None
+
+
+def _build(spec: FeedforwardSpec, scenario) -> FeedforwardBlock:  # noqa: ANN001, C901 - one branch per method
+    instance = scenario.plants[spec.plant]
+    trajectory = scenario.blocks[spec.reference]
+    nominal = instance.config.nominal
+    system = nominal.system
+    T_u = float(scenario.tick_s)
+    n_r = spec.period_ticks
+    degree = trajectory.max_order
+    velocity = instance.config.velocity_outputs
+    axes = trajectory.axes
+    method = spec.method
+    if method in ("none", "conventional", "singlerate_vsptc", "multirate_vsptc"):
+        if system.n_inputs != 1 or len(axes) != 1:
+            raise ValueError(f"{method} is a SISO method; the plant has inputs {list(system.input_names)}")
+        axis = axes[0]
+        tracked = _path(nominal, axis, system.input_names[0])
+        vel = velocity.get(axis)
+        extras = [_path(nominal, vel, system.input_names[0])] if vel else []
+        # nominal signals a feedback block asks for (src_simo: the carriage X_1, 000 Sec. 8.4.2)
+        wanted = [name for block in scenario.consumers_of(spec.name) for name in block.nominal_outputs]
+        extras += [_path(nominal, name, system.input_names[0])
+                   for name in dict.fromkeys(wanted) if name not in (axis, vel)]
+        if method in ("none", "conventional"):
+            if method == "none":
+                h2, h1 = 0.0, 0.0
+            else:
+                h2_default, h1_default = ffm.rigid_body_gains(tracked)
+                h2 = spec.h2 if spec.h2 is not None else h2_default
+                h1 = spec.h1 if spec.h1 is not None else h1_default
+            gains = {vel: ffm.low_frequency_velocity_gain(tracked, extras[0])} if vel else {}
+            ff = ffm.ConventionalFeedforward(axis, system.input_names[0], h2, h1, gains, n_r)
+        elif method == "singlerate_vsptc":
+            ff = ffm.SinglerateVSPTC(tracked, system, [axis, *([vel] if vel else [])], T_u, n_r)
+        else:
+            start = trajectory.trajectories[axis].start_value
+            ff = ffm.MultirateVSPTC(tracked, extras, T_u, degree, spec.virtual_position, start)
+    elif method == "mimo_ptc":
+        if not instance.config.state_references:
+            raise ValueError(f"mimo_ptc needs state_references in the plant file {instance.config.file}")
+        ff = ffm.MimoPTC(system, list(spec.indices), T_u, instance.config.state_references, list(axes))
+    else:
+        paths = [
+            ffm.SisoPath(out, inp, num, den) for (out, inp), (num, den) in nominal.diagonal_models.items()
+        ]
+        if not paths:
+            raise ValueError(f"{method} needs the plant's diagonal SISO models; {instance.config.model} has none")
+        if method == "independent_siso_ptc":
+            ff = ffm.IndependentSisoPTC(paths, T_u, degree, system.input_names)
+        else:
+            K = ffm.decoupling_precompensator(
+                nominal.transfer_functions, [p.output for p in paths], [p.input for p in paths], paths
+            )
+            ff = ffm.PrecompensatedPTC(paths, K, T_u, degree, system.input_names)
+    if ff.frame_ticks != n_r:
+        raise ValueError(
+            f"{method} needs frames of {ff.frame_ticks} T_u (T_r = {ff.frame_ticks * T_u:.6g} s), "
+            f"but the block has T_r = {n_r} T_u; set its T_r_s accordingly"
+        )
+    return FeedforwardBlock(ff, n_r)
+
+
+def output_channels(block: FeedforwardBlock) -> tuple[str, ...]:
+    return channels.feedforward_channels(block.input_names, block.nominal_names)
+
+
+KIND = BlockKind(
+    name="feedforward", spec_type=FeedforwardSpec, role="preview", period_key="T_r_s", parse=_parse, build=build,
+    node_module="stage_cell.nodes.ptc_feedforward", node_name="ptc_feedforward", port=channels.PORT_FEEDFORWARD,
+)

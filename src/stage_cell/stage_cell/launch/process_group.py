@@ -1,0 +1,292 @@
+"""The node processes of one cell: spawn, signal, reap, exit codes, log tails.
+
+Every node runs as ``python -m MODULE --ros-args --params-file run_dir/params/LABEL.yaml
+-r __node:=NAME`` (plus ``-r __ns:=/NAMESPACE`` for a node in a namespace) as the leader of
+a POSIX process group (and session) of its own, with stdout and stderr going to
+``run_dir/logs/LABEL.log``. Signals go to that whole process group. The rclpy wheels
+re-execute the interpreter once at import (``execv``); the PID, and so the process group,
+stay the same, so nothing here has to know about it.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from stage_cell.launch.spec import NodeSpec, check_specs
+
+__all__ = ["TAIL_LINES", "NodeProcess", "ProcessGroup", "node_command", "params_document"]
+
+_log = logging.getLogger("stage_cell.launcher")  # one logger for the whole launcher
+
+TAIL_LINES = 20  # default length of a log tail
+
+
+def params_document(spec: NodeSpec) -> dict[str, Any]:
+    """The contents of the node's params file.
+
+    Parameters
+    ----------
+    spec : NodeSpec
+        The node.
+
+    Returns
+    -------
+    dict
+        ``{key: {"ros__parameters": parameters}}`` with tuples, paths and nested mappings
+        turned into plain YAML lists, strings and maps. ``key`` is the node's name in the
+        root namespace and its fully qualified name ``/<namespace>/<name>`` otherwise: rclpy
+        matches params files by fully qualified name, and a bare name only matches a node
+        in the root namespace.
+    """
+    key = spec.fully_qualified_name if spec.ros_namespace else spec.name
+    return {key: {"ros__parameters": _plain(spec.parameters)}}
+
+
+def node_command(spec: NodeSpec, params_path: Path, python: str = sys.executable) -> list[str]:
+    """The command line of the node's process.
+
+    Parameters
+    ----------
+    spec : NodeSpec
+        The node.
+    params_path : Path
+        Its params file.
+    python : str
+        The interpreter (default: the launcher's own).
+
+    Returns
+    -------
+    list of str
+        ``python -m MODULE --ros-args --params-file PARAMS -r __node:=NAME``, followed by
+        ``-r __ns:=/NAMESPACE`` for a node in a namespace.
+    """
+    command = [python, "-m", spec.module, "--ros-args", "--params-file", str(params_path), "-r", f"__node:={spec.name}"]
+    if spec.ros_namespace:
+        command += ["-r", f"__ns:={spec.ros_namespace}"]
+    return command
+
+
+def _plain(value: Any) -> Any:
+    """Turn tuples (and nested containers) into what ``yaml.safe_dump`` writes as YAML lists/maps."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+class NodeProcess:
+    """One node of the cell: its spec, its files and, once spawned, its process.
+
+    Parameters
+    ----------
+    spec : NodeSpec
+        The node.
+    run_dir : Path
+        The run folder; the node's files are ``params/<label>.yaml`` and ``logs/<label>.log`` in it.
+
+    Attributes
+    ----------
+    spec : NodeSpec
+    label : str
+        ``spec.label``.
+    log_path, params_path : Path
+    proc : subprocess.Popen or None
+        The process, ``None`` until spawned.
+    exit_seen_at : float or None
+        The monotonic time the launcher first saw the process's exit.
+    expected_exit : bool
+        The exit is not a failure (``Cell.wait_for`` returned for it).
+    """
+
+    def __init__(self, spec: NodeSpec, run_dir: Path) -> None:
+        self.spec = spec
+        self.label = spec.label
+        self.log_path = run_dir / "logs" / f"{self.label}.log"
+        self.params_path = run_dir / "params" / f"{self.label}.yaml"
+        self.proc: subprocess.Popen[bytes] | None = None
+        self.exit_seen_at: float | None = None
+        self.expected_exit = False
+
+    def returncode(self) -> int | None:
+        """The exit code, ``None`` while it runs or before it was spawned; notes when the exit was first seen."""
+        if self.proc is None:
+            return None
+        rc = self.proc.poll()
+        if rc is not None and self.exit_seen_at is None:
+            self.exit_seen_at = time.monotonic()
+        return rc
+
+    def signal(self, sig: signal.Signals, quiet: bool = False) -> None:
+        """Send ``sig`` to the node's process group; a group that is gone is no error.
+
+        Parameters
+        ----------
+        sig : signal.Signals
+            The signal.
+        quiet : bool
+            Do not log a warning if the group may not be signalled.
+        """
+        assert self.proc is not None
+        try:
+            os.killpg(self.proc.pid, sig)
+        except ProcessLookupError:
+            pass
+        except PermissionError:
+            if not quiet:
+                _log.warning("cannot signal node %s (pid %d)", self.label, self.proc.pid)
+
+    def reap(self, timeout_s: float) -> bool:
+        """Wait up to ``timeout_s`` for the process to exit; return whether it did (and was reaped)."""
+        assert self.proc is not None
+        try:
+            self.proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            return False
+        return True
+
+
+class ProcessGroup:
+    """The node processes of one cell, by label (each node leads a POSIX process group of its own).
+
+    Parameters
+    ----------
+    specs : iterable of NodeSpec
+        The nodes.
+    run_dir : Path
+        The run folder (``params/`` and ``logs/`` are created in it at :meth:`spawn_all`).
+    env : dict
+        The base environment of every node; each ``NodeSpec.env`` is laid over it,
+        ``PYTHONUNBUFFERED=1`` is set and ``ROS_LOG_DIR`` defaults to ``run_dir/logs/ros``.
+
+    Raises
+    ------
+    ValueError
+        If two nodes have the same label or a name or namespace is invalid.
+    """
+
+    def __init__(self, specs: Iterable[NodeSpec], run_dir: Path, env: dict[str, str]) -> None:
+        self.specs = list(specs)
+        check_specs(self.specs)
+        self.run_dir = Path(run_dir)
+        self.env = env
+        self.nodes = {s.label: NodeProcess(s, self.run_dir) for s in self.specs}
+
+    def node(self, label: str) -> NodeProcess:
+        """The node called ``label``; ``KeyError`` naming it if there is none."""
+        try:
+            return self.nodes[label]
+        except KeyError:
+            raise KeyError(f"no node {label!r} in this cell") from None
+
+    def spawned(self) -> list[NodeProcess]:
+        """The nodes that have a process, in the order of the specs."""
+        return [n for n in self.nodes.values() if n.proc is not None]
+
+    def spawn_all(self) -> None:
+        """Write every node's params file, then spawn every node (in the order of the specs)."""
+        (self.run_dir / "params").mkdir(parents=True, exist_ok=True)
+        (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
+        for node in self.nodes.values():
+            node.params_path.write_text(
+                yaml.safe_dump(params_document(node.spec), sort_keys=False, default_flow_style=False)
+            )
+        for node in self.nodes.values():
+            self._spawn(node)
+
+    def _node_env(self, node: NodeProcess) -> dict[str, str]:
+        env = dict(self.env)
+        env.update({str(k): str(v) for k, v in (node.spec.env or {}).items()})
+        env["PYTHONUNBUFFERED"] = "1"
+        env.setdefault("ROS_LOG_DIR", str(self.run_dir / "logs" / "ros"))
+        return env
+
+    def _spawn(self, node: NodeProcess) -> None:
+        with open(node.log_path, "wb", buffering=0) as log:
+            node.proc = subprocess.Popen(
+                node_command(node.spec, node.params_path),
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=self._node_env(node),
+                start_new_session=True,
+                preexec_fn=_die_with_parent,
+            )
+        if node.spec.cpus:
+            try:
+                os.sched_setaffinity(node.proc.pid, node.spec.cpus)
+            except OSError as exc:  # the CPUs may not exist or be allowed here: run unpinned
+                _log.warning("cannot pin %s to CPUs %s: %s", node.label, node.spec.cpus, exc)
+        _log.debug("started %s (pid %d)", node.label, node.proc.pid)
+
+    def pids(self) -> dict[str, int]:
+        """PID (= process group id) of every spawned node, by label."""
+        return {n.label: n.proc.pid for n in self.spawned() if n.proc is not None}
+
+    def returncodes(self) -> dict[str, int | None]:
+        """Exit code of every spawned node by label, ``None`` while it runs."""
+        return {n.label: n.returncode() for n in self.spawned()}
+
+    def last_lines(self, label: str, n: int = TAIL_LINES) -> list[str]:
+        """The last lines of a node's log.
+
+        Parameters
+        ----------
+        label : str
+            The node.
+        n : int
+            How many lines.
+
+        Returns
+        -------
+        list of str
+            Up to ``n`` lines, without line ends; empty if the log does not exist (yet).
+        """
+        path = self.node(label).log_path
+        if n <= 0:
+            return []
+        try:
+            with open(path, "rb") as fh:
+                fh.seek(0, os.SEEK_END)
+                size = fh.tell()
+                chunk = max(8192, 256 * n)
+                while True:
+                    start = max(0, size - chunk)
+                    fh.seek(start)
+                    data = fh.read(size - start)
+                    if start == 0 or data.count(b"\n") > n:
+                        break
+                    chunk *= 4
+        except FileNotFoundError:
+            return []
+        lines = data.decode("utf-8", errors="replace").splitlines()
+        if start > 0:
+            lines = lines[1:]  # the first one is probably cut
+        return lines[-n:]
+
+
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM when the launcher dies, even by SIGKILL (Linux ``PR_SET_PDEATHSIG``).
+
+    The nodes live in sessions of their own, so nothing else would stop them if the
+    launcher vanished without its ``stop()``; a SIGTERM is a clean stop (the bag closes).
+    """
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, int(signal.SIGTERM))  # 1 = PR_SET_PDEATHSIG
+        except OSError:
+            pass
