@@ -240,7 +240,7 @@ def test_progress_is_the_clipped_fraction_of_the_move(tick: int, start: int, end
 
 def test_per_tick_reference_follows_the_scheduler_and_a_perfect_plant_settles_at_once() -> None:
     scenario = load_scenario("gantry_multirate_vsptc")
-    scheduler = MoveScheduler(scenario, programmed=False)
+    scheduler = MoveScheduler(scenario.trajectory, programmed=False)
     reference = per_tick_reference(scheduler.position_at)
     before = reference("X2", 0, 3)
     decision = scheduler.request(MoveRequest("a", ("X2",), (0.01,), 0.3, 5, -1))

@@ -23,7 +23,7 @@ def test_move_queued_right_behind_another_is_accepted(gantry, first: int) -> Non
     ulp above ``end_tick * T_u``; that must not reject the follower (it did for ~40 %
     of start ticks).
     """
-    scheduler = MoveScheduler(gantry, programmed=False)
+    scheduler = MoveScheduler(gantry.trajectory, programmed=False)
     a = scheduler.request(MoveRequest("a", ("X2",), (0.01,), 0.3, 5, first))
     b = scheduler.request(MoveRequest("b", ("X2",), (0.02,), 0.3, 5, -1))
     c = scheduler.request(MoveRequest("c", ("X2",), (0.03,), 0.3, 7, b.end_tick))
@@ -48,7 +48,7 @@ def test_move_queued_right_behind_another_is_accepted(gantry, first: int) -> Non
 def test_bad_moves_are_rejected_with_a_reason_and_change_nothing(
     gantry, axes, targets, duration, order, start, reason,  # noqa: ANN001
 ) -> None:
-    scheduler = MoveScheduler(gantry, programmed=False)
+    scheduler = MoveScheduler(gantry.trajectory, programmed=False)
     before = scheduler.position_at("X2", 10_000)
     decision = scheduler.request(MoveRequest("bad", axes, targets, duration, order, start))
     assert not decision.accepted and reason in decision.reason, decision

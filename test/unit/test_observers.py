@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 from scipy.linalg import expm
@@ -177,8 +175,7 @@ def test_servo_uses_the_lssco_velocity_estimate():
     scenario = load_scenario("lssco_nano_stage_fb")
     servo = build_servo(scenario)
     assert servo.velocity_estimate is not None and servo.velocity_estimate.estimator.N == 4
-    plain = dataclasses.replace(scenario, feedback={k: v for k, v in scenario.feedback.items()
-                                                    if k != "velocity_observer"})
+    plain = scenario.with_block(scenario.feedback.name, velocity_observer=None)
     plain_servo = build_servo(plain)
     ff_nominal = [1e-6, 1e-3]
     outs = {}

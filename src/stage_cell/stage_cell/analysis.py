@@ -26,7 +26,6 @@ import numpy as np
 
 from stage_cell import plotting
 from stage_cell.bag import (
-    RECORDED_TOPICS,
     TOPIC_FEEDBACK_LOG,
     TOPIC_FEEDFORWARD,
     TOPIC_MEASUREMENT_LOG,
@@ -113,6 +112,14 @@ class RunData:
     feedback: Signals | None = None
     series: dict[str, Series] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
+    track_frame_ticks: dict[str, int] = field(default_factory=dict)  # per tracked output, when it differs
+    track_settle_start_tick: dict[str, int] = field(default_factory=dict)
+
+    def frame_ticks_of(self, axis: str) -> int:
+        return self.track_frame_ticks.get(axis, self.frame_ticks)
+
+    def settle_start_tick_of(self, axis: str) -> int:
+        return self.track_settle_start_tick.get(axis, self.settle_start_tick)
 
     @property
     def label(self) -> str:
@@ -132,14 +139,40 @@ class RunData:
 # reading
 
 
-def _prefixed(series: Series, prefix: str, first: int, end: int) -> Signals:
-    """The channels ``prefix<name>`` of ``series`` at ticks ``first .. end - 1``, named ``<name>``."""
+def _prefixed(series: Series, prefix: str, first: int, end: int, qualify: str = "") -> Signals:
+    """The channels ``prefix<name>`` of ``series`` at ticks ``first .. end - 1``, named ``<qualify><name>``."""
     keep = (series.ticks >= first) & (series.ticks < end)
     values = {
-        name[len(prefix):]: series.data[keep, index]
+        qualify + name[len(prefix):]: series.data[keep, index]
         for index, name in enumerate(series.channels) if name.startswith(prefix)
     }
     return Signals(series.ticks[keep], values, series.period_ticks)
+
+
+def _merge(parts: list[Signals]) -> Signals | None:
+    """Signals of several topics on one tick grid: the finest one, slower signals held (zero order).
+
+    A controller's feedback or a plant's measurement at T_y is constant over its period, so
+    holding it onto the T_u grid shows what was applied.
+    """
+    parts = [p for p in parts if p is not None and p.values]
+    if not parts:
+        return None
+    if len(parts) == 1:
+        return parts[0]
+    finest = min(parts, key=lambda p: (p.period_ticks, -p.ticks.size))
+    ticks = finest.ticks
+    values: dict[str, np.ndarray] = {}
+    for part in parts:
+        if np.array_equal(part.ticks, ticks):
+            values.update(part.values)
+            continue
+        index = np.clip(np.searchsorted(part.ticks, ticks, side="right") - 1, 0, max(part.ticks.size - 1, 0))
+        for name, column in part.values.items():
+            held = column[index] if column.size else np.full(ticks.size, np.nan)
+            held = np.where(ticks >= (part.ticks[0] if part.ticks.size else 0), held, np.nan)
+            values[name] = held
+    return Signals(ticks, values, finest.period_ticks)
 
 
 def _coverage_problem(series: Series, end: int) -> str | None:
@@ -155,13 +188,33 @@ def _coverage_problem(series: Series, end: int) -> str | None:
     )
 
 
+def _layout(metadata: dict) -> tuple[dict[str, dict], list[dict]]:
+    """The plants and tracks of the run metadata; a bag of the first (single-loop) cell gets the short form's."""
+    plants = metadata.get("plants")
+    tracks = metadata.get("tracks")
+    if plants and tracks:
+        return plants, tracks
+    plants = {"stage": {
+        "truth_topic": TOPIC_TRUTH, "measurement_log_topic": TOPIC_MEASUREMENT_LOG,
+        "feedforward_topics": [TOPIC_FEEDFORWARD], "feedback_log_topics": [TOPIC_FEEDBACK_LOG],
+    }}
+    tolerances = metadata.get("tolerances") or {}
+    tracks = [
+        {"metric": axis, "plant": "stage", "axis": axis, "reference_topic": TOPIC_REFERENCE,
+         "truth_topic": TOPIC_TRUTH, "frame_ticks": metadata["frame_ticks"],
+         "settle_start_tick": metadata["settle_start_tick"], "tolerance": tolerances.get(axis)}
+        for axis in metadata.get("tracked_outputs") or ()
+    ]
+    return plants, tracks
+
+
 def load_run(bag: Path) -> RunData:
     """Read a bag of the cell into a :class:`RunData`.
 
     Raises :class:`BagError` (naming the bag, and the topic or key) when ``bag`` is
-    not a readable rosbag2 bag, has no run metadata, or lacks ``/stage/reference``,
-    ``/stage/truth`` or a tracked axis' channel. Gaps and disagreements in the
-    topics are listed in ``RunData.problems``.
+    not a readable rosbag2 bag, has no run metadata, or lacks a reference topic, a
+    truth topic or a tracked axis' channel. Gaps and disagreements in the topics are
+    listed in ``RunData.problems``.
     """
     bag = Path(bag)
     if not bag.exists():
@@ -178,20 +231,32 @@ def load_run(bag: Path) -> RunData:
     if missing_keys:
         raise BagError(f"{bag}: run metadata lacks {missing_keys}")
     try:
-        series = read_series(bag, RECORDED_TOPICS)
+        series = read_series(bag)
     except Exception as exc:  # noqa: BLE001 - rosbags raises several unrelated types for broken bags
         raise BagError(f"{bag}: cannot read the bag: {type(exc).__name__}: {exc}") from exc
-    for topic in REQUIRED_TOPICS:
+    return run_data(bag, metadata, series)
+
+
+def run_data(bag: Path, metadata: dict, series: dict[str, Series]) -> RunData:  # noqa: C901 - one pass with checks
+    """A :class:`RunData` from a run's metadata and topics (a bag's, or the offline engine's)."""
+    plants, tracks = _layout(metadata)
+    several = bool(metadata.get("several_plants", len(plants) > 1))
+    required = list(dict.fromkeys([t["reference_topic"] for t in tracks] + [p["truth_topic"] for p in plants.values()]))
+    for topic in required:
         if topic not in series:
             raise BagError(f"{bag}: no messages on topic {topic} (topic missing or empty)")
-
     if metadata["duration_ticks"] is None:  # open-ended run whose recorder did not close cleanly
-        truth_ticks = series[TOPIC_TRUTH].ticks
-        end = int(truth_ticks[-1]) + 1 if truth_ticks.size else 0
+        ends = [int(series[p["truth_topic"]].ticks[-1]) + 1 for p in plants.values()
+                if series[p["truth_topic"]].ticks.size]
+        end = min(ends) if ends else 0
     else:
         end = int(metadata["duration_ticks"])
+    expected_topics = list(dict.fromkeys(required + [
+        topic for p in plants.values()
+        for topic in (p["measurement_log_topic"], *p["feedforward_topics"], *p["feedback_log_topics"])
+    ]))
     problems: list[str] = []
-    for topic in RECORDED_TOPICS:
+    for topic in expected_topics:
         if topic not in series:
             problems.append(f"{topic}: no messages in the bag")
             continue
@@ -200,33 +265,50 @@ def load_run(bag: Path) -> RunData:
         if coverage:
             problems.append(coverage)
 
-    reference_series = series[TOPIC_REFERENCE]
-    axes = tuple(metadata.get("tracked_outputs") or (
-        name[:-3] for name in reference_series.channels if name.endswith(".d0")
-    ))
+    reference_values: dict[str, np.ndarray] = {}
+    reference_ticks = None
+    output_parts, input_parts, commanded_parts, state_parts = [], [], [], []
+    measured_parts, feedforward_parts, nominal_parts, feedback_parts = [], [], [], []
+    for track in tracks:
+        ref = series[track["reference_topic"]]
+        channel = f"{track['axis']}.d0"
+        if channel not in ref.channels:
+            raise BagError(f"{bag}: topic {track['reference_topic']} has no channel {channel!r}")
+        keep = (ref.ticks >= 0) & (ref.ticks < end)
+        reference_values[track["metric"]] = ref.channel(channel)[keep]
+        reference_ticks = ref.ticks[keep] if reference_ticks is None else reference_ticks
+        truth = series[track["truth_topic"]]
+        if f"y.{track['axis']}" not in truth.channels:
+            raise BagError(f"{bag}: topic {track['truth_topic']} has no channel 'y.{track['axis']}' "
+                           f"(true output of a tracked axis)")
+    for plant, layout in plants.items():
+        qualify = f"{plant}." if several else ""
+        truth = series[layout["truth_topic"]]
+        output_parts.append(_prefixed(truth, "y.", 0, end, qualify))
+        input_parts.append(_prefixed(truth, "u.", 0, end, qualify))
+        commanded_parts.append(_prefixed(truth, "u_cmd.", 0, end, qualify))
+        state_parts.append(_prefixed(truth, "x.", 0, end, qualify))
+        if layout["measurement_log_topic"] in series:
+            measured_parts.append(_prefixed(series[layout["measurement_log_topic"]], "y_meas.", 0, end, qualify))
+        for topic in dict.fromkeys(layout["feedforward_topics"]):
+            if topic in series:
+                feedforward_parts.append(_prefixed(series[topic], "u_o.", 0, end, qualify))
+                nominal_parts.append(_prefixed(series[topic], "nominal.", 0, end, qualify))
+        for topic in layout["feedback_log_topics"]:
+            if topic in series:
+                feedback_parts.append(_prefixed(series[topic], "u_fb.", 0, end, qualify))
+    axes = tuple(t["metric"] for t in tracks)
     if not axes:
-        raise BagError(f"{bag}: no tracked axis (no metadata tracked_outputs, no <axis>.d0 channel)")
-    keep = (reference_series.ticks >= 0) & (reference_series.ticks < end)
-    reference_values = {}
-    for axis in axes:
-        channel = f"{axis}.d0"
-        if channel not in reference_series.channels:
-            raise BagError(f"{bag}: topic {TOPIC_REFERENCE} has no channel {channel!r}")
-        reference_values[axis] = reference_series.channel(channel)[keep]
-    reference = Signals(reference_series.ticks[keep], reference_values, reference_series.period_ticks)
-
-    truth = series[TOPIC_TRUTH]
-    outputs = _prefixed(truth, "y.", 0, end)
-    for axis in axes:
-        if axis not in outputs:
-            raise BagError(f"{bag}: topic {TOPIC_TRUTH} has no channel 'y.{axis}' (true output of a tracked axis)")
-
-    def optional(topic: str, prefix: str) -> Signals | None:
-        return _prefixed(series[topic], prefix, 0, end) if topic in series else None
-
-    tolerances = {str(k): float(v) for k, v in (metadata.get("tolerances") or {}).items()}
+        raise BagError(f"{bag}: no tracked axis (no metadata tracks or tracked_outputs)")
+    reference = Signals(reference_ticks, reference_values, 1)
+    outputs = _merge(output_parts)
+    for track in tracks:
+        qualified = (f"{track['plant']}." if several else "") + track["axis"]
+        if qualified != track["metric"]:  # a metric named differently from its output: expose it under both
+            outputs.values[track["metric"]] = outputs.values[qualified]
+    tolerances = {str(t["metric"]): float(t["tolerance"]) for t in tracks if t.get("tolerance") is not None}
     return RunData(
-        bag=bag,
+        bag=Path(bag),
         metadata=metadata,
         scenario=str(metadata.get("scenario", "")),
         tick_period_s=float(metadata["T_u_s"]),
@@ -237,15 +319,17 @@ def load_run(bag: Path) -> RunData:
         axes=axes,
         reference=reference,
         outputs=outputs,
-        inputs=_prefixed(truth, "u.", 0, end),
-        commanded_inputs=_prefixed(truth, "u_cmd.", 0, end),
-        states=_prefixed(truth, "x.", 0, end),
-        measured=optional(TOPIC_MEASUREMENT_LOG, "y_meas."),
-        feedforward=optional(TOPIC_FEEDFORWARD, "u_o."),
-        nominal=optional(TOPIC_FEEDFORWARD, "nominal."),
-        feedback=optional(TOPIC_FEEDBACK_LOG, "u_fb."),
+        inputs=_merge(input_parts),
+        commanded_inputs=_merge(commanded_parts),
+        states=_merge(state_parts),
+        measured=_merge(measured_parts),
+        feedforward=_merge(feedforward_parts),
+        nominal=_merge(nominal_parts),
+        feedback=_merge(feedback_parts),
         series=series,
         problems=problems,
+        track_frame_ticks={t["metric"]: int(t["frame_ticks"]) for t in tracks},
+        track_settle_start_tick={t["metric"]: int(t["settle_start_tick"]) for t in tracks},
     )
 
 
@@ -318,7 +402,8 @@ def run_metrics(run: RunData) -> dict[str, dict]:
         if error.size == 0:
             raise BagError(f"{run.bag}: no tick with both a reference and a true output of {axis}")
         metrics[axis] = axis_metrics(
-            ticks, error, run.frame_ticks, run.tick_period_s, run.settle_start_tick, run.tolerances.get(axis),
+            ticks, error, run.frame_ticks_of(axis), run.tick_period_s, run.settle_start_tick_of(axis),
+            run.tolerances.get(axis),
             run.duration_ticks,
         )
     return metrics

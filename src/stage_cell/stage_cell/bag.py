@@ -20,7 +20,8 @@ import numpy as np
 SAMPLE_BLOCK = "stage_interfaces/msg/SampleBlock"
 MOVE_GOAL = "stage_interfaces/msg/MoveGoal"
 
-#: Topics of the cell. Time series are SampleBlock; see docs in README "ROS cell".
+#: Topics of the single-loop short form (namespace ``stage``; :mod:`stage_cell.channels` names the
+#: topics of any graph). Time series are SampleBlock; see docs/ros_cell.md.
 TOPIC_MEASUREMENT = "/stage/measurement"  # plant -> feedback, one sample per T_y (critical path)
 TOPIC_INPUT = "/stage/input"  # feedback -> plant, n_y samples per T_y (critical path)
 TOPIC_REFERENCE = "/stage/reference"  # trajectory_generator -> ptc_feedforward, one chunk of frames

@@ -51,6 +51,7 @@ PORT_FEEDBACK_LOG = "feedback_log"
 PORT_MEASUREMENT = "measurement"
 PORT_MEASUREMENT_LOG = "measurement_log"
 PORT_TRUTH = "truth"
+PORT_CLOCK = "clock"
 
 #: The namespace of the single-loop short form (its topics are ``/stage/...``).
 SHORT_FORM_NAMESPACE = "stage"
@@ -95,6 +96,12 @@ def topic(namespace: str, port: str, block: str | None = None) -> str:
     """``/<namespace>/<port>``, or ``/<namespace>/<block>/<port>`` for one of several blocks of a kind."""
     parts = [namespace.strip("/"), *([block] if block else []), port]
     return "/" + "/".join(p for p in parts if p)
+
+
+def clock_topic(namespace: str, short_form: bool) -> str:
+    """Where a plant publishes its progress for its trajectory generator: ``/clock`` in the short form,
+    else ``/<namespace>/clock`` (the first plant of a graph also publishes ``/clock``, the sim time)."""
+    return "/clock" if short_form else topic(namespace, PORT_CLOCK)
 
 
 def node_namespace(namespace: str, short_form: bool) -> str:

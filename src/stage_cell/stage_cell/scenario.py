@@ -166,6 +166,12 @@ class Scenario:
     def plant_topic(self, plant: str, port: str) -> str:
         return channels.topic(self.namespace(plant), port)
 
+    def clock_topics(self, plant: str) -> tuple[str, ...]:
+        """The ``rosgraph_msgs/Clock`` topics plant ``plant`` publishes: its own, and ``/clock`` for the first plant."""
+        own = channels.clock_topic(self.namespace(plant), self.short_form)
+        first = next(iter(self.plants)) == plant
+        return (own,) if own == "/clock" or not first else (own, "/clock")
+
     def node_name(self, name: str) -> str:
         """The ROS node name of block ``name``: its kind's node name if alone of its kind on its plant."""
         spec = self.blocks[name]
@@ -182,6 +188,22 @@ class Scenario:
         if len(found) != 1:
             raise ValueError(f"scenario {self.name} has {len(found)} {kind} blocks; name the block")
         return found[0]
+
+    @property
+    def feedback(self) -> FeedbackSpec:
+        """The only feedback block's spec."""
+        return self._only("feedback")
+
+    @property
+    def feedforward(self) -> FeedforwardSpec:
+        """The only feedforward block's spec."""
+        return self._only("feedforward")
+
+    def with_block(self, name: str, **changes: Any) -> Scenario:
+        """A copy with block ``name``'s spec changed (``dataclasses.replace``), e.g. a design tool's variant."""
+        blocks = dict(self.blocks)
+        blocks[name] = dataclasses.replace(blocks[name], **changes)
+        return dataclasses.replace(self, blocks=blocks)
 
     @property
     def plant_instance(self) -> PlantInstance:

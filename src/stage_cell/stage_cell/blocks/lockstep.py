@@ -51,6 +51,8 @@ class InputAssembler:
         self.step_ticks = math.gcd(*(d.period_ticks for d in self.drivers))
         n = len(self.input_names)
         self._single = len(self.drivers) == 1 and self.drivers[0].inputs == tuple(range(n))
+        #: one controller driving every input in order: its blocks are the plant's input rows as they are
+        self.passthrough = self._single
         self._blocks: list[tuple[int, list]] = [(-1, []) for _ in self.drivers]
 
     def due(self, tick: int) -> list[int]:
@@ -60,7 +62,7 @@ class InputAssembler:
     def set_block(self, driver: int, tick: int, rows: Sequence[Sequence[float]]) -> None:
         """Driver ``driver``'s rows for ticks ``tick .. tick + period - 1`` (its driven inputs, in order)."""
         d = self.drivers[driver]
-        if len(rows) != d.period_ticks or any(len(r) != len(d.inputs) for r in rows):
+        if len(rows) != d.period_ticks or len(rows[0]) != len(d.inputs):
             raise ValueError(f"{d.name} at tick {tick}: expected {d.period_ticks} rows of {len(d.inputs)} inputs")
         self._blocks[driver] = (tick, rows)
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from stage_cell.blocks.trajectory import TrajectoryBlock
 from stage_cell.core import trajectory as tj
-from stage_cell.scenario import Scenario
+from stage_cell.kinds.trajectory import TrajectorySpec
 
 #: Trajectory kinds that ``stagecell run --engine ros`` sends as moves over the
 #: commanding interfaces; the other kinds (scan, accel_cruise_decel) are programmed.
@@ -48,23 +48,26 @@ class MoveScheduler:
 
     Parameters
     ----------
-    scenario : Scenario
-        Periods, axes, travel and motion limits; the trajectory is the scenario's own
-        when ``programmed`` is true, else each axis holds its initial position.
+    spec : TrajectorySpec
+        The trajectory block: T_u, T_r, axes, the plant's travel and motion limits; the
+        trajectory is the block's own when ``programmed`` is true, else each axis holds its
+        initial position.
     programmed : bool
-        Start from the scenario's trajectory (profiles that are not moves).
+        Start from the block's trajectory (profiles that are not moves).
     """
 
-    def __init__(self, scenario: Scenario, programmed: bool) -> None:
-        self.scenario = scenario
-        self.T_u = scenario.periods.T_u
-        self.n_r = scenario.periods.n_r
-        self.axes = scenario.tracked_outputs
-        self.max_order = scenario.max_trajectory_order
+    def __init__(self, spec: TrajectorySpec, programmed: bool) -> None:
+        self.spec = spec
+        self.T_u = spec.tick_s
+        self.n_r = spec.frame_ticks
+        self.axes = spec.axes
+        self.max_order = spec.max_order
+        self.travel_limits = spec.plant_config.travel_limits
+        self.motion_limits = spec.plant_config.motion_limits
         if programmed:
-            self.trajectories = dict(scenario.trajectories)
+            self.trajectories = dict(spec.trajectories)
         else:
-            self.trajectories = {axis: tj.hold(traj.start_value) for axis, traj in scenario.trajectories.items()}
+            self.trajectories = {axis: tj.hold(traj.start_value) for axis, traj in spec.trajectories.items()}
         self.chunk_ticks = TrajectoryBlock.CHUNK_FRAMES * self.n_r
         self.chunks_published = 0
         self._block = self._make_block()
@@ -91,6 +94,10 @@ class MoveScheduler:
 
     def position_at(self, axis: str, tick: int) -> float:
         return float(self._block.samplers[axis].block(tick, 1)[0, 0])
+
+    def positions(self, axis: str, first_tick: int, count: int) -> np.ndarray:
+        """Reference positions of ``axis`` at ticks ``first_tick ..`` (the samples the chunks hold)."""
+        return self._block.samplers[axis].block(first_tick, count)[:, 0]
 
     def request(self, request: MoveRequest) -> MoveDecision:
         """Accept (and schedule) or reject a move; a rejected move changes nothing."""
@@ -132,7 +139,7 @@ class MoveScheduler:
         for axis, target in zip(r.axes, r.targets, strict=True):
             if not math.isfinite(target):
                 return f"target of {axis} is not a finite number ({target})"
-            limits = self.scenario.plant.travel_limits.get(axis)
+            limits = self.travel_limits.get(axis)
             if limits and not limits[0] <= target <= limits[1]:
                 return f"target {target} of {axis} is beyond the travel [{limits[0]}, {limits[1]}]"
         if not (math.isfinite(r.duration_s) and r.duration_s > 0):
@@ -154,11 +161,11 @@ class MoveScheduler:
         return ""
 
     def _check_limits(self, trajectories: dict[str, tj.PiecewisePolynomial], start: int, end: int) -> str:
-        limits = self.scenario.plant.motion_limits
+        limits = self.motion_limits
         times = (start + np.linspace(0.0, end - start, 400)) * self.T_u
         for axis, trajectory in trajectories.items():
             values = trajectory.evaluate(times)
-            travel = self.scenario.plant.travel_limits.get(axis)
+            travel = self.travel_limits.get(axis)
             if travel and (values.min() < travel[0] - 1e-15 or values.max() > travel[1] + 1e-15):
                 return f"{axis} would leave the travel [{travel[0]}, {travel[1]}]"
             for key, derivative, unit in (("velocity", 1, "/s"), ("acceleration", 2, "/s^2")):
@@ -172,31 +179,35 @@ class MoveScheduler:
         return ""
 
 
-def requests_for_scenario(scenario: Scenario) -> list[MoveRequest]:
-    """The scenario's trajectory as moves (for ``stagecell run --engine ros``), with explicit start ticks.
+def requests_for_trajectory(spec: TrajectorySpec) -> list[MoveRequest]:
+    """A trajectory block's profile as moves (for ``stagecell run --engine ros``), with explicit start ticks.
 
     ``point_to_point`` is one move at its start time; ``sequence`` is its moves
     back to back with their dwells. Other kinds are programmed, not commanded.
     """
-    spec = scenario.extra.get("trajectory_spec", {})
-    kind = spec.get("kind")
-    T_u = scenario.periods.T_u
+    profile = spec.profile
+    T_u = spec.tick_s
     requests: list[MoveRequest] = []
-    if kind == "point_to_point":
+    if profile.kind == "point_to_point":
         requests.append(MoveRequest(
-            "move-1", (spec["axis"],), (spec["end"],), spec["duration_s"], spec["order"],
-            round(spec["t_start_s"] / T_u),
+            "move-1", (profile.axis,), (profile.end,), profile.duration_s, profile.order,
+            round(profile.t_start_s / T_u),
         ))
-    elif kind == "sequence":
-        t = spec["t_start_s"]
-        for i, move in enumerate(spec["moves"]):
-            axes = tuple(move["targets"])
+    elif profile.kind == "sequence":
+        t = profile.t_start_s
+        for i, move in enumerate(profile.moves):
+            axes = tuple(move.targets)
             requests.append(MoveRequest(
-                f"move-{i + 1}", axes, tuple(move["targets"][a] for a in axes), move["duration_s"], move["order"],
+                f"move-{i + 1}", axes, tuple(move.targets[a] for a in axes), move.duration_s, move.order,
                 round(t / T_u),
             ))
-            t = round(t / T_u) * T_u + move["duration_s"] + move["dwell_s"]
+            t = round(t / T_u) * T_u + move.duration_s + move.dwell_s
     return requests
+
+
+def requests_for_scenario(scenario) -> list[MoveRequest]:  # noqa: ANN001 - stage_cell.scenario.Scenario
+    """The moves of the only trajectory block of ``scenario`` (see :func:`requests_for_trajectory`)."""
+    return requests_for_trajectory(scenario.trajectory)
 
 
 def axes_and_targets(axes: Sequence[str], targets: Sequence[float]) -> str:

@@ -69,12 +69,20 @@ def _loop_eigenvalues(scenario) -> np.ndarray:  # noqa: ANN001 - Scenario
     return np.linalg.eigvals(A)
 
 
+def _with_filter(scenario, series_filter: dict):  # noqa: ANN001, ANN202 - Scenario
+    """The scan scenario with the peak filter in series with its controller (003 eq. (1))."""
+    from stage_cell.kinds.feedback import PeakFilterSpec
+
+    peak = PeakFilterSpec(series_filter["frequency_hz"], series_filter["rho"], series_filter["eta"])
+    return scenario.with_block(scenario.feedback.name, series_filter=peak)
+
+
 def _scan(scenario, series_filter: dict | None, axis: str, regions: dict) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
     from stage_cell.design.peak_filter_data import scan_regions
     from stage_cell.engine.offline import run_offline
 
     if series_filter is not None:
-        scenario = dataclasses.replace(scenario, feedback={**scenario.feedback, "series_filter": series_filter})
+        scenario = _with_filter(scenario, series_filter)
     run = run_offline(scenario)
     error = (run.signals["reference"][:, run.names["reference"].index(axis)]
              - run.signals["measured"][:, run.names["measured"].index(axis)])
@@ -173,8 +181,7 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:
     error_wo, regions_wo = _scan(scenario, None, axis, regions)
     error_w, regions_w = _scan(scenario, series_filter, axis, regions)
     eig_wo = _loop_eigenvalues(scenario)
-    eig_w = _loop_eigenvalues(dataclasses.replace(scenario, feedback={**scenario.feedback,
-                                                                       "series_filter": series_filter}))
+    eig_w = _loop_eigenvalues(_with_filter(scenario, series_filter))
     sf, amp_wo = pf.region_spectrum(regions_wo, scenario.periods.T_u)
     _, amp_w = pf.region_spectrum(regions_w, scenario.periods.T_u)
     k_peak = _peak_bin(sf, f0)

@@ -53,7 +53,7 @@ def generate(source: Path = DEFAULT_SOURCE) -> dict[str, Path]:
     system = plant.truth.system
     P = zoh(system, T_u).frequency_response(f)
     axes, inputs = system.output_names, system.input_names
-    x_axis = scenario.feedback["output"]
+    x_axis = scenario.feedback.controller.output
     controllers = spec.section("controllers")
     C = np.zeros((len(f), len(axes)), dtype=complex)
     descriptions = []
@@ -62,7 +62,7 @@ def generate(source: Path = DEFAULT_SOURCE) -> dict[str, Path]:
             loop = build_servo(scenario).loops[0]
             controller = loop.controller
             fbs = scenario.feedback
-            descriptions.append(f"{axis}: {fbs['kind']} from {scenario.file}")
+            descriptions.append(f"{axis}: {fbs.law} from {scenario.file}")
         else:
             c = controllers.section(axis)
             gains = fb.pid_pole_placement(c.number("mass_kg", positive=True), c.number("viscosity", 0.0, minimum=0.0),

@@ -165,7 +165,7 @@ def _simulations(names: list[str], spec: Section) -> dict:
         result = run_offline(scenario)
         axis = scenario.tracked_outputs[0]
         metrics = result.metrics()[axis].as_dict()
-        info = {"feedback": scenario.feedback["kind"], "feedforward": scenario.feedforward["method"],
+        info = {"feedback": scenario.feedback.law, "feedforward": scenario.feedforward.method,
                 "axis": axis, **metrics}
         out[name] = (info, result)
     return out

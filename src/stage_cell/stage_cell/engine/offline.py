@@ -214,11 +214,13 @@ class _PlantLoop:
         states, inputs, measured = self.states, self.inputs, self.measured
         applied, modifies_input = self.applied, plant.modifies_input
         pairs = list(zip(self.controllers, self.chains, self.feedback, strict=True))
-        single = len(pairs) == 1
+        if assembler.passthrough:
+            self._run_single(total)
+            return
         for k in range(0, total, step):
             y = plant.measure()
             measured.append(y)
-            for j in (0,) if single else assembler.due(k):
+            for j in assembler.due(k):
                 controller, chain, log = pairs[j]
                 need = k + controller.period_ticks
                 while controller.feedforward_end < need:
@@ -231,6 +233,26 @@ class _PlantLoop:
             if modifies_input:
                 applied.extend(block_applied)
             inputs.extend(u)
+
+
+    def _run_single(self, total: int) -> None:
+        """One controller driving every input: its input blocks go to the plant as they are."""
+        plant, controller, chain, log = self.plant, self.controllers[0], self.chains[0], self.feedback[0]
+        states, inputs, measured, applied = self.states, self.inputs, self.measured, self.applied
+        modifies_input = plant.modifies_input
+        n = controller.period_ticks
+        for k in range(0, total, n):
+            while controller.feedforward_end < k + n:
+                chain.next_chunk()
+            y = plant.measure()
+            u = controller.step(k, y)
+            block_states, block_applied = plant.advance(u)
+            states.extend(block_states)
+            if modifies_input:
+                applied.extend(block_applied)
+            inputs.extend(u)
+            measured.append(y)
+            log.append(controller.last_feedback)
 
 
 def _plant_result(scenario: Scenario, loop: _PlantLoop, built: dict, chains: dict, total: int,

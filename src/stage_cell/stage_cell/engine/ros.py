@@ -23,20 +23,19 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from stage_cell.blocks.moves import COMMANDED_KINDS, MoveRequest, requests_for_scenario
+from stage_cell import channels
+from stage_cell.blocks.moves import COMMANDED_KINDS, MoveRequest, requests_for_trajectory
 from stage_cell.launcher import Cell, CellError, NodeSpec, make_run_dir
-from stage_cell.scenario import Scenario, build_blocks
+from stage_cell.scenario import Scenario
 
-NODE_MODULES: dict[str, str] = {
-    "plant_simulator": "stage_cell.nodes.plant_simulator",
-    "trajectory_generator": "stage_cell.nodes.trajectory_generator",
-    "ptc_feedforward": "stage_cell.nodes.ptc_feedforward",
-    "feedback": "stage_cell.nodes.feedback",
-    "bag_recorder": "stage_cell.nodes.bag_recorder",
-}
-MOVE_SERVICE = "/trajectory_generator/move"
-MOVE_ACTION = "/trajectory_generator/move"
-START_SERVICE = "/trajectory_generator/start"
+#: The node module of the plant simulator and the recorder; the blocks' nodes come from the registry.
+PLANT_MODULE = "stage_cell.nodes.plant_simulator"
+RECORDER_MODULE = "stage_cell.nodes.bag_recorder"
+#: The short form's trajectory generator; a graph's are named by :func:`generator_node`.
+GENERATOR = "/trajectory_generator"
+MOVE_SERVICE = f"{GENERATOR}/move"
+MOVE_ACTION = f"{GENERATOR}/move"
+START_SERVICE = f"{GENERATOR}/start"
 
 
 class RunError(RuntimeError):
@@ -68,82 +67,162 @@ class CellOptions:
     pin_cpus: bool = True
 
 
-def cpu_sets(pin: bool) -> tuple[tuple[int, ...] | None, tuple[int, ...] | None]:
-    """CPUs for the lockstep pair (plant, feedback) and for the other nodes.
+def cpu_sets(pin: bool, pairs: int = 1) -> tuple[list[tuple[int, ...] | None], tuple[int, ...] | None]:
+    """CPUs for each lockstep group (a plant and its controllers) and for the other nodes.
 
-    The critical path is one round trip per T_y between the plant and the feedback
-    node. Waking a process on another core costs more than the round trip itself on
-    a small VM (here: 0.14-0.27 ms per lean round trip on one core, 0.35-0.63 ms across two), so
-    the pair shares one core and everything off the critical path (trajectory,
-    feedforward, recorder) runs on the others. With fewer than two CPUs, or
-    ``pin=False``, nothing is pinned.
+    The critical path is one round trip per step between a plant and its controllers.
+    Waking a process on another core costs more than the round trip itself on a small VM
+    (here: 0.14-0.27 ms per lean round trip on one core, 0.35-0.63 ms across two), so each
+    group shares one core. With one group, everything off the critical path (trajectory,
+    feedforward, recorder) runs on the other cores; with as many groups as cores, the groups
+    take a core each and the rest is not pinned. With fewer than two CPUs, or ``pin=False``,
+    nothing is pinned.
     """
     cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
     if not pin or len(cpus) < 2:
-        return None, None
-    return (cpus[0],), tuple(cpus[1:])
+        return [None] * pairs, None
+    groups: list[tuple[int, ...] | None] = [(cpus[i % len(cpus)],) for i in range(pairs)]
+    rest = tuple(cpus[pairs:]) if pairs < len(cpus) else None
+    return groups, rest
+
+
+def recorded_topics(scenario: Scenario) -> list[str]:
+    """Every evaluation topic of the graph: per plant truth and measurement log; reference, feedforward and
+    feedback log per block."""
+    topics = []
+    for plant in scenario.plants:
+        topics += [scenario.plant_topic(plant, channels.PORT_TRUTH),
+                   scenario.plant_topic(plant, channels.PORT_MEASUREMENT_LOG)]
+    for name, spec in scenario.blocks.items():
+        if spec.kind == "feedback":
+            topics.append(scenario.block_topic(name, channels.PORT_FEEDBACK_LOG))
+        else:
+            topics.append(scenario.block_topic(name))
+    return topics
 
 
 def run_metadata(scenario: Scenario, duration_ticks: int | None, engine: str = "ros") -> dict:
-    """The ``custom_data["stage_cell.run"]`` object of docs/ros_cell.md (``duration_ticks`` None: open-ended)."""
-    plant, trajectory, feedforward, _ = build_blocks(scenario)
+    """The ``custom_data["stage_cell.run"]`` object of docs/ros_cell.md (``duration_ticks`` None: open-ended).
+
+    ``tracks`` says, per tracked output, where its reference and its true output are
+    recorded, its metric name and its frame; ``plants`` the truth topics and signal names
+    per plant. The top-level ``frame_ticks``, ``tracked_outputs``, ... are those of the first
+    trajectory block and plant (what a single-loop bag always had).
+    """
+    tracks = []
+    for spec, axis, metric in scenario.tracked():
+        tracks.append({
+            "metric": metric, "plant": spec.plant, "axis": axis, "trajectory": spec.name,
+            "reference_topic": scenario.block_topic(spec.name),
+            "truth_topic": scenario.plant_topic(spec.plant, channels.PORT_TRUTH),
+            "frame_ticks": spec.frame_ticks, "settle_start_tick": spec.end_of_motion_tick,
+            "tolerance": spec.tolerances.get(axis),
+        })
+    plants = {}
+    for name, instance in scenario.plants.items():
+        system = instance.truth.system
+        plants[name] = {
+            "truth_topic": scenario.plant_topic(name, channels.PORT_TRUTH),
+            "measurement_log_topic": scenario.plant_topic(name, channels.PORT_MEASUREMENT_LOG),
+            "feedforward_topics": [scenario.block_topic(b.feedforward) for b in scenario.drivers_of(name)],
+            "feedback_log_topics": [scenario.block_topic(b.name, channels.PORT_FEEDBACK_LOG)
+                                    for b in scenario.drivers_of(name)],
+            "inputs": list(system.input_names), "outputs": list(system.output_names),
+            "states": list(system.state_names), "step_ticks": scenario.input_assembler(name).step_ticks,
+        }
+    first = scenario.of_kind("trajectory")[0]
+    first_plant = plants[first.plant]
     return {
         "scenario": scenario.name,
         "scenario_file": str(scenario.file),
         "engine": engine,
-        "T_u_s": scenario.periods.T_u,
-        "n_y": scenario.periods.n_y,
-        "n_r": scenario.periods.n_r,
-        "frame_ticks": feedforward.frame_ticks,
+        "T_u_s": scenario.T_u,
+        "n_y": first_plant["step_ticks"],
+        "n_r": first.frame_ticks,
+        "frame_ticks": first.frame_ticks,
         "duration_ticks": duration_ticks,
-        "tracked_outputs": list(scenario.tracked_outputs),
-        "tolerances": {k: float(v) for k, v in scenario.tolerances.items()},
-        "settle_start_tick": trajectory.end_of_motion_tick,
-        "inputs": list(plant.input_names),
-        "outputs": list(plant.output_names),
-        "states": list(plant.state_names),
+        "several_plants": scenario.several_plants,
+        "tracked_outputs": [t["metric"] for t in tracks],
+        "tolerances": {t["metric"]: float(t["tolerance"]) for t in tracks if t["tolerance"] is not None},
+        "settle_start_tick": first.end_of_motion_tick,
+        "inputs": first_plant["inputs"],
+        "outputs": first_plant["outputs"],
+        "states": first_plant["states"],
+        "plants": plants,
+        "tracks": tracks,
     }
 
 
+def commanded_blocks(scenario: Scenario) -> list[str]:
+    """Trajectory blocks whose profile ``stagecell run --engine ros`` sends as moves over ``~/move``."""
+    return [spec.name for spec in scenario.of_kind("trajectory")
+            if spec.profile.kind in COMMANDED_KINDS and requests_for_trajectory(spec)]
+
+
 def is_commanded(scenario: Scenario) -> bool:
-    """Whether ``stagecell run --engine ros`` sends this scenario's trajectory as moves."""
-    kind = scenario.extra.get("trajectory_spec", {}).get("kind")
-    return kind in COMMANDED_KINDS and bool(requests_for_scenario(scenario))
+    """Whether ``stagecell run --engine ros`` sends moves (then every generator waits for ``~/start``)."""
+    return bool(commanded_blocks(scenario))
+
+
+def generator_node(scenario: Scenario, name: str) -> str:
+    """The fully qualified node name of trajectory block ``name``'s generator (its services are under it)."""
+    spec = scenario.blocks[name]
+    namespace = scenario.node_namespace(spec.plant)
+    return "/" + "/".join(p for p in (namespace, scenario.node_name(name)) if p)
 
 
 def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list[NodeSpec]:
-    """The node processes of a cell running ``scenario`` and their ``ros__parameters``."""
+    """The node processes of a cell running ``scenario`` and their ``ros__parameters``.
+
+    One ``plant_simulator`` per plant instance and one node per block (its kind's node,
+    :data:`stage_cell.kinds.KINDS`), each in its plant's namespace (root for the short form),
+    plus the recorder.
+    """
+    from stage_cell.kinds import kind_of
+    from stage_cell.kinds.feedforward import output_channels
+
     duration = 0 if options.interactive else scenario.duration_ticks
     common = {"scenario_file": str(scenario.file), "duration_ticks": duration, "use_sim_time": True}
     timeouts = {"startup_timeout_s": options.startup_timeout_s}
     metadata = run_metadata(scenario, None if options.interactive else duration)
-    critical, others = cpu_sets(options.pin_cpus)
+    groups, others = cpu_sets(options.pin_cpus, len(scenario.plants))
+    group_of = {plant: groups[i] for i, plant in enumerate(scenario.plants)}
     if options.interactive:
         metadata["settle_start_tick"] = 0
-    return [
-        NodeSpec("bag_recorder", NODE_MODULES["bag_recorder"], {
-            "bag_path": str(bag_path), "run_metadata": json.dumps(metadata), "use_sim_time": True,
-        }, stop_last=True, cpus=others),
-        NodeSpec("plant_simulator", NODE_MODULES["plant_simulator"], {
-            **common, **timeouts, "input_timeout_s": options.timeout_s,
+        for track in metadata["tracks"]:
+            track["settle_start_tick"] = 0
+    commanded = set(commanded_blocks(scenario)) if options.commanded else set()
+    nodes = [NodeSpec("bag_recorder", RECORDER_MODULE, {
+        "bag_path": str(bag_path), "run_metadata": json.dumps(metadata), "use_sim_time": True,
+        "topics": recorded_topics(scenario),
+        "truth_topics": [scenario.plant_topic(p, channels.PORT_TRUTH) for p in scenario.plants],
+    }, stop_last=True, cpus=others)]
+    for plant in scenario.plants:
+        nodes.append(NodeSpec("plant_simulator", PLANT_MODULE, {
+            **common, **timeouts, "plant": plant, "input_timeout_s": options.timeout_s,
             "max_real_time_factor": float(options.max_real_time_factor),
-            # the recorder and the trajectory generator (action feedback) take the truth
-            "truth_subscribers": 2, "log_subscribers": 1,
-        }, cpus=critical),
-        NodeSpec("trajectory_generator", NODE_MODULES["trajectory_generator"], {
-            **common, **timeouts,
-            "programmed": not (options.commanded or options.interactive),
-            "autostart": not options.commanded,
-            "reference_subscribers": 2,  # ptc_feedforward and the recorder
-        }, cpus=others),
-        NodeSpec("ptc_feedforward", NODE_MODULES["ptc_feedforward"], {
-            **common, **timeouts, "timeout_s": options.timeout_s,
-            "feedforward_subscribers": 2,  # feedback and the recorder
-        }, cpus=others),
-        NodeSpec("feedback", NODE_MODULES["feedback"], {
-            **common, **timeouts, "timeout_s": options.timeout_s, "log_subscribers": 1,
-        }, cpus=critical),
-    ]
+            # the recorder and each trajectory generator of the plant (action feedback) take the truth
+            "truth_subscribers": 1 + len(scenario.of_kind("trajectory", plant)), "log_subscribers": 1,
+        }, cpus=group_of[plant], namespace=scenario.node_namespace(plant)))
+    for name, spec in scenario.blocks.items():
+        kind = kind_of(spec.kind)
+        parameters = {**common, **timeouts, "block": name}
+        if spec.kind == "trajectory":
+            parameters.update({
+                "programmed": not (name in commanded or options.interactive),
+                "autostart": not options.commanded,
+                "reference_subscribers": 1 + sum(1 for f in scenario.of_kind("feedforward") if f.reference == name),
+            })
+        elif spec.kind == "feedforward":
+            parameters.update({"timeout_s": options.timeout_s,
+                               "feedforward_subscribers": 1 + len(scenario.consumers_of(name))})
+        elif spec.kind == "feedback":
+            parameters.update({"timeout_s": options.timeout_s, "log_subscribers": 1,
+                               "feedforward_channels": list(output_channels(scenario.build(spec.feedforward)))})
+        cpus = group_of[spec.plant] if kind.role == "controller" else others
+        nodes.append(NodeSpec(scenario.node_name(name), kind.node_module, parameters, cpus=cpus,
+                              namespace=scenario.node_namespace(spec.plant)))
+    return nodes
 
 
 class CellClient:
@@ -195,29 +274,29 @@ class CellClient:
             raise RunError(f"service {name}: {future.exception()}")
         return future.result()
 
-    def move(self, request: MoveRequest, timeout_s: float = 10.0):  # noqa: ANN201 - Move.Response
-        """Send a move over the ``~/move`` service; returns the response (accepted, reason, ticks)."""
+    def move(self, request: MoveRequest, timeout_s: float = 10.0, generator: str = GENERATOR):  # noqa: ANN201
+        """Send a move over ``generator``'s ``~/move`` service; returns the response (accepted, reason, ticks)."""
         from stage_interfaces.srv import Move
 
-        client = self.node.create_client(Move, MOVE_SERVICE)
+        service = f"{generator}/move"
+        client = self.node.create_client(Move, service)
         try:
             msg = Move.Request()
             _fill_move(msg, request)
-            return self._call(client, msg, MOVE_SERVICE, timeout_s)
+            return self._call(client, msg, service, timeout_s)
         finally:
             self.node.destroy_client(client)
 
-    def move_goal(self, request: MoveRequest, timeout_s: float = 10.0) -> None:
+    def move_goal(self, request: MoveRequest, timeout_s: float = 10.0, generator: str = GENERATOR) -> None:
         """Publish a fire-and-forget ``MoveGoal`` (waits until the generator has matched the topic)."""
         from stage_interfaces.msg import MoveGoal
 
-        from stage_cell.bag import TOPIC_MOVE_GOAL
-
-        publisher = self.node.create_publisher(MoveGoal, TOPIC_MOVE_GOAL, 10)
+        topic = f"{generator}/move_goal"
+        publisher = self.node.create_publisher(MoveGoal, topic, 10)
         deadline = time.monotonic() + timeout_s
         while publisher.get_subscription_count() < 1:
             if time.monotonic() > deadline:
-                raise RunError(f"nobody subscribes to {TOPIC_MOVE_GOAL} within {timeout_s:g} s (is the cell running?)")
+                raise RunError(f"nobody subscribes to {topic} within {timeout_s:g} s (is the cell running?)")
             time.sleep(0.01)
         msg = MoveGoal()
         _fill_move(msg, request)
@@ -227,35 +306,38 @@ class CellClient:
 
     def move_action(
         self, request: MoveRequest, timeout_s: float, on_feedback: Callable[[object], None] | None = None,
+        generator: str = GENERATOR,
     ):  # noqa: ANN201 - (accepted by the server, Move.Result)
         """Send a move as an action goal and wait for its result (feedback to ``on_feedback``)."""
         from rclpy.action import ActionClient
         from stage_interfaces.action import Move
 
-        client = ActionClient(self.node, Move, MOVE_ACTION)
+        action = f"{generator}/move"
+        client = ActionClient(self.node, Move, action)
         try:
             if not client.wait_for_server(timeout_sec=min(timeout_s, 10.0)):
-                raise RunError(f"action {MOVE_ACTION} not available (is the cell running?)")
+                raise RunError(f"action {action} not available (is the cell running?)")
             goal = Move.Goal()
             _fill_move(goal, request)
             callback = (lambda fb: on_feedback(fb.feedback)) if on_feedback else None
             future = client.send_goal_async(goal, feedback_callback=callback)
-            handle = _wait_future(future, timeout_s, f"action {MOVE_ACTION} goal")
+            handle = _wait_future(future, timeout_s, f"action {action} goal")
             result_future = handle.get_result_async()
-            return _wait_future(result_future, timeout_s, f"action {MOVE_ACTION} result").result
+            return _wait_future(result_future, timeout_s, f"action {action} result").result
         finally:
             client.destroy()
 
-    def start(self, timeout_s: float = 10.0) -> None:
+    def start(self, timeout_s: float = 10.0, generator: str = GENERATOR) -> None:
         from std_srvs.srv import Trigger
 
-        client = self.node.create_client(Trigger, START_SERVICE)
+        service = f"{generator}/start"
+        client = self.node.create_client(Trigger, service)
         try:
-            response = self._call(client, Trigger.Request(), START_SERVICE, timeout_s)
+            response = self._call(client, Trigger.Request(), service, timeout_s)
         finally:
             self.node.destroy_client(client)
         if not response.success:
-            raise RunError(f"{START_SERVICE}: {response.message}")
+            raise RunError(f"{service}: {response.message}")
 
     def close(self) -> None:
         import rclpy
@@ -299,6 +381,7 @@ class RosRun:
     steps: int  # T_y steps the plant made
     metrics: dict = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
+    plants: dict[str, dict[str, str]] = field(default_factory=dict)  # the DONE line of each plant simulator
 
     @property
     def real_time_factor(self) -> float:
@@ -309,9 +392,15 @@ class RosRun:
         return self.wall_seconds / self.steps if self.steps else float("nan")
 
 
-def _plant_done(cell: Cell) -> dict[str, str]:
-    """The ``DONE plant_simulator key=value ...`` line of the plant's log, as a dict."""
-    for line in reversed(cell.last_lines("plant_simulator", 50)):
+def plant_labels(scenario: Scenario) -> list[str]:
+    """The launcher labels of the plant simulators (``plant_simulator`` in the short form)."""
+    return [NodeSpec("plant_simulator", PLANT_MODULE, namespace=scenario.node_namespace(p)).label
+            for p in scenario.plants]
+
+
+def _plant_done(cell: Cell, label: str = "plant_simulator") -> dict[str, str]:
+    """The ``DONE plant_simulator key=value ...`` line of a plant's log, as a dict."""
+    for line in reversed(cell.last_lines(label, 50)):
         if line.startswith("DONE plant_simulator"):
             return dict(item.split("=", 1) for item in line.split()[2:] if "=" in item)
     return {}
@@ -328,7 +417,7 @@ def run_ros(
     ``progress(sim_s, wall_s, moves_done, moves_total)`` is called a few times a second
     when given (it needs a ``/clock`` subscription in this process). Raises
     :class:`~stage_cell.launcher.CellError` when a node dies and :class:`RunError` when a
-    move is rejected or the plant does not finish; the cell is stopped and the bag closed
+    move is rejected or a plant does not finish; the cell is stopped and the bag closed
     in every case.
     """
     from stage_cell.analysis import load_run, run_metrics
@@ -337,38 +426,46 @@ def run_ros(
     options = options or CellOptions(commanded=is_commanded(scenario))
     run_dir = make_run_dir(Path(runs_root), scenario.name)
     bag = run_dir / "bag"
-    requests = requests_for_scenario(scenario) if options.commanded else []
+    commanded = commanded_blocks(scenario) if options.commanded else []
+    generators = [generator_node(scenario, spec.name) for spec in scenario.of_kind("trajectory")]
     started = time.monotonic()
-    tick_s = scenario.periods.T_u
+    tick_s = scenario.T_u
+    labels = plant_labels(scenario)
     client = None
+    done: dict[str, dict[str, str]] = {}
     try:
         with Cell(cell_nodes(scenario, bag, options), run_dir, ready_timeout_s=options.startup_timeout_s) as cell:
-            if requests or progress is not None:
+            if commanded or options.commanded or progress is not None:
                 client = CellClient(tick_s, watch_clock=progress is not None)
             ends: list[int] = []
-            for request in requests:
-                response = client.move(request)
-                if not response.accepted:
-                    raise RunError(f"move {request.move_id!r} of scenario {scenario.name} rejected: {response.reason}")
-                ends.append(int(response.end_tick))
+            for name in commanded:
+                generator = generator_node(scenario, name)
+                for request in requests_for_trajectory(scenario.blocks[name]):
+                    response = client.move(request, generator=generator)
+                    if not response.accepted:
+                        raise RunError(f"move {request.move_id!r} of {name} in scenario {scenario.name} rejected: "
+                                       f"{response.reason}")
+                    ends.append(int(response.end_tick))
             if options.commanded:
-                client.start()
+                for generator in generators:
+                    client.start(generator=generator)
             budget = max(120.0, 20.0 * scenario.duration_ticks * tick_s)
             deadline = time.monotonic() + budget
-            while True:
-                try:
-                    rc = cell.wait_for("plant_simulator", timeout_s=0.25)
-                    break
-                except TimeoutError:
-                    if time.monotonic() > deadline:
-                        raise RunError(f"plant_simulator did not finish within {budget:g} s") from None
-                    if progress is not None:
-                        sim = client.sim_time_s
-                        done = sum(1 for end in ends if end * tick_s <= sim)
-                        progress(sim, time.monotonic() - started, done, len(ends))
-            if rc != 0:
-                raise CellError("plant_simulator", rc, cell.last_lines("plant_simulator"))
-            done_line = _plant_done(cell)
+            for label in labels:
+                while True:
+                    try:
+                        rc = cell.wait_for(label, timeout_s=0.25)
+                        break
+                    except TimeoutError:
+                        if time.monotonic() > deadline:
+                            raise RunError(f"{label} did not finish within {budget:g} s") from None
+                        if progress is not None:
+                            sim = client.sim_time_s
+                            moves_done = sum(1 for end in ends if end * tick_s <= sim)
+                            progress(sim, time.monotonic() - started, moves_done, len(ends))
+                if rc != 0:
+                    raise CellError(label, rc, cell.last_lines(label))
+                done[label] = _plant_done(cell, label)
             if client is not None:
                 client.close()
                 client = None
@@ -377,14 +474,16 @@ def run_ros(
             client.close()
     total_wall = time.monotonic() - started
     run = load_run(bag)
-    # the plant's loop time runs from the first input on: steps - 1 round trips
-    steps = max(int(done_line.get("steps", scenario.duration_ticks // scenario.periods.n_y)) - 1, 0)
+    # the slowest plant's loop time, from the first input on: steps - 1 round trips
+    slowest = max(done.values(), key=lambda d: float(d.get("loop_wall_s", total_wall)))
+    steps = max(int(slowest.get("steps", 1)) - 1, 0)
     return RosRun(
         scenario=scenario.name, run_dir=run_dir, bag=bag,
         sim_seconds=scenario.duration_ticks * tick_s,
-        wall_seconds=float(done_line.get("loop_wall_s", total_wall)),
+        wall_seconds=float(slowest.get("loop_wall_s", total_wall)),
         total_wall_seconds=total_wall, steps=steps,
         metrics=run_metrics(run), problems=list(run.problems),
+        plants={label: dict(line) for label, line in done.items()},
     )
 
 

@@ -1,13 +1,16 @@
 """bag_recorder: the cell's evaluation topics into a rosbag2 bag (MCAP, version 9) with rosbags.
 
 Subscribes raw (the serialized CDR bytes rclpy receives are written as they
-are) to the recorded topics of :data:`stage_cell.bag.RECORDED_TOPICS`; the bag
+are) to the topics of its ``topics`` parameter (the launcher passes every evaluation
+topic of the scenario's graph; default :data:`stage_cell.bag.RECORDED_TOPICS`, the
+short form's); the bag
 timestamp of each message is its header stamp (simulated time), so runs are
 reproducible message for message. The bag is closed cleanly on the ``~/stop``
 service, on SIGINT/SIGTERM (which is how the launcher stops it, last, after the
 other nodes, also when one of them died), and on any error.
 
-Parameters: ``bag_path`` (must not exist), ``run_metadata`` (JSON stored in
+Parameters: ``bag_path`` (must not exist), ``topics`` (SampleBlock topics to record),
+``truth_topics`` (those that carry a plant's truth), ``run_metadata`` (JSON stored in
 metadata.yaml ``custom_data``; a ``duration_ticks`` of null, for an open-ended
 interactive run, is replaced at close by the end of the recorded truth).
 """
@@ -19,7 +22,7 @@ import struct
 import sys
 from contextlib import ExitStack
 
-from stage_cell.bag import RECORDED_TOPICS, TOPIC_TRUTH, BagWriter
+from stage_cell.bag import RECORDED_TOPICS, SAMPLE_BLOCK, TOPIC_TRUTH, BagWriter
 from stage_cell.nodes.common import announce_ready, declare, fail, reliable_qos, run_node
 
 NAME = "bag_recorder"
@@ -46,10 +49,12 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
     if not path:
         return fail(NAME, "parameter bag_path is required")
     metadata = json.loads(declare(node, "run_metadata", "{}"))
+    topics = list(declare(node, "topics", list(RECORDED_TOPICS)))
+    truth_topics = set(declare(node, "truth_topics", [TOPIC_TRUTH]))
     # An open-ended run (interactive) learns its length from the truth blocks it recorded.
     open_ended = metadata.get("duration_ticks") is None
     truth_end = [0]
-    writer = BagWriter(path)
+    writer = BagWriter(path, {topic: SAMPLE_BLOCK for topic in topics})
     writer.set_run_metadata(metadata)
 
     def close_bag() -> None:  # on every way out, also after an error
@@ -65,14 +70,13 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
     def make_callback(topic: str):  # noqa: ANN202
         def callback(data: bytes) -> None:
             writer.write(topic, header_stamp_ns(data), data)
-            if open_ended and topic == TOPIC_TRUTH:
+            if open_ended and topic in truth_topics:
                 msg = deserialize_message(data, SampleBlock)
                 truth_end[0] = max(truth_end[0], msg.tick + msg.num_samples)
         return callback
 
-    types = {"stage_interfaces/msg/SampleBlock": SampleBlock}
-    for topic, msgtype in RECORDED_TOPICS.items():
-        node.create_subscription(types[msgtype], topic, make_callback(topic), qos, raw=True)
+    for topic in topics:
+        node.create_subscription(SampleBlock, topic, make_callback(topic), qos, raw=True)
 
     def on_stop(_request, response):  # noqa: ANN001, ANN202
         stop_requested.append(True)

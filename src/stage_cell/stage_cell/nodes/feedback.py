@@ -1,25 +1,32 @@
-"""feedback: the servo block at T_y on y_o - y, plus the feedforward, to the plant.
+"""feedback: one feedback block of the scenario between its plant's measurement and its input topic.
 
-Waits for the measurement of tick k on ``/stage/measurement`` and for the
-feedforward chunk covering ticks k .. k + n_y - 1 on ``/stage/feedforward``
-(buffered by tick), runs :class:`~stage_cell.blocks.servo.ServoBlock` and
-publishes the input block on ``/stage/input``: one round trip per T_y on the
-critical path. The feedback part of the input goes to ``/stage/feedback_log`` in
-blocks. Every wait has a timeout naming the topic and the tick it waited for.
+Waits for the measurement of each of its ticks k (multiples of n_y) on ``<ns>/measurement``
+and for the feedforward chunks covering ticks k .. k + n_y - 1 on its feedforward topic,
+runs :class:`~stage_cell.blocks.feedback.FeedbackBlock` (which buffers the feedforward by
+tick, exactly as the offline engine feeds it) and publishes the input block of the inputs
+it drives on its input topic: one round trip per T_y on the critical path. Measurements of
+ticks that are not its own (the plant steps faster when another controller runs at a
+shorter period) are skipped. The feedback part of the input goes to its ``feedback_log``
+topic in blocks. Every wait has a timeout naming the topic and the tick it waited for.
+
+Parameters: ``scenario_file``; ``block`` (default: the only feedback block);
+``feedforward_channels`` (the layout of the feedforward stream, from the launcher; empty:
+build the feedforward block to learn it); ``duration_ticks``; ``timeout_s``;
+``startup_timeout_s``; ``log_block_ticks``; ``log_subscribers``.
 """
 
 from __future__ import annotations
 
 import sys
-from collections import deque
 from contextlib import ExitStack
 
-from stage_cell.bag import TOPIC_FEEDBACK_LOG, TOPIC_FEEDFORWARD, TOPIC_INPUT, TOPIC_MEASUREMENT
+from stage_cell import channels
 from stage_cell.nodes.common import (
     BlockWriter,
     LeanReceiver,
     NodeFailure,
     announce_ready,
+    block_array,
     block_rows,
     declare,
     make_block,
@@ -37,62 +44,63 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001, C901, PLR0915 - the no
 
     from stage_interfaces.msg import SampleBlock
 
-    from stage_cell.scenario import build_feedforward, build_servo, load_scenario
+    from stage_cell.blocks.feedback import StreamError
+    from stage_cell.kinds import kind_of
+    from stage_cell.scenario import load_scenario
 
-    scenario = load_scenario(declare(node, "scenario_file", ""))
-    periods = scenario.periods
-    tick_s, n_y = periods.tick_s, periods.n_y
+    scenario = load_scenario(declare(node, "scenario_file", ""), validate=False)
+    names = [spec.name for spec in scenario.of_kind("feedback")]
+    name = declare(node, "block", names[0] if len(names) == 1 else "")
+    if name not in names:
+        raise NodeFailure(f"parameter block: {name!r} is not a feedback block; they are {names}")
+    spec = scenario.blocks[name]
+    tick_s, n_y = scenario.tick_s, spec.period_ticks
     duration = declare(node, "duration_ticks", -1)
     total = scenario.duration_ticks if duration < 0 else (duration or None)
     timeout = declare(node, "timeout_s", 10.0)
     startup_timeout = declare(node, "startup_timeout_s", 60.0)
-    log_ticks = declare(node, "log_block_ticks", 64 * periods.n_r)
+    log_ticks = declare(node, "log_block_ticks", 64 * scenario.lcm_ticks)
     log_subscribers = declare(node, "log_subscribers", 0)
-    servo = build_servo(scenario)
-    ff_names = build_feedforward(scenario)
-    inputs = scenario.plant.nominal.system.input_names
-    outputs = scenario.plant.nominal.system.output_names
-    m, p = len(inputs), len(outputs)
-    q = len(ff_names.nominal_names)
-    ff_channels = tuple(
-        [f"u_o.{u}" for u in ff_names.input_names] + [f"nominal.{s}" for s in ff_names.nominal_names]
-    )
+    ff_channels = tuple(declare(node, "feedforward_channels", [""]))
+    ff_channels = ff_channels if any(ff_channels) else None
+    block = kind_of("feedback").build(spec, scenario, ff_channels)
+    if ff_channels is None:
+        from stage_cell.kinds.feedforward import output_channels
+
+        ff_channels = output_channels(scenario.build(spec.feedforward))
+    outputs = scenario.plants[spec.plant].config.nominal.system.output_names
+    p = len(outputs)
+    width = len(ff_channels)
+    measurement_topic = scenario.plant_topic(spec.plant, channels.PORT_MEASUREMENT)
+    ff_topic = scenario.block_topic(spec.feedforward)
+    input_topic = scenario.block_topic(name)
     qos = reliable_qos()
-    pub_input = node.create_publisher(SampleBlock, TOPIC_INPUT, qos)
-    pub_log = node.create_publisher(SampleBlock, TOPIC_FEEDBACK_LOG, qos)
-    sub_measurement = node.create_subscription(SampleBlock, TOPIC_MEASUREMENT, lambda _m: None, qos)
-    sub_ff = node.create_subscription(SampleBlock, TOPIC_FEEDFORWARD, lambda _m: None, qos)
+    pub_input = node.create_publisher(SampleBlock, input_topic, qos)
+    pub_log = node.create_publisher(SampleBlock, scenario.block_topic(name, channels.PORT_FEEDBACK_LOG), qos)
+    sub_measurement = node.create_subscription(SampleBlock, measurement_topic, lambda _m: None, qos)
+    sub_ff = node.create_subscription(SampleBlock, ff_topic, lambda _m: None, qos)
     receiver = LeanReceiver(node, [sub_measurement, sub_ff])
     stack.callback(receiver.destroy)
     announce_ready(NAME)
     wait_for_subscribers(node, [(pub_input, 1), (pub_log, log_subscribers)], startup_timeout)
 
-    ff_inputs: deque[list[float]] = deque()  # rows from tick ff_first on
-    ff_nominal: deque[list[float]] = deque()
-    ff_first = 0
-    ff_end = 0
-    log_first, log_rows = 0, []
-    late = 0
-
     def drain_feedforward() -> None:
-        nonlocal ff_end
         while True:
             msg = receiver.take(sub_ff)
             if msg is None:
                 return
-            if msg.tick != ff_end:
-                raise NodeFailure(f"{TOPIC_FEEDFORWARD}: chunk at tick {msg.tick}, expected tick {ff_end}")
             if tuple(msg.channel_names) != ff_channels:
-                raise NodeFailure(
-                    f"{TOPIC_FEEDFORWARD}: channels {list(msg.channel_names)}, expected {list(ff_channels)}"
-                )
-            for row in block_rows(msg, m + q):
-                ff_inputs.append(row[:m])
-                ff_nominal.append(row[m:])
-            ff_end += msg.num_samples
+                raise NodeFailure(f"{ff_topic}: channels {list(msg.channel_names)}, expected {list(ff_channels)}")
+            try:
+                block.add_feedforward(msg.tick, block_array(msg, width))
+            except StreamError as exc:
+                raise NodeFailure(f"{ff_topic}: {exc}") from None
 
-    input_writer = BlockWriter(inputs, 1, tick_s)
+    log_channels = channels.feedback_channels(spec.drives)
+    input_writer = BlockWriter(channels.input_channels(spec.drives), 1, tick_s)
     k = 0
+    log_first, log_rows = 0, []
+    late = 0
     wait_s = 0.0
     loop_start = time.perf_counter()
     while total is None or k < total:
@@ -105,45 +113,42 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001, C901, PLR0915 - the no
             msg = receiver.take(sub_measurement)
             if msg is not None:
                 if msg.tick < k:
+                    if msg.tick % n_y:  # a tick of a faster controller of the same plant
+                        continue
                     late += 1
-                    node.get_logger().error(f"{TOPIC_MEASUREMENT}: past tick {msg.tick} at tick {k}; ignored")
+                    node.get_logger().error(f"{measurement_topic}: past tick {msg.tick} at tick {k}; ignored")
                     continue
                 if msg.tick > k:
-                    raise NodeFailure(f"{TOPIC_MEASUREMENT}: tick {msg.tick} arrived while waiting for tick {k}")
+                    raise NodeFailure(f"{measurement_topic}: tick {msg.tick} arrived while waiting for tick {k}")
                 measurement = block_rows(msg, p)[0]
                 break
             remaining = deadline - time.monotonic()
             if remaining <= 0:
-                raise NodeFailure(f"timeout after {limit:g} s waiting for {TOPIC_MEASUREMENT} tick {k}")
+                raise NodeFailure(f"timeout after {limit:g} s waiting for {measurement_topic} tick {k}")
             receiver.wait(remaining)
-        while ff_end < k + n_y:
+        while block.feedforward_end < k + n_y:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 raise NodeFailure(
                     f"timeout after {limit:g} s waiting for "
-                    f"{TOPIC_FEEDFORWARD} tick {ff_end} (needed for ticks {k} .. {k + n_y - 1})"
+                    f"{ff_topic} tick {block.feedforward_end} (needed for ticks {k} .. {k + n_y - 1})"
                 )
             receiver.wait(remaining)
             drain_feedforward()
         if k:
             wait_s += time.perf_counter() - waited_from
-        while ff_first < k:  # drop rows of ticks already served
-            ff_inputs.popleft()
-            ff_nominal.popleft()
-            ff_first += 1
-        rows = [ff_inputs[j] for j in range(n_y)]
-        u = servo.step(measurement, rows, ff_nominal[0])
+        u = block.step(k, measurement)
         pub_input.publish(input_writer.block(k, [v for row in u for v in row]))
-        log_rows.append(list(servo.last_feedback))
+        log_rows.append(list(block.last_feedback))
         k += n_y
         if k - log_first >= log_ticks:
-            pub_log.publish(make_block(log_first, n_y, [f"u_fb.{u_}" for u_ in inputs], log_rows, tick_s))
+            pub_log.publish(make_block(log_first, n_y, log_channels, log_rows, tick_s))
             log_first, log_rows = k, []
     if log_rows:
-        pub_log.publish(make_block(log_first, n_y, [f"u_fb.{u_}" for u_ in inputs], log_rows, tick_s))
+        pub_log.publish(make_block(log_first, n_y, log_channels, log_rows, tick_s))
     wait_acked(node, (pub_log, pub_input))
-    print(f"DONE {NAME} ticks={k} late_measurements={late} loop_wall_s={time.perf_counter() - loop_start:.3f} "
-          f"wait_s={wait_s:.3f}", flush=True)
+    print(f"DONE {NAME} block={name} ticks={k} late_measurements={late} "
+          f"loop_wall_s={time.perf_counter() - loop_start:.3f} wait_s={wait_s:.3f}", flush=True)
     # Stay up until stopped: the launcher treats a required node that exits as a failure.
     while True:
         receiver.wait(1.0)

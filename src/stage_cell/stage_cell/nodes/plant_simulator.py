@@ -1,18 +1,21 @@
-"""plant_simulator: the truth model at T_u, owner of simulated time (DESIGN.md "Lockstep protocol").
+"""plant_simulator: one plant instance's truth model at T_u, owner of its simulated time.
 
-Every T_y: publish the measurement of tick k on ``/stage/measurement``, wait for
-the input block of ticks k .. k + n_y - 1 on ``/stage/input``, advance the
-:class:`~stage_cell.blocks.plant.PlantBlock` exactly over those ticks. The truth
-(states, true outputs, applied and commanded inputs) and the measurements go to
-``/stage/truth`` and ``/stage/measurement_log`` in blocks, off the critical path;
-``/clock`` is published every ``clock_period_ticks``.
+The generalized lockstep (DESIGN.md; :class:`~stage_cell.blocks.lockstep.InputAssembler`):
+the plant steps by the gcd of its controllers' periods. At the start of each step at tick
+k it publishes the measurement of tick k on ``<ns>/measurement``, then waits for the input
+block of tick k from every controller whose period divides k (one input topic per
+controller, a block of n_y samples of the inputs it drives), and advances the
+:class:`~stage_cell.blocks.plant.PlantBlock` exactly over the step. The truth (states, true
+outputs, applied and commanded inputs) and the measurements go to ``<ns>/truth`` and
+``<ns>/measurement_log`` in blocks, off the critical path; ``rosgraph_msgs/Clock`` goes to
+the plant's clock topics every ``clock_period_s`` of simulated time. Topic names come from
+the scenario (:mod:`stage_cell.channels`).
 
-Parameters: ``scenario_file``; ``duration_ticks`` (-1: the scenario's duration,
-0: run until stopped); ``input_timeout_s``; ``startup_timeout_s`` (the first
-input may wait for the cell to start); ``log_block_ticks``; ``clock_period_s``
-(simulated seconds between ``/clock`` messages, default 0.01); ``max_real_time_factor`` (0: as fast
-as possible, 1.0: real time); ``truth_subscribers`` / ``log_subscribers``
-(subscribers to wait for before publishing logs).
+Parameters: ``scenario_file``; ``plant`` (instance name; default the only one);
+``duration_ticks`` (-1: the scenario's duration, 0: run until stopped); ``input_timeout_s``;
+``startup_timeout_s`` (the first input may wait for the cell to start); ``log_block_ticks``;
+``clock_period_s`` (default 0.01); ``max_real_time_factor`` (0: as fast as possible, 1.0: real
+time); ``truth_subscribers`` / ``log_subscribers`` (subscribers to wait for before publishing logs).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from contextlib import ExitStack
 
 import numpy as np
 
-from stage_cell.bag import TOPIC_INPUT, TOPIC_MEASUREMENT, TOPIC_MEASUREMENT_LOG, TOPIC_TRUTH
+from stage_cell import channels
 from stage_cell.nodes.common import (
     BlockWriter,
     LeanReceiver,
@@ -46,49 +49,55 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001, C901, PLR0915 - the no
     from rosgraph_msgs.msg import Clock
     from stage_interfaces.msg import SampleBlock
 
-    from stage_cell.blocks.plant import PlantBlock
     from stage_cell.scenario import load_scenario
 
-    scenario = load_scenario(declare(node, "scenario_file", ""))
-    periods = scenario.periods
-    tick_s, n_y = periods.tick_s, periods.n_y
+    scenario = load_scenario(declare(node, "scenario_file", ""), validate=False)
+    plant_name = declare(node, "plant", next(iter(scenario.plants)))
+    if plant_name not in scenario.plants:
+        raise NodeFailure(f"parameter plant: no plant instance {plant_name!r}; plants are {list(scenario.plants)}")
+    tick_s = scenario.tick_s
     duration = declare(node, "duration_ticks", -1)
     total = scenario.duration_ticks if duration < 0 else (duration or None)
     input_timeout = declare(node, "input_timeout_s", 10.0)
     startup_timeout = declare(node, "startup_timeout_s", 60.0)
-    log_ticks = declare(node, "log_block_ticks", 64 * periods.n_r)
-    log_ticks += (-log_ticks) % n_y
+    assembler = scenario.input_assembler(plant_name)
+    step = assembler.step_ticks
+    frame = scenario.lcm_ticks
+    log_ticks = declare(node, "log_block_ticks", 64 * frame)
+    log_ticks += (-log_ticks) % step
     # /clock is coarse (DESIGN.md): every node with an executor wakes for each message
-    clock_ticks = max(1, round(declare(node, "clock_period_s", 0.01) / periods.T_u))
+    clock_ticks = max(1, round(declare(node, "clock_period_s", 0.01) / scenario.T_u))
     max_rtf = declare(node, "max_real_time_factor", 0.0)
     truth_subscribers = declare(node, "truth_subscribers", 0)
     log_subscribers = declare(node, "log_subscribers", 0)
 
-    plant = PlantBlock(scenario.truth_model, periods.T_u)
-    outputs, inputs, states_names = plant.output_names, plant.input_names, plant.state_names
-    m = plant.n_inputs
-    truth_channels = (
-        [f"x.{s}" for s in states_names] + [f"y.{o}" for o in outputs]
-        + [f"u.{u}" for u in inputs] + [f"u_cmd.{u}" for u in inputs]
-    )
-    meas_channels = [f"y_meas.{o}" for o in outputs]
+    plant = scenario.plant_block(plant_name)
+    outputs, inputs = plant.output_names, plant.input_names
+    drivers = scenario.drivers_of(plant_name)
+    truth_channels = channels.truth_channels(plant.state_names, outputs, inputs)
+    meas_channels = channels.measurement_log_channels(outputs)
     qos = reliable_qos()
-    pub_measurement = node.create_publisher(SampleBlock, TOPIC_MEASUREMENT, qos)
-    pub_truth = node.create_publisher(SampleBlock, TOPIC_TRUTH, qos)
-    pub_log = node.create_publisher(SampleBlock, TOPIC_MEASUREMENT_LOG, qos)
-    pub_clock = node.create_publisher(Clock, "/clock", 10)
-    sub_input = node.create_subscription(SampleBlock, TOPIC_INPUT, lambda _m: None, qos)
-    receiver = LeanReceiver(node, [sub_input])
+    measurement_topic = scenario.plant_topic(plant_name, channels.PORT_MEASUREMENT)
+    pub_measurement = node.create_publisher(SampleBlock, measurement_topic, qos)
+    pub_truth = node.create_publisher(SampleBlock, scenario.plant_topic(plant_name, channels.PORT_TRUTH), qos)
+    pub_log = node.create_publisher(SampleBlock, scenario.plant_topic(plant_name, channels.PORT_MEASUREMENT_LOG), qos)
+    pub_clocks = [node.create_publisher(Clock, topic, 10) for topic in scenario.clock_topics(plant_name)]
+    input_topics = [scenario.block_topic(d.name) for d in drivers]
+    subs = [node.create_subscription(SampleBlock, topic, lambda _m: None, qos) for topic in input_topics]
+    expected_channels = [channels.input_channels(d.drives) for d in drivers]
+    receiver = LeanReceiver(node, subs)
     stack.callback(receiver.destroy)
     announce_ready(NAME)
     wait_for_subscribers(
-        node, [(pub_measurement, 1), (pub_truth, truth_subscribers), (pub_log, log_subscribers)], startup_timeout
+        node, [(pub_measurement, len(drivers)), (pub_truth, truth_subscribers), (pub_log, log_subscribers)],
+        startup_timeout,
     )
 
     def publish_clock(tick: int) -> None:
         msg = Clock()
         msg.clock.sec, msg.clock.nanosec = stamp_of(tick, tick_s)
-        pub_clock.publish(msg)
+        for publisher in pub_clocks:
+            publisher.publish(msg)
 
     def flush(first: int, states: list, applied: list, commanded: list, measured: list) -> None:
         if not states:
@@ -96,9 +105,29 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001, C901, PLR0915 - the no
         x = np.array(states)
         rows = np.hstack([x, plant.outputs_of(x), np.array(applied), np.array(commanded)])
         pub_truth.publish(make_block(first, 1, truth_channels, rows, tick_s))
-        pub_log.publish(make_block(first, n_y, meas_channels, np.array(measured), tick_s))
+        pub_log.publish(make_block(first, step, meas_channels, np.array(measured), tick_s))
 
-    measurement_writer = BlockWriter(outputs, n_y, tick_s)
+    def receive_input(j: int, k: int) -> list:
+        nonlocal late
+        topic, driver = input_topics[j], drivers[j]
+        while True:
+            msg = receiver.receive(subs[j], startup_timeout if k == 0 else input_timeout, f"{topic} tick {k}")
+            if msg.tick == k:
+                break
+            if msg.tick < k:
+                late += 1
+                node.get_logger().error(f"{topic}: input for past tick {msg.tick} while at tick {k} "
+                                        f"(late or duplicate #{late}); ignored")
+                continue
+            raise NodeFailure(f"{topic}: input for tick {msg.tick} arrived while waiting for tick {k}")
+        if msg.num_samples != driver.period_ticks or tuple(msg.channel_names) != expected_channels[j]:
+            raise NodeFailure(
+                f"{topic} tick {k}: expected {driver.period_ticks} samples of {list(expected_channels[j])}, "
+                f"got {msg.num_samples} of {list(msg.channel_names)}"
+            )
+        return block_rows(msg, len(driver.drives))
+
+    measurement_writer = BlockWriter(outputs, step, tick_s)
     late = 0
     wait_s = 0.0  # time spent waiting for inputs (the rest of the loop is this node's own work)
     k = 0
@@ -109,42 +138,28 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001, C901, PLR0915 - the no
     while total is None or k < total:
         y = plant.measure()
         pub_measurement.publish(measurement_writer.block(k, y))
-        timeout = startup_timeout if k == 0 else input_timeout
         waited_from = time.perf_counter()
-        while True:
-            msg = receiver.receive(sub_input, timeout, f"{TOPIC_INPUT} tick {k}")
-            if msg.tick == k:
-                break
-            if msg.tick < k:
-                late += 1
-                node.get_logger().error(f"{TOPIC_INPUT}: input for past tick {msg.tick} while at tick {k} "
-                                        f"(late or duplicate #{late}); ignored")
-                continue
-            raise NodeFailure(f"{TOPIC_INPUT}: input for tick {msg.tick} arrived while waiting for tick {k}")
-        if msg.num_samples != n_y or tuple(msg.channel_names) != inputs:
-            raise NodeFailure(
-                f"{TOPIC_INPUT} tick {k}: expected {n_y} samples of {list(inputs)}, got {msg.num_samples} "
-                f"of {list(msg.channel_names)}"
-            )
+        for j in assembler.due(k):
+            assembler.set_block(j, k, receive_input(j, k))
         if k:
             wait_s += time.perf_counter() - waited_from
         else:  # the lockstep starts with the first input: the wait for it is the cell's start-up
             wall_start = time.monotonic()
             startup_s = wall_start - ready_at
-        commanded = block_rows(msg, m)
+        commanded = assembler.rows(k)
         states, applied = plant.advance(commanded)
         log_states.extend(states)
         log_applied.extend(applied)
         log_commanded.extend(commanded)
         log_measured.append(y)
-        k += n_y
+        k += step
         if k - log_first >= log_ticks:
             flush(log_first, log_states, log_applied, log_commanded, log_measured)
             log_first, log_states, log_applied, log_commanded, log_measured = k, [], [], [], []
-        if k % clock_ticks < n_y:
+        if k % clock_ticks < step:
             publish_clock(k)
         if max_rtf > 0:
-            ahead = k * periods.T_u / max_rtf - (time.monotonic() - wall_start)
+            ahead = k * scenario.T_u / max_rtf - (time.monotonic() - wall_start)
             if ahead > 0:
                 time.sleep(ahead)
     loop_end = time.monotonic()
@@ -152,7 +167,7 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001, C901, PLR0915 - the no
     publish_clock(k)
     wait_acked(node, (pub_truth, pub_log, pub_measurement))
     # loop_wall_s: from the first input (tick 0) to the last, i.e. steps - 1 lockstep round trips
-    print(f"DONE {NAME} ticks={k} steps={k // n_y} late_inputs={late} startup_s={startup_s:.3f} "
+    print(f"DONE {NAME} plant={plant_name} ticks={k} steps={k // step} late_inputs={late} startup_s={startup_s:.3f} "
           f"loop_wall_s={loop_end - wall_start:.3f} input_wait_s={wait_s:.3f}", flush=True)
     return 0
 

@@ -1,11 +1,15 @@
-"""ptc_feedforward: reference chunks in, lifted feedforward chunks out (any core method).
+"""ptc_feedforward: one feedforward block of the scenario, reference chunks in, feedforward chunks out.
 
-Each ``/stage/reference`` message is one chunk of 64 frames (64 n_r + 1 ticks
-of reference derivatives, docs/ros_cell.md); the node runs
-:meth:`~stage_cell.blocks.feedforward.FeedforwardBlock.step_chunk` on it, exactly
-as the offline engine does, and publishes ``u_o`` and the nominal signals
-(``y_o``, ``omega_o``, ...) for the chunk's ticks on ``/stage/feedforward``.
-Chunks must arrive in order; a gap or a repeat ends the node with an error.
+Each message on the reference topic of its trajectory block (``/stage/reference`` in the
+short form) is one chunk of 64 frames (64 n_r + 1 ticks of reference derivatives,
+docs/ros_cell.md); the node runs
+:meth:`~stage_cell.blocks.feedforward.FeedforwardBlock.step_chunk` on it, exactly as the
+offline engine does, and publishes ``u_o`` and the nominal signals (``y_o``, ``omega_o``,
+...) for the chunk's ticks on its feedforward topic (``/stage/feedforward``). Chunks must
+arrive in order; a gap or a repeat ends the node with an error.
+
+Parameters: ``scenario_file``; ``block`` (default: the only feedforward block);
+``duration_ticks``; ``timeout_s``; ``startup_timeout_s``; ``feedforward_subscribers``.
 """
 
 from __future__ import annotations
@@ -15,7 +19,6 @@ from contextlib import ExitStack
 
 import numpy as np
 
-from stage_cell.bag import TOPIC_FEEDFORWARD, TOPIC_REFERENCE
 from stage_cell.nodes.common import (
     LeanReceiver,
     NodeFailure,
@@ -35,26 +38,34 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
     from stage_interfaces.msg import SampleBlock
 
     from stage_cell.blocks.trajectory import TrajectoryBlock
-    from stage_cell.scenario import build_feedforward, load_scenario
+    from stage_cell.kinds.feedforward import output_channels
+    from stage_cell.scenario import load_scenario
 
-    scenario = load_scenario(declare(node, "scenario_file", ""))
-    periods = scenario.periods
-    tick_s = periods.tick_s
+    scenario = load_scenario(declare(node, "scenario_file", ""), validate=False)
+    names = [spec.name for spec in scenario.of_kind("feedforward")]
+    name = declare(node, "block", names[0] if len(names) == 1 else "")
+    if name not in names:
+        raise NodeFailure(f"parameter block: {name!r} is not a feedforward block; they are {names}")
+    spec = scenario.blocks[name]
+    trajectory = scenario.blocks[spec.reference]
+    tick_s = scenario.tick_s
     duration = declare(node, "duration_ticks", -1)
     total = scenario.duration_ticks if duration < 0 else (duration or None)
     timeout = declare(node, "timeout_s", 10.0)
     startup_timeout = declare(node, "startup_timeout_s", 60.0)
     subscribers = declare(node, "feedforward_subscribers", 1)
-    feedforward = build_feedforward(scenario)
+    feedforward = scenario.build(name)
     chunk_frames = TrajectoryBlock.CHUNK_FRAMES
-    chunk_ticks = chunk_frames * periods.n_r
-    axes = scenario.tracked_outputs
-    order = scenario.max_trajectory_order
-    reference_channels = tuple(f"{axis}.d{k}" for axis in axes for k in range(order + 1))
-    channels = [f"u_o.{u}" for u in feedforward.input_names] + [f"nominal.{s}" for s in feedforward.nominal_names]
+    chunk_ticks = chunk_frames * spec.period_ticks
+    axes = trajectory.axes
+    order = trajectory.max_order
+    reference_channels = trajectory.channels
+    channels = output_channels(feedforward)
+    reference_topic = scenario.block_topic(spec.reference)
+    feedforward_topic = scenario.block_topic(name)
     qos = reliable_qos()
-    pub = node.create_publisher(SampleBlock, TOPIC_FEEDFORWARD, qos)
-    sub = node.create_subscription(SampleBlock, TOPIC_REFERENCE, lambda _m: None, qos)
+    pub = node.create_publisher(SampleBlock, feedforward_topic, qos)
+    sub = node.create_subscription(SampleBlock, reference_topic, lambda _m: None, qos)
     receiver = LeanReceiver(node, [sub])
     stack.callback(receiver.destroy)
     announce_ready(NAME)
@@ -62,14 +73,14 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
     chunk = 0
     while total is None or chunk * chunk_ticks < total:
         first = chunk * chunk_ticks
-        msg = receiver.receive(sub, startup_timeout if chunk == 0 else timeout, f"{TOPIC_REFERENCE} tick {first}")
+        msg = receiver.receive(sub, startup_timeout if chunk == 0 else timeout, f"{reference_topic} tick {first}")
         if msg.tick != first or msg.num_samples != chunk_ticks + 1:
             raise NodeFailure(
-                f"{TOPIC_REFERENCE}: got {msg.num_samples} samples from tick {msg.tick}, expected the chunk of "
+                f"{reference_topic}: got {msg.num_samples} samples from tick {msg.tick}, expected the chunk of "
                 f"{chunk_ticks + 1} samples from tick {first}"
             )
         if tuple(msg.channel_names) != reference_channels:
-            raise NodeFailure(f"{TOPIC_REFERENCE}: channels {list(msg.channel_names)}, "
+            raise NodeFailure(f"{reference_topic}: channels {list(msg.channel_names)}, "
                               f"expected {list(reference_channels)}")
         data = block_array(msg, len(reference_channels))
         width = order + 1

@@ -1,16 +1,17 @@
-"""trajectory_generator: accepts moves and publishes reference chunks ahead of the plant.
+"""trajectory_generator: one trajectory block; accepts moves and publishes reference chunks ahead of its plant.
 
 Moves come over the service ``~/move`` (accept or reject with a reason; on accept
 the start and end ticks), the action ``~/move`` (feedback with progress and the
 current error; result with the final error and the settling time) and the topic
 ``~/move_goal`` (fire and forget). They are scheduled by
 :class:`~stage_cell.blocks.moves.MoveScheduler`; a rejected move changes nothing
-and the cell keeps running. Reference chunks go to ``/stage/reference`` at most
-``preview_chunks`` chunks ahead of the plant's ``/clock``; when no move is active
-the chunks hold position, so the cell can idle.
+and the cell keeps running. Reference chunks go to the block's reference topic
+(``/stage/reference`` in the short form) at most ``preview_chunks`` chunks ahead of its
+plant's clock topic (``/clock`` in the short form, ``/<plant>/clock`` in a graph); when no
+move is active the chunks hold position, so the cell can idle.
 
-Parameters: ``scenario_file``; ``programmed`` (start from the scenario's own
-trajectory, for profiles that are not moves); ``autostart`` (else wait for the
+Parameters: ``scenario_file``; ``block`` (default: the only trajectory block); ``programmed``
+(start from the block's own trajectory, for profiles that are not moves); ``autostart`` (else wait for the
 ``~/start`` service); ``preview_chunks``; ``duration_ticks`` (-1: the scenario's,
 0: unlimited); ``reference_subscribers``; ``settle_window_s`` (evaluation window of an
 action move after its end); ``truth_window_s`` (how much true output is kept for the
@@ -27,8 +28,9 @@ from contextlib import ExitStack
 
 import numpy as np
 
-from stage_cell.bag import TOPIC_REFERENCE, TOPIC_TRUTH
+from stage_cell import channels
 from stage_cell.nodes.common import (
+    NodeFailure,
     announce_ready,
     block_array,
     declare,
@@ -44,40 +46,40 @@ NAME = "trajectory_generator"
 class TrajectoryGenerator:
     """The node's state and callbacks (created inside :func:`main`)."""
 
-    def __init__(self, node, scenario, programmed: bool) -> None:  # noqa: ANN001
+    def __init__(self, node, scenario, spec, programmed: bool) -> None:  # noqa: ANN001
         from rosgraph_msgs.msg import Clock
         from stage_interfaces.msg import MoveGoal, SampleBlock
         from stage_interfaces.srv import Move
         from std_srvs.srv import Trigger
 
-        from stage_cell.blocks.evaluation import MoveEvaluator, per_tick_reference
+        from stage_cell.blocks.evaluation import MoveEvaluator
         from stage_cell.blocks.moves import MoveScheduler
 
         self.node = node
-        self.scenario = scenario
-        self.periods = scenario.periods
+        self.spec = spec
+        self.tick_s = scenario.tick_s
+        self.T_u = scenario.T_u
         self.lock = threading.RLock()
-        self.scheduler = MoveScheduler(scenario, programmed)
+        self.scheduler = MoveScheduler(spec, programmed)
         duration = declare(node, "duration_ticks", -1)
         self.total = scenario.duration_ticks if duration < 0 else (duration or None)
         self.preview = max(1, declare(node, "preview_chunks", 2))
-        self.settle_window_ticks = round(declare(node, "settle_window_s", 0.5) / self.periods.T_u)
+        self.settle_window_ticks = round(declare(node, "settle_window_s", 0.5) / self.T_u)
         self.started = False
         self.plant_tick = 0
-        self.axes = scenario.tracked_outputs
-        self.order = scenario.max_trajectory_order
-        self.channels = [f"{axis}.d{k}" for axis in self.axes for k in range(self.order + 1)]
+        self.axes = spec.axes
+        self.channels = list(spec.channels)
         qos = reliable_qos()
-        self.publisher = node.create_publisher(SampleBlock, TOPIC_REFERENCE, qos)
-        # true outputs of the tracked axes, in the plant's blocks (for the action's feedback and result);
-        # the reference through MoveScheduler's public per-tick position_at (no vectorized public accessor yet)
-        self.truth_keep_ticks = round(declare(node, "truth_window_s", 120.0) / self.periods.T_u)
-        self.evaluator = MoveEvaluator(
-            self.axes, self.periods.T_u, self.truth_keep_ticks, per_tick_reference(self.scheduler.position_at),
-        )
+        self.topic = scenario.block_topic(spec.name)
+        self.publisher = node.create_publisher(SampleBlock, self.topic, qos)
+        # true outputs of the tracked axes, in the plant's blocks (for the action's feedback and result)
+        self.truth_keep_ticks = round(declare(node, "truth_window_s", 120.0) / self.T_u)
+        self.evaluator = MoveEvaluator(self.axes, self.T_u, self.truth_keep_ticks, self.scheduler.positions)
         self.last_truth_wall = time.monotonic()
-        node.create_subscription(Clock, "/clock", self.on_clock, 10)
-        node.create_subscription(SampleBlock, TOPIC_TRUTH, self.on_truth, qos)
+        clock_topic = channels.clock_topic(scenario.namespace(spec.plant), scenario.short_form)
+        node.create_subscription(Clock, clock_topic, self.on_clock, 10)
+        node.create_subscription(SampleBlock, scenario.plant_topic(spec.plant, channels.PORT_TRUTH), self.on_truth,
+                                 qos)
         node.create_subscription(MoveGoal, "~/move_goal", self.on_move_goal, 10)
         node.create_service(Move, "~/move", self.on_move)
         node.create_service(Trigger, "~/start", self.on_start)
@@ -126,7 +128,7 @@ class TrajectoryGenerator:
 
     def on_clock(self, msg) -> None:  # noqa: ANN001
         ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
-        tick = round(ns / (self.periods.T_u * 1e9))
+        tick = round(ns / (self.T_u * 1e9))
         with self.lock:
             self.plant_tick = max(self.plant_tick, tick)
             if self.started:
@@ -140,14 +142,14 @@ class TrajectoryGenerator:
                 return
             first, reference = s.next_chunk()
             rows = np.hstack([reference[axis] for axis in self.axes])
-            self.publisher.publish(make_block(first, 1, self.channels, rows, self.periods.tick_s))
+            self.publisher.publish(make_block(first, 1, self.channels, rows, self.tick_s))
 
     # ---- truth, for the action's feedback and result -------------------------------------------
 
     def on_truth(self, msg) -> None:  # noqa: ANN001
         names = list(msg.channel_names)
         data = block_array(msg, len(names))
-        columns = [names.index(f"y.{axis}") for axis in self.axes]
+        columns = [names.index(channels.OUTPUT + axis) for axis in self.axes]
         with self.lock:
             self.evaluator.add_truth(int(msg.tick), data[:, columns])
             self.last_truth_wall = time.monotonic()
@@ -196,7 +198,7 @@ class TrajectoryGenerator:
                 break
             time.sleep(0.05)
         with self.lock:
-            outcome = self.evaluator.result(decision.end_tick, window_end, self.scenario.tolerances, axes)
+            outcome = self.evaluator.result(decision.end_tick, window_end, self.spec.tolerances, axes)
         result.final_error = list(outcome.final_error)
         result.settling_time_s = outcome.settling_time_s
         result.success = True
@@ -210,8 +212,12 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
 
     from stage_cell.scenario import load_scenario
 
-    scenario = load_scenario(declare(node, "scenario_file", ""))
-    generator = TrajectoryGenerator(node, scenario, declare(node, "programmed", True))
+    scenario = load_scenario(declare(node, "scenario_file", ""), validate=False)
+    names = [spec.name for spec in scenario.of_kind("trajectory")]
+    name = declare(node, "block", names[0] if len(names) == 1 else "")
+    if name not in names:
+        raise NodeFailure(f"parameter block: {name!r} is not a trajectory block; they are {names}")
+    generator = TrajectoryGenerator(node, scenario, scenario.blocks[name], declare(node, "programmed", True))
     subscribers = declare(node, "reference_subscribers", 1)
     startup_timeout = declare(node, "startup_timeout_s", 60.0)
     autostart = declare(node, "autostart", True)
