@@ -29,3 +29,14 @@ travel_limits:
 motion_limits:                   # chosen: 002's 100 um / 20 ms move needs 11 mm/s and 1.9 m/s^2
   x_m: {velocity: 0.05, acceleration: 5.0}        # [m/s], [m/s^2]
   theta_y: {velocity: 0.1, acceleration: 50.0}    # [rad/s], [rad/s^2]
+truth:                           # used only by scenarios with `truth: modelled` (the 002 ones use the nominal plant)
+  parameters:
+    M_x2_kg: 5.5                 # chosen: +3.8 % carriage mass (payload)
+    K_theta_y_N_m_per_rad: 1080.0  # chosen: -10 % pitching stiffness
+    C_theta_y_N_m_s_per_rad: 2.0   # chosen: +25 % pitching damping
+  input_disturbances:
+    - {input: f_x_N, time_s: 0.01, value: 0.2}      # chosen: a 0.2 N step force (cable drag) at 10 ms
+    - {input: tau_y_Nm, time_s: 0.02, value: -0.01}  # chosen: a -0.01 N m step torque at 20 ms
+  output_quantization:
+    x_m: 1.0e-9                  # chosen: 1 nm linear encoder
+    theta_y: 1.0e-8              # chosen: 10 nrad angle sensor

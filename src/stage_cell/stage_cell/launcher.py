@@ -123,6 +123,7 @@ class Cell:
         self._group = ProcessGroup(nodes, Path(run_dir), dict(os.environ if env is None else env))
         self._readiness = Readiness(self._group, ready_timeout_s)
         self._stopper = StopPolicy(self._group, grace_s)
+        self._finishing: set[str] = set()
 
     # -- configuration ------------------------------------------------------------------------
 
@@ -224,6 +225,8 @@ class Cell:
         for node in self._group.nodes.values():
             if node.label == exclude or not node.spec.required or node.expected_exit:
                 continue
+            if node.label in self._finishing and node.returncode() == 0:
+                continue
             if node.returncode() is not None:
                 dead.append(node)
         if not dead:
@@ -237,6 +240,13 @@ class Cell:
         node = self._dead_required()
         if node is not None:
             raise CellError(node.label, node.returncode(), self.last_lines(node.label))
+
+    def expect_finish(self, names: Iterable[str]) -> None:
+        """Nodes that end by themselves when their work is done (the plants of a multi-plant cell).
+
+        Such a node exiting with code 0 is not a failure of the cell; with any other code it is.
+        """
+        self._finishing.update(names)
 
     def wait_for(self, name: str, timeout_s: float | None = None, check: bool = False) -> int:
         """Wait for node ``name`` to exit and return its exit code.

@@ -113,7 +113,7 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
-    from stage_cell.engine.ros import CellOptions, cell_nodes, ensure_rclpy
+    from stage_cell.engine.ros import CellOptions, cell_nodes, ensure_rclpy, generator_node, plant_labels
     from stage_cell.launcher import Cell, CellError, make_run_dir, supervise
 
     ensure_rclpy()
@@ -129,20 +129,24 @@ def cmd_launch(args: argparse.Namespace) -> int:
     run_dir = make_run_dir(Path(args.out) if args.out else DEFAULT_RUNS, scenario.name)
     bag = run_dir / "bag"
     nodes = cell_nodes(scenario, bag, options)
-    print(f"launching {scenario.name}: {', '.join(n.name for n in nodes)}; run folder {run_dir}", flush=True)
+    print(f"launching {scenario.name}: {', '.join(n.label for n in nodes)}; run folder {run_dir}", flush=True)
     try:
         with Cell(nodes, run_dir, ready_timeout_s=options.startup_timeout_s) as cell:
             pids = ", ".join(f"{name} {pid}" for name, pid in cell.pids.items())
             print(f"all nodes ready (pids: {pids})", flush=True)
             if args.interactive:
-                axes = ", ".join(scenario.tracked_outputs)
-                print(f"cell running at {rtf:g} x real time; axes {axes}. Send moves with e.g.\n"
-                      f"  stagecell move {scenario.tracked_outputs[0]}=<target> --duration <s>\n"
-                      "Ctrl-C stops the cell.", flush=True)
+                trajectories = scenario.of_kind("trajectory")
+                for spec in trajectories:
+                    where = "" if scenario.short_form else f" --generator {generator_node(scenario, spec.name)}"
+                    print(f"cell running at {rtf:g} x real time; axes {', '.join(spec.axes)}. Send moves with e.g.\n"
+                          f"  stagecell move {spec.axes[0]}=<target> --duration <s>{where}", flush=True)
+                print("Ctrl-C stops the cell.", flush=True)
                 supervise(cell, until=lambda: False)
             else:
-                cell.wait_for("plant_simulator", check=True)
-                print("plant finished the scenario; stopping", flush=True)
+                cell.expect_finish(plant_labels(scenario))
+                for label in plant_labels(scenario):
+                    cell.wait_for(label, check=True)
+                print("every plant finished the scenario; stopping", flush=True)
     except CellError as exc:
         return _cell_failure(exc, run_dir)
     except KeyboardInterrupt:
@@ -182,12 +186,12 @@ def cmd_move(args: argparse.Namespace) -> int:
     client = CellClient()
     try:
         if args.via == "topic":
-            client.move_goal(request, args.timeout)
+            client.move_goal(request, args.timeout, generator=args.generator)
             out = {"move_id": request.move_id, "sent": True, "via": "topic"}
             print(json.dumps(out) if args.json else f"move {request.move_id!r} published (fire and forget)")
             return 0
         if args.via == "service":
-            response = client.move(request, args.timeout)
+            response = client.move(request, args.timeout, generator=args.generator)
             out = {"move_id": request.move_id, "accepted": response.accepted, "reason": response.reason,
                    "start_tick": response.start_tick, "end_tick": response.end_tick}
             if args.json:
@@ -204,7 +208,7 @@ def cmd_move(args: argparse.Namespace) -> int:
                 sys.stderr.write(f"\r  tick {fb.tick}, progress {fb.progress:5.1%}, error {errors}   ")
                 sys.stderr.flush()
 
-        result = client.move_action(request, args.timeout, feedback)
+        result = client.move_action(request, args.timeout, feedback, generator=args.generator)
         if not args.json:
             sys.stderr.write("\n")
         out = jsonable({
@@ -271,7 +275,8 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:
         return 2
     # The floor is the fastest bare round trip this machine offers: each waiting style with the two
     # processes free to run anywhere and with both on the one core the cell gives its lockstep pair.
-    critical, _ = cpu_sets(True)
+    groups, _ = cpu_sets(True)
+    critical = groups[0]
     placements = {"any_cpu": None, "one_cpu": critical} if critical else {"any_cpu": None}
     floors = {
         f"{mode}/{where}": _pingpong(mode, args.round_trips, cpus)
@@ -363,6 +368,10 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
                       help="tick (T_u) at which the move starts; -1: as soon as possible (default)")
     move.add_argument("--id", default=None, help="move id (default: generated)")
     move.add_argument("--via", choices=("service", "action", "topic"), default="service")
+    move.add_argument("--generator", default="/trajectory_generator", metavar="NODE",
+                      help="the trajectory generator to command (default /trajectory_generator, the single-loop "
+                           "cell's; a graph's are /<plant>/trajectory_generator or /<plant>/<block>, as "
+                           "`stagecell launch` prints)")
     move.add_argument("--timeout", type=float, default=30.0, metavar="S",
                       help="seconds to wait for the cell's answer (default 30)")
     move.add_argument("--json", action="store_true", help="print one JSON object")

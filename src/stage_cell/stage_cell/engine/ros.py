@@ -435,6 +435,7 @@ def run_ros(
     done: dict[str, dict[str, str]] = {}
     try:
         with Cell(cell_nodes(scenario, bag, options), run_dir, ready_timeout_s=options.startup_timeout_s) as cell:
+            cell.expect_finish(labels)  # one plant may finish before another
             if commanded or options.commanded or progress is not None:
                 client = CellClient(tick_s, watch_clock=progress is not None)
             ends: list[int] = []

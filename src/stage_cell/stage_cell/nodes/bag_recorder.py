@@ -85,7 +85,7 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
         return response
 
     node.create_service(Trigger, "~/stop", on_stop)
-    announce_ready(NAME)
+    announce_ready(node.get_name())
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     while not stop_requested:  # SIGINT/SIGTERM end this by an exception that run_node turns into exit 0

@@ -245,6 +245,7 @@ def run_node(name: str, body: Callable[[object, ExitStack], int], argv: list[str
 
 
 def announce_ready(name: str) -> None:
+    """The line the launcher waits for: ``READY <node name>`` (the name after remapping)."""
     print(f"READY {name}", flush=True)
 
 

@@ -81,7 +81,7 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001, C901, PLR0915 - the no
     sub_ff = node.create_subscription(SampleBlock, ff_topic, lambda _m: None, qos)
     receiver = LeanReceiver(node, [sub_measurement, sub_ff])
     stack.callback(receiver.destroy)
-    announce_ready(NAME)
+    announce_ready(node.get_name())
     wait_for_subscribers(node, [(pub_input, 1), (pub_log, log_subscribers)], startup_timeout)
 
     def drain_feedforward() -> None:

@@ -87,7 +87,7 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001, C901, PLR0915 - the no
     expected_channels = [channels.input_channels(d.drives) for d in drivers]
     receiver = LeanReceiver(node, subs)
     stack.callback(receiver.destroy)
-    announce_ready(NAME)
+    announce_ready(node.get_name())
     wait_for_subscribers(
         node, [(pub_measurement, len(drivers)), (pub_truth, truth_subscribers), (pub_log, log_subscribers)],
         startup_timeout,

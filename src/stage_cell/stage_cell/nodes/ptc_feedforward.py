@@ -68,7 +68,7 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
     sub = node.create_subscription(SampleBlock, reference_topic, lambda _m: None, qos)
     receiver = LeanReceiver(node, [sub])
     stack.callback(receiver.destroy)
-    announce_ready(NAME)
+    announce_ready(node.get_name())
     wait_for_subscribers(node, [(pub, subscribers)], startup_timeout)
     chunk = 0
     while total is None or chunk * chunk_ticks < total:

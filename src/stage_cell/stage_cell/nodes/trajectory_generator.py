@@ -221,7 +221,7 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
     subscribers = declare(node, "reference_subscribers", 1)
     startup_timeout = declare(node, "startup_timeout_s", 60.0)
     autostart = declare(node, "autostart", True)
-    announce_ready(NAME)
+    announce_ready(node.get_name())
     wait_for_subscribers(node, [(generator.publisher, subscribers)], startup_timeout)
     if autostart:
         with generator.lock:
