@@ -1,11 +1,14 @@
-"""The ROS engine equals the offline engine, sample for sample, through real node processes.
+"""The ROS engine equals the offline engine, sample for sample, through real node processes, for every graph.
 
-``stagecell run SCENARIO --engine ros --json`` launches the five node processes,
-commands the scenario's moves over ``~/move`` (point-to-point kinds) or runs the
-programmed profile (the scan), records the bag and analyzes it. Every recorded
-sample is compared with :func:`stage_cell.engine.offline.run_offline` of the same
-scenario within 1e-12 relative (DESIGN.md: the ROS engine is the offline blocks,
-wired over DDS), and two ROS runs of the same scenario must give identical samples.
+``stagecell run SCENARIO --engine ros --json`` launches one node process per plant and per
+block (plus the recorder), commands the scenario's moves over ``~/move`` (point-to-point
+kinds) or runs the programmed profiles, records the bag and analyzes it. Every recorded
+topic is compared with the same topic of :func:`stage_cell.engine.offline.run_offline`
+(same channel layout, :mod:`stage_cell.channels`) within 1e-12 relative (DESIGN.md: the ROS
+engine is the offline blocks, wired over DDS); the analyzed metrics equal the offline ones;
+for the 15 single-loop scenarios they also equal the metrics of the cell before the graph
+(``test/data/metrics_before_graph.json``, a regression pin, not seed values); and two ROS
+runs of a graph give identical bags.
 """
 
 from __future__ import annotations
@@ -16,27 +19,24 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
-from stage_cell.bag import (
-    TOPIC_FEEDBACK_LOG,
-    TOPIC_FEEDFORWARD,
-    TOPIC_MEASUREMENT_LOG,
-    TOPIC_REFERENCE,
-    TOPIC_TRUTH,
-    read_run_metadata,
-    read_series,
-    storage_files,
-)
+from stage_cell.bag import TOPIC_TRUTH, read_run_metadata, read_series, storage_files
 from stage_cell.engine.offline import run_offline
-from stage_cell.scenario import load_scenario
+from stage_cell.engine.ros import recorded_topics
+from stage_cell.scenario import load_scenario, scenario_names
 
 RELATIVE = 1e-12
+REPO = Path(__file__).resolve().parents[2]
+BEFORE_GRAPH = json.loads((REPO / "test" / "data" / "metrics_before_graph.json").read_text())["metrics"]
+GRAPHS = ("graph_step_ty4", "graph_two_plants", "graph_two_rates")
+METRICS = ("max_error_at_frames", "max_error", "rms_error")
 
 
 def _ros_run(repo: Path, ros_env: dict[str, str], scenario: str, out: Path) -> dict:
     proc = subprocess.run(
         [str(repo / ".venv/bin/stagecell"), "run", scenario, "--engine", "ros", "--json", "--out", str(out)],
-        capture_output=True, text=True, env=ros_env, timeout=240, cwd=repo,
+        capture_output=True, text=True, env=ros_env, timeout=300, cwd=repo,
     )
     assert proc.returncode == 0, f"stagecell run {scenario} --engine ros failed:\n{proc.stderr[-4000:]}"
     return json.loads(proc.stdout)
@@ -52,62 +52,77 @@ def _assert_close(name: str, ros: np.ndarray, offline: np.ndarray) -> None:
 
 
 def _compare_with_offline(bag: Path, scenario_name: str) -> None:
+    """Every topic of the graph is in the bag, complete, and equal to the offline engine's."""
     scenario = load_scenario(scenario_name)
     offline = run_offline(scenario)
     series = read_series(bag)
     total = scenario.duration_ticks
-    s, n = offline.signals, offline.names
-    for topic in (TOPIC_REFERENCE, TOPIC_FEEDFORWARD, TOPIC_TRUTH, TOPIC_MEASUREMENT_LOG, TOPIC_FEEDBACK_LOG):
-        assert topic in series, f"{topic} missing from the bag"
-        assert not series[topic].problems, f"{topic}: {series[topic].problems}"
-    truth = series[TOPIC_TRUTH]
-    np.testing.assert_array_equal(truth.ticks, np.arange(total))
-    for prefix, key in (("x.", "states"), ("y.", "outputs"), ("u.", "applied_inputs"), ("u_cmd.", "inputs")):
-        for j, name in enumerate(n[key]):
-            _assert_close(f"{TOPIC_TRUTH} {prefix}{name}", truth.channel(prefix + name), s[key][:, j])
-    reference = series[TOPIC_REFERENCE]
-    keep = reference.ticks < total
-    for j, axis in enumerate(n["reference"]):
-        _assert_close(f"{TOPIC_REFERENCE} {axis}.d0", reference.channel(f"{axis}.d0")[keep], s["reference"][:, j])
-    ff = series[TOPIC_FEEDFORWARD]
-    keep = ff.ticks < total
-    for j, name in enumerate(n["ff_inputs"]):
-        _assert_close(f"{TOPIC_FEEDFORWARD} u_o.{name}", ff.channel(f"u_o.{name}")[keep], s["ff_inputs"][:, j])
-    for j, name in enumerate(n["nominal"]):
-        _assert_close(f"{TOPIC_FEEDFORWARD} nominal.{name}", ff.channel(f"nominal.{name}")[keep], s["nominal"][:, j])
-    measured = series[TOPIC_MEASUREMENT_LOG]
-    for j, name in enumerate(n["measured"]):
-        _assert_close(f"{TOPIC_MEASUREMENT_LOG} y_meas.{name}", measured.channel(f"y_meas.{name}"), s["measured"][:, j])
-    feedback = series[TOPIC_FEEDBACK_LOG]
-    for j, name in enumerate(n["feedback"]):
-        _assert_close(f"{TOPIC_FEEDBACK_LOG} u_fb.{name}", feedback.channel(f"u_fb.{name}"), s["feedback"][:, j])
+    expected = recorded_topics(scenario)
+    assert sorted(series) == sorted(expected) == sorted(offline.topics)
+    for topic in expected:
+        got, want = series[topic], offline.topics[topic]
+        assert not got.problems, f"{topic}: {got.problems}"
+        assert got.channels == want.channels, f"{topic}: channels {got.channels}, offline {want.channels}"
+        keep = got.ticks < total
+        np.testing.assert_array_equal(got.ticks[keep], want.ticks, err_msg=topic)
+        for j, channel in enumerate(want.channels):
+            _assert_close(f"{topic} {channel}", got.data[keep, j], want.data[:, j])
 
 
-@pytest.mark.parametrize("scenario", ["gantry_multirate_vsptc", "xthy_mimo_ptc_22", "lssco_nano_stage_fb"])
+def _assert_metrics(got: dict, want: dict, what: str) -> None:
+    assert set(got) == set(want), f"{what}: outputs {sorted(got)} vs {sorted(want)}"
+    for axis, metrics in want.items():
+        for key in METRICS:
+            assert got[axis][key] == pytest.approx(metrics[key], rel=1e-9, abs=1e-300), f"{what} {axis} {key}"
+        assert (got[axis]["settling_time"] is None) == (metrics["settling_time"] is None), f"{what} {axis}"
+        if metrics["settling_time"] is not None:
+            assert got[axis]["settling_time"] == pytest.approx(metrics["settling_time"], rel=1e-9)
+
+
+def test_the_suite_covers_every_shipped_scenario() -> None:
+    assert sorted(scenario_names()) == sorted([*BEFORE_GRAPH, *GRAPHS])
+
+
+@pytest.mark.parametrize("scenario", [*GRAPHS, *sorted(BEFORE_GRAPH)])
 def test_ros_engine_equals_offline_engine(repo: Path, ros_env: dict[str, str], tmp_path: Path, scenario: str) -> None:
-    """Every sample of every recorded topic equals the offline engine's within 1e-12 relative.
+    """Every sample of every recorded topic equals the offline engine's within 1e-12 relative; same metrics.
 
-    ``lssco_nano_stage_fb`` runs the LSSCO (000 Ch. 7) inside the feedback node: the
-    observer selected in the feedback block works in the ROS cell as it does offline.
+    ``lssco_nano_stage_fb`` runs the LSSCO (000 Ch. 7) inside the feedback node;
+    ``graph_step_ty4`` has input blocks of 4 ticks; ``graph_two_rates`` two controllers at
+    T_y = T_u and 4 T_u on one plant; ``graph_two_plants`` two plant processes.
     """
     summary = _ros_run(repo, ros_env, scenario, tmp_path)
     assert summary["engine"] == "ros" and summary["scenario"] == scenario
     assert summary["real_time_factor"] > 0
     bag = Path(summary["bag"])
     _compare_with_offline(bag, scenario)
-    # the analyzed metrics are the offline metrics of the same samples
-    offline = run_offline(load_scenario(scenario)).metrics()
-    for axis, metrics in offline.items():
-        expected = metrics.as_dict()
-        got = summary["metrics"][axis]
-        assert got["max_error_at_frames"] == pytest.approx(expected["max_error_at_frames"], rel=1e-9, abs=1e-300)
-        assert got["max_error"] == pytest.approx(expected["max_error"], rel=1e-9)
-        assert (got["settling_time"] is None) == (expected["settling_time"] is None)
+    offline = {axis: m.as_dict() for axis, m in run_offline(load_scenario(scenario)).metrics().items()}
+    _assert_metrics(summary["metrics"], offline, "ROS vs offline")
+    if scenario in BEFORE_GRAPH:
+        _assert_metrics(summary["metrics"], BEFORE_GRAPH[scenario], "ROS vs before the graph")
+    params = sorted(p.name for p in (bag.parent / "params").glob("*.yaml"))
+    assert len(params) == len(load_scenario(scenario).blocks) + len(load_scenario(scenario).plants) + 1, params
+
+
+def test_the_graphs_name_their_processes_and_outputs(repo: Path, ros_env: dict[str, str], tmp_path: Path) -> None:
+    """graph_two_plants: a plant simulator per plant in its namespace; metrics name `<plant>.<output>`."""
+    summary = _ros_run(repo, ros_env, "graph_two_plants", tmp_path)
+    assert set(summary["metrics"]) == {"step.P_x", "gantry.X2"}
+    run_dir = Path(summary["bag"]).parent
+    params = {p.stem: yaml.safe_load(p.read_text()) for p in (run_dir / "params").glob("*.yaml")}
+    assert set(params) == {
+        "bag_recorder", "step.plant_simulator", "gantry.plant_simulator", "step.step_trajectory",
+        "step.step_feedforward", "step.step_feedback", "gantry.gantry_trajectory", "gantry.gantry_feedforward",
+        "gantry.gantry_feedback",
+    }
+    assert list(params["gantry.plant_simulator"]) == ["/gantry/plant_simulator"]
+    assert params["gantry.plant_simulator"]["/gantry/plant_simulator"]["ros__parameters"]["plant"] == "gantry"
+    series = read_series(Path(summary["bag"]))
+    assert {"/step/truth", "/gantry/truth", "/step/step_feedback/feedback_log"} <= set(series)
 
 
 def test_bag_is_mcap_with_stored_definitions(repo: Path, ros_env: dict[str, str], tmp_path: Path) -> None:
     """The bag is rosbag2 version 9, MCAP, and opens with AnyReader using only the definitions it stores."""
-    import yaml
     from rosbags.highlevel import AnyReader
 
     summary = _ros_run(repo, ros_env, "xthy_mimo_ptc_31", tmp_path)
@@ -129,10 +144,11 @@ def test_bag_is_mcap_with_stored_definitions(repo: Path, ros_env: dict[str, str]
     assert read_run_metadata(bag)["scenario"] == "xthy_mimo_ptc_31"
 
 
-def test_two_ros_runs_are_identical(repo: Path, ros_env: dict[str, str], tmp_path: Path) -> None:
+@pytest.mark.parametrize("scenario", ["xthy_mimo_ptc_22", "graph_two_rates"])
+def test_two_ros_runs_are_identical(repo: Path, ros_env: dict[str, str], tmp_path: Path, scenario: str) -> None:
     """Lockstep makes a ROS run deterministic: two runs of a scenario record bit-identical samples."""
-    first = Path(_ros_run(repo, ros_env, "xthy_mimo_ptc_22", tmp_path / "a")["bag"])
-    second = Path(_ros_run(repo, ros_env, "xthy_mimo_ptc_22", tmp_path / "b")["bag"])
+    first = Path(_ros_run(repo, ros_env, scenario, tmp_path / "a")["bag"])
+    second = Path(_ros_run(repo, ros_env, scenario, tmp_path / "b")["bag"])
     a, b = read_series(first), read_series(second)
     assert sorted(a) == sorted(b)
     for topic in a:

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stage_cell import plotting
+from stage_cell import channels, plotting
 from stage_cell.bag import (
     TOPIC_FEEDBACK_LOG,
     TOPIC_FEEDFORWARD,
@@ -271,32 +271,33 @@ def run_data(bag: Path, metadata: dict, series: dict[str, Series]) -> RunData:  
     measured_parts, feedforward_parts, nominal_parts, feedback_parts = [], [], [], []
     for track in tracks:
         ref = series[track["reference_topic"]]
-        channel = f"{track['axis']}.d0"
+        channel = channels.reference_channels((track["axis"],), 0)[0]
         if channel not in ref.channels:
             raise BagError(f"{bag}: topic {track['reference_topic']} has no channel {channel!r}")
         keep = (ref.ticks >= 0) & (ref.ticks < end)
         reference_values[track["metric"]] = ref.channel(channel)[keep]
         reference_ticks = ref.ticks[keep] if reference_ticks is None else reference_ticks
         truth = series[track["truth_topic"]]
-        if f"y.{track['axis']}" not in truth.channels:
+        if channels.OUTPUT + track["axis"] not in truth.channels:
             raise BagError(f"{bag}: topic {track['truth_topic']} has no channel 'y.{track['axis']}' "
                            f"(true output of a tracked axis)")
     for plant, layout in plants.items():
         qualify = f"{plant}." if several else ""
         truth = series[layout["truth_topic"]]
-        output_parts.append(_prefixed(truth, "y.", 0, end, qualify))
-        input_parts.append(_prefixed(truth, "u.", 0, end, qualify))
-        commanded_parts.append(_prefixed(truth, "u_cmd.", 0, end, qualify))
-        state_parts.append(_prefixed(truth, "x.", 0, end, qualify))
+        output_parts.append(_prefixed(truth, channels.OUTPUT, 0, end, qualify))
+        input_parts.append(_prefixed(truth, channels.APPLIED_INPUT, 0, end, qualify))
+        commanded_parts.append(_prefixed(truth, channels.COMMANDED_INPUT, 0, end, qualify))
+        state_parts.append(_prefixed(truth, channels.STATE, 0, end, qualify))
         if layout["measurement_log_topic"] in series:
-            measured_parts.append(_prefixed(series[layout["measurement_log_topic"]], "y_meas.", 0, end, qualify))
+            log = series[layout["measurement_log_topic"]]
+            measured_parts.append(_prefixed(log, channels.MEASURED, 0, end, qualify))
         for topic in dict.fromkeys(layout["feedforward_topics"]):
             if topic in series:
-                feedforward_parts.append(_prefixed(series[topic], "u_o.", 0, end, qualify))
-                nominal_parts.append(_prefixed(series[topic], "nominal.", 0, end, qualify))
+                feedforward_parts.append(_prefixed(series[topic], channels.FEEDFORWARD_INPUT, 0, end, qualify))
+                nominal_parts.append(_prefixed(series[topic], channels.FEEDFORWARD_NOMINAL, 0, end, qualify))
         for topic in layout["feedback_log_topics"]:
             if topic in series:
-                feedback_parts.append(_prefixed(series[topic], "u_fb.", 0, end, qualify))
+                feedback_parts.append(_prefixed(series[topic], channels.FEEDBACK, 0, end, qualify))
     axes = tuple(t["metric"] for t in tracks)
     if not axes:
         raise BagError(f"{bag}: no tracked axis (no metadata tracks or tracked_outputs)")

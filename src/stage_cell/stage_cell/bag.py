@@ -17,18 +17,30 @@ from pathlib import Path
 
 import numpy as np
 
+from stage_cell.channels import (
+    PORT_FEEDBACK_LOG,
+    PORT_FEEDFORWARD,
+    PORT_INPUT,
+    PORT_MEASUREMENT,
+    PORT_MEASUREMENT_LOG,
+    PORT_REFERENCE,
+    PORT_TRUTH,
+    SHORT_FORM_NAMESPACE,
+    topic,
+)
+
 SAMPLE_BLOCK = "stage_interfaces/msg/SampleBlock"
 MOVE_GOAL = "stage_interfaces/msg/MoveGoal"
 
 #: Topics of the single-loop short form (namespace ``stage``; :mod:`stage_cell.channels` names the
-#: topics of any graph). Time series are SampleBlock; see docs/ros_cell.md.
-TOPIC_MEASUREMENT = "/stage/measurement"  # plant -> feedback, one sample per T_y (critical path)
-TOPIC_INPUT = "/stage/input"  # feedback -> plant, n_y samples per T_y (critical path)
-TOPIC_REFERENCE = "/stage/reference"  # trajectory_generator -> ptc_feedforward, one chunk of frames
-TOPIC_FEEDFORWARD = "/stage/feedforward"  # ptc_feedforward -> feedback, one chunk of frames
-TOPIC_TRUTH = "/stage/truth"  # plant -> recorder: states, true outputs, inputs at every T_u, in blocks
-TOPIC_MEASUREMENT_LOG = "/stage/measurement_log"  # plant -> recorder: measured outputs at T_y, in blocks
-TOPIC_FEEDBACK_LOG = "/stage/feedback_log"  # feedback -> recorder: feedback part of the input at T_y, in blocks
+#: topics of any graph and lists their channel layouts). Time series are SampleBlock; docs/ros_cell.md.
+TOPIC_MEASUREMENT = topic(SHORT_FORM_NAMESPACE, PORT_MEASUREMENT)
+TOPIC_INPUT = topic(SHORT_FORM_NAMESPACE, PORT_INPUT)
+TOPIC_REFERENCE = topic(SHORT_FORM_NAMESPACE, PORT_REFERENCE)
+TOPIC_FEEDFORWARD = topic(SHORT_FORM_NAMESPACE, PORT_FEEDFORWARD)
+TOPIC_TRUTH = topic(SHORT_FORM_NAMESPACE, PORT_TRUTH)
+TOPIC_MEASUREMENT_LOG = topic(SHORT_FORM_NAMESPACE, PORT_MEASUREMENT_LOG)
+TOPIC_FEEDBACK_LOG = topic(SHORT_FORM_NAMESPACE, PORT_FEEDBACK_LOG)
 TOPIC_MOVE_GOAL = "/trajectory_generator/move_goal"  # fire-and-forget MoveGoal
 
 #: Key under ``custom_data`` in metadata.yaml holding the run description as JSON.
@@ -85,8 +97,8 @@ class BagWriter:
         self._writer.open()
         self._connections = {}
         self.messages = 0
-        for topic, msgtype in (topics or RECORDED_TOPICS).items():
-            self.add_topic(topic, msgtype)
+        for name, msgtype in (topics or RECORDED_TOPICS).items():
+            self.add_topic(name, msgtype)
         self._closed = False
 
     def add_topic(self, topic: str, msgtype: str) -> None:
