@@ -110,11 +110,13 @@ def test_the_graphs_name_their_processes_and_outputs(repo: Path, ros_env: dict[s
     assert set(summary["metrics"]) == {"step.P_x", "gantry.X2"}
     run_dir = Path(summary["bag"]).parent
     params = {p.stem: yaml.safe_load(p.read_text()) for p in (run_dir / "params").glob("*.yaml")}
-    assert set(params) == {
-        "bag_recorder", "step.plant_simulator", "gantry.plant_simulator", "step.step_trajectory",
-        "step.step_feedforward", "step.step_feedback", "gantry.gantry_trajectory", "gantry.gantry_feedforward",
-        "gantry.gantry_feedback",
+    # one block of each kind per plant: the nodes keep their kind's name, in the plant's namespace
+    assert set(params) == {"bag_recorder"} | {
+        f"{plant}.{node}" for plant in ("step", "gantry")
+        for node in ("plant_simulator", "trajectory_generator", "ptc_feedforward", "feedback")
     }
+    feedback = params["step.feedback"]["/step/feedback"]["ros__parameters"]
+    assert feedback["block"] == "step_feedback"
     assert list(params["gantry.plant_simulator"]) == ["/gantry/plant_simulator"]
     assert params["gantry.plant_simulator"]["/gantry/plant_simulator"]["ros__parameters"]["plant"] == "gantry"
     series = read_series(Path(summary["bag"]))

@@ -39,14 +39,16 @@ _PIDS = re.compile(r"^all nodes ready \(pids: (?P<pids>[^)]*)\)$", re.MULTILINE)
 class Launch:
     """A ``stagecell launch`` process with stdout and stderr in files (no pipe can fill up and block it)."""
 
-    def __init__(self, repo: Path, env: dict[str, str], out: Path, *args: str) -> None:
+    def __init__(self, repo: Path, env: dict[str, str], out: Path, *args: str, scenario: str = SCENARIO,
+                 nodes: tuple[str, ...] = NODES) -> None:
         out.mkdir(parents=True, exist_ok=True)
         self.stdout_path = out / "launch.stdout"
         self.stderr_path = out / "launch.stderr"
         self.pids: dict[str, int] = {}
+        self.nodes = nodes
         with open(self.stdout_path, "wb") as stdout, open(self.stderr_path, "wb") as stderr:
             self.proc = subprocess.Popen(
-                [str(repo / ".venv" / "bin" / "stagecell"), "launch", SCENARIO, "--out", str(out / "runs"), *args],
+                [str(repo / ".venv" / "bin" / "stagecell"), "launch", scenario, "--out", str(out / "runs"), *args],
                 cwd=repo, env=env, stdin=subprocess.DEVNULL, stdout=stdout, stderr=stderr, start_new_session=True,
             )
 
@@ -74,7 +76,7 @@ class Launch:
         for item in match["pids"].split(","):
             name, pid = item.split()
             self.pids[name] = int(pid)
-        assert sorted(self.pids) == sorted(NODES), self.stdout
+        assert sorted(self.pids) == sorted(self.nodes), self.stdout
         return self.pids
 
     @property
@@ -215,7 +217,7 @@ def _json_line(stdout: str) -> dict:
     return json.loads(lines[0])
 
 
-def _assert_bag_closed_and_readable(bag: Path) -> dict[str, int]:
+def _assert_bag_closed_and_readable(bag: Path, truth_topic: str | None = TOPIC_TRUTH) -> dict[str, int]:
     """The bag is a closed rosbag2 MCAP bag that AnyReader reads to the end; returns messages per topic.
 
     Closed means metadata.yaml exists and its message count and storage file name are
@@ -237,7 +239,8 @@ def _assert_bag_closed_and_readable(bag: Path) -> dict[str, int]:
             assert msg.num_samples * len(msg.channel_names) == len(msg.data), connection.topic
             counts[connection.topic] = counts.get(connection.topic, 0) + 1
     assert sum(counts.values()) == info["message_count"], (counts, info["message_count"])
-    assert counts.get(TOPIC_TRUTH, 0) >= 1, f"no {TOPIC_TRUTH} message in the bag: {counts}"
+    if truth_topic is not None:
+        assert counts.get(truth_topic, 0) >= 1, f"no {truth_topic} message in the bag: {counts}"
     return counts
 
 
@@ -283,6 +286,64 @@ def test_killing_feedback_ends_launch_naming_the_node(
         ticks = _assert_truth_from_tick_zero(bag)
         duration = read_run_metadata(bag)["duration_ticks"]
         assert ticks[-1] + 1 < duration, "the truth covers the whole scan although feedback was killed mid-run"
+    finally:
+        launch.kill_everything()
+
+
+GRAPH = "graph_two_rates"  # one plant, feedback_x at T_y = T_u and feedback_theta_y at T_y = 4 T_u
+GRAPH_NODES = ("bag_recorder", "xthy.plant_simulator", "xthy.trajectory_generator", "xthy.ptc_feedforward",
+               "xthy.feedback_x", "xthy.feedback_theta_y")
+
+
+def test_killing_a_graph_controller_ends_launch_naming_its_instance(
+    repo: Path, python: str, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """In a graph, SIGKILL to the slower of two controllers of one plant ends the run naming that instance.
+
+    ``xthy.feedback_theta_y`` answers every fourth tick; killed mid-run, the launcher exits 1 naming
+    it (not its sibling ``xthy.feedback_x``, nor the plant), and the bag of the graph's topics is closed.
+    """
+    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.02", scenario=GRAPH, nodes=GRAPH_NODES)
+    try:
+        pids = launch.wait_ready()
+        sim_s = _signal_at_sim_time(python, ros_env, 0.03, pids["xthy.feedback_theta_y"], signal.SIGKILL)
+        assert sim_s < 0.1, sim_s
+        rc = launch.wait(30.0)
+        stderr = launch.stderr
+        assert "finished the scenario" not in launch.stdout, "the run ended before the kill: the test proves nothing"
+        assert rc == 1, (rc, launch.stdout, stderr)
+        assert "error: node xthy.feedback_theta_y exited with code -9" in stderr, stderr
+        _assert_nodes_gone(pids, launch.run_dir)
+        bag = launch.run_dir / "bag"
+        # the plant sends its truth in blocks of 256 ticks: a run cut short may have none yet
+        counts = _assert_bag_closed_and_readable(bag, truth_topic=None)
+        assert counts.get("/xthy/reference", 0) >= 1 and counts.get("/xthy/feedforward", 0) >= 1, counts
+    finally:
+        launch.kill_everything()
+
+
+def test_a_stalled_graph_controller_times_out_naming_its_input_topic_and_tick(
+    repo: Path, python: str, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """SIGSTOP to ``xthy.feedback_theta_y``: the plant waits for its input block at a multiple of 4 ticks and
+    fails after ``--timeout`` naming ``/xthy/feedback_theta_y/input`` and that tick."""
+    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.02", "--timeout", "2",
+                    scenario=GRAPH, nodes=GRAPH_NODES)
+    try:
+        pids = launch.wait_ready()
+        _signal_at_sim_time(python, ros_env, 0.03, pids["xthy.feedback_theta_y"], signal.SIGSTOP)
+        rc = launch.wait(40.0)
+        stderr = launch.stderr
+        assert rc == 1, (rc, launch.stdout, stderr)
+        match = re.search(r"timeout after 2 s waiting for /xthy/feedback_theta_y/input tick (\d+)", stderr)
+        assert match, stderr
+        assert int(match[1]) % 4 == 0 and int(match[1]) > 0
+        # the plant is the node that timed out on the stalled controller (its error line is shown even if a
+        # sibling that timed out waiting for the plant exited first)
+        assert re.search(r"ERROR plant_simulator: timeout after 2 s waiting for /xthy/feedback_theta_y/input tick",
+                         stderr), stderr
+        _assert_nodes_gone(pids, launch.run_dir, within_s=15.0)
+        _assert_bag_closed_and_readable(launch.run_dir / "bag", truth_topic=None)
     finally:
         launch.kill_everything()
 

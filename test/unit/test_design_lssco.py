@@ -29,7 +29,7 @@ def spec() -> dict:
     return yaml.safe_load((ROOT / "config" / "designs" / "lssco_nano_stage.yaml").read_text())
 
 
-def test_plant_is_table_7_1(result):
+def test_plant_is_table_7_1(result: dict) -> None:
     plant = result["plant"]
     assert result["kind"] == "lssco" and result["spec"] == "lssco_nano_stage"
     assert (plant["M_kg"], plant["B_N_s_per_m"], plant["T_u_s"], plant["N"]) == (14.3, 22.8, 0.0005, 4)
@@ -37,7 +37,7 @@ def test_plant_is_table_7_1(result):
     assert plant["resolution_m"] == 1e-7
 
 
-def test_table_7_2_has_the_text_values_next_to_ours_and_lssco_is_smallest(result, spec):
+def test_table_7_2_has_the_text_values_next_to_ours_and_lssco_is_smallest(result: dict, spec: dict) -> None:
     rows = result["table_7_2"]
     assert set(rows) == set(OBSERVERS)
     for name in OBSERVERS:
@@ -58,7 +58,7 @@ def test_table_7_2_has_the_text_values_next_to_ours_and_lssco_is_smallest(result
     assert abs(minimum["disturbance_3sigma_N"] / minimum["text_disturbance_3sigma_N"] - 1) < 0.05
 
 
-def test_observers_share_the_low_frequency_sensitivity(result):
+def test_observers_share_the_low_frequency_sensitivity(result: dict) -> None:
     design = result["observers"]
     taus = [design[name]["low_frequency_sensitivity_s"] for name in OBSERVERS]
     assert max(taus) - min(taus) < 1e-6 * taus[0]
@@ -67,14 +67,14 @@ def test_observers_share_the_low_frequency_sensitivity(result):
     assert full["kind"] == "full_order" and len(full["poles_hz"]) == 3
 
 
-def test_moving_difference_delay_and_noise(result):
+def test_moving_difference_delay_and_noise(result: dict) -> None:
     md = result["moving_difference"]
     # eq. (7.2), (7.5): N/2 samples, plus one input and one output dead time
     assert md["moving_difference_N1"]["delay_samples"] == 2.5 and md["moving_difference_N4"]["delay_samples"] == 4.0
     assert md["moving_difference_N4"]["velocity_3sigma_m_s"] < md["moving_difference_N1"]["velocity_3sigma_m_s"] / 2
 
 
-def test_noise_case_of_fig_7_9_leaves_only_the_lssco_unaffected(result):
+def test_noise_case_of_fig_7_9_leaves_only_the_lssco_unaffected(result: dict) -> None:
     noise = result["noise_case"]
     assert noise["amplitude_m"] == 1e-7 and noise["frequency_hz"] == 500.0
     methods = noise["methods"]

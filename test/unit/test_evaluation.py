@@ -28,7 +28,9 @@ def evaluator_with_errors(errors: dict[str, np.ndarray], first_tick: int = 0, bl
     return evaluator
 
 
-def old_inline_result(evaluator: MoveEvaluator, end_tick: int, window_end: int, tolerances, axes):  # noqa: ANN001, ANN201
+def old_inline_result(
+    evaluator: MoveEvaluator, end_tick: int, window_end: int, tolerances: dict[str, float], axes: list[str],
+) -> tuple[list[float], float]:
     """The computation that ``TrajectoryGenerator.execute_move`` did inline before the block."""
     ticks, errors = evaluator.errors_between(end_tick, window_end)
     final_error = [float(errors[a][-1]) if errors[a].size else math.nan for a in axes]
@@ -94,7 +96,7 @@ def test_band_edge_counts_as_inside() -> None:
         ({"x": 1.0}, 250, "no sample after the end"),
     ],
 )
-def test_settling_time_is_nan_when_it_cannot_be_told(tolerances, window_end: int, case: str) -> None:  # noqa: ANN001
+def test_settling_time_is_nan_when_it_cannot_be_told(tolerances: dict[str, float], window_end: int, case: str) -> None:
     e = np.zeros(300)
     if case == "outside at the last sample":
         e[250] = 3.0

@@ -10,8 +10,10 @@ import subprocess
 import sys
 import textwrap
 import time
-from datetime import datetime
+from collections.abc import Callable
+from datetime import datetime, tzinfo
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
@@ -19,6 +21,9 @@ import yaml
 from stage_cell import launcher
 from stage_cell.launch.process_group import node_command, params_document
 from stage_cell.launcher import Cell, CellError, NodeSpec, make_run_dir, supervise
+
+#: The ``spec`` fixture: ``spec(name, module, **NodeSpec fields)``, with the fake nodes' env.
+MakeSpec = Callable[..., NodeSpec]
 
 # A helper module shared by the fake nodes: the node name comes from ``-r __node:=NAME``
 # exactly as the launcher passes it, and events are timestamped into OUT_DIR.
@@ -164,8 +169,8 @@ def run_dir(tmp_path: Path) -> Path:
 
 
 @pytest.fixture
-def spec(nodes_dir: Path, out_dir: Path):
-    def make(name: str, module: str, **kw) -> NodeSpec:
+def spec(nodes_dir: Path, out_dir: Path) -> MakeSpec:
+    def make(name: str, module: str, **kw: Any) -> NodeSpec:
         env = {"PYTHONPATH": str(nodes_dir), "OUT_DIR": str(out_dir), **kw.pop("env", {})}
         return NodeSpec(name=name, module=module, env=env, **kw)
 
@@ -190,7 +195,7 @@ def _read_stamp(path: Path) -> float:
 def test_make_run_dir_names_and_suffixes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     class Frozen(datetime):
         @classmethod
-        def now(cls, tz=None):  # noqa: ANN206
+        def now(cls, tz: tzinfo | None = None) -> datetime:
             return datetime(2026, 5, 9, 7, 35, 25)
 
     monkeypatch.setattr(launcher, "datetime", Frozen)
@@ -216,7 +221,7 @@ def test_make_run_dir_uses_the_current_time(tmp_path: Path) -> None:
 # -- start, parameters, logs, stop ------------------------------------------------------------
 
 
-def test_start_writes_params_captures_logs_and_stops(spec, run_dir: Path) -> None:
+def test_start_writes_params_captures_logs_and_stops(spec: MakeSpec, run_dir: Path) -> None:
     params = {"scenario_file": "/x/y.yaml", "gain": 2.5, "axes": ("X1", "X2"), "nested": {"n_r": 4}}
     specs = [spec("alpha", "n_sleeper", parameters=params), spec("beta", "n_sleeper")]
     cell = Cell(specs, run_dir, ready_timeout_s=10, grace_s=2)
@@ -248,7 +253,7 @@ def test_start_writes_params_captures_logs_and_stops(spec, run_dir: Path) -> Non
     cell.poll()  # a stopped cell reports nothing
 
 
-def test_env_overlay_and_unbuffered(spec, run_dir: Path, nodes_dir: Path) -> None:
+def test_env_overlay_and_unbuffered(spec: MakeSpec, run_dir: Path, nodes_dir: Path) -> None:
     # No flush anywhere: READY reaches the log only because the launcher sets PYTHONUNBUFFERED.
     (nodes_dir / "n_env.py").write_text(
         "import os, time\n"
@@ -263,7 +268,7 @@ def test_env_overlay_and_unbuffered(spec, run_dir: Path, nodes_dir: Path) -> Non
         assert cell.last_lines("envy") == ["ENV cell node 1", "READY envy"]
 
 
-def test_last_lines_of_a_long_log(spec, run_dir: Path) -> None:
+def test_last_lines_of_a_long_log(spec: MakeSpec, run_dir: Path) -> None:
     cell = Cell([spec("plant", "n_sleeper")], run_dir)
     lines = [f"{i:05d} " + "x" * (i % 3000) for i in range(2000)]
     cell.log_path("plant").write_text("\n".join(lines) + "\n")
@@ -276,7 +281,7 @@ def test_last_lines_of_a_long_log(spec, run_dir: Path) -> None:
 # -- failures ---------------------------------------------------------------------------------
 
 
-def test_required_node_exit_fails_the_cell(spec, run_dir: Path) -> None:
+def test_required_node_exit_fails_the_cell(spec: MakeSpec, run_dir: Path) -> None:
     cell = Cell([spec("feedback", "n_exit3"), spec("plant", "n_sleeper")], run_dir, ready_timeout_s=10, grace_s=2)
     with cell, pytest.raises(CellError) as info:
         supervise(cell, until=lambda: False, poll_s=0.02, timeout_s=10)
@@ -288,7 +293,7 @@ def test_required_node_exit_fails_the_cell(spec, run_dir: Path) -> None:
     assert cell.stop()["plant"] == -signal.SIGTERM
 
 
-def test_optional_node_exit_is_not_a_failure(spec, run_dir: Path) -> None:
+def test_optional_node_exit_is_not_a_failure(spec: MakeSpec, run_dir: Path) -> None:
     cell = Cell([spec("helper", "n_exit3", required=False), spec("plant", "n_sleeper")], run_dir, ready_timeout_s=10)
     with cell:
         supervise(cell, until=lambda: cell.returncodes()["helper"] is not None, poll_s=0.02, timeout_s=10)
@@ -296,7 +301,7 @@ def test_optional_node_exit_is_not_a_failure(spec, run_dir: Path) -> None:
     assert cell.stop() == {"helper": 3, "plant": -signal.SIGTERM}
 
 
-def test_exit_before_ready_fails_start_at_once(spec, run_dir: Path) -> None:
+def test_exit_before_ready_fails_start_at_once(spec: MakeSpec, run_dir: Path) -> None:
     cell = Cell([spec("plant", "n_sleeper"), spec("trajectory", "n_crash")], run_dir, ready_timeout_s=20)
     t0 = time.monotonic()
     with pytest.raises(CellError) as info:
@@ -311,7 +316,7 @@ def test_exit_before_ready_fails_start_at_once(spec, run_dir: Path) -> None:
     assert cell.stop()["trajectory"] == 5
 
 
-def test_readiness_timeout_names_the_node(spec, run_dir: Path) -> None:
+def test_readiness_timeout_names_the_node(spec: MakeSpec, run_dir: Path) -> None:
     cell = Cell([spec("plant", "n_sleeper"), spec("ptc_feedforward", "n_never")], run_dir, ready_timeout_s=1.5)
     with pytest.raises(CellError) as info:
         cell.start()
@@ -323,7 +328,7 @@ def test_readiness_timeout_names_the_node(spec, run_dir: Path) -> None:
     assert all(_gone(pid) for pid in cell.pids.values())
 
 
-def test_readiness_timeout_names_every_missing_node(spec, run_dir: Path) -> None:
+def test_readiness_timeout_names_every_missing_node(spec: MakeSpec, run_dir: Path) -> None:
     cell = Cell([spec("a", "n_never"), spec("b", "n_never"), spec("c", "n_sleeper")], run_dir, ready_timeout_s=1.0)
     with pytest.raises(CellError) as info:
         cell.start()
@@ -335,7 +340,7 @@ def test_readiness_timeout_names_every_missing_node(spec, run_dir: Path) -> None
 # -- stopping -----------------------------------------------------------------------------------
 
 
-def test_sigkill_after_grace_period(spec, run_dir: Path) -> None:
+def test_sigkill_after_grace_period(spec: MakeSpec, run_dir: Path) -> None:
     cell = Cell([spec("stubborn", "n_stubborn"), spec("plant", "n_sleeper")], run_dir, ready_timeout_s=10, grace_s=0.5)
     cell.start()
     pid = cell.pids["stubborn"]
@@ -349,7 +354,7 @@ def test_sigkill_after_grace_period(spec, run_dir: Path) -> None:
     assert _gone(pid)
 
 
-def test_stop_last_node_is_stopped_after_the_others(spec, run_dir: Path, out_dir: Path) -> None:
+def test_stop_last_node_is_stopped_after_the_others(spec: MakeSpec, run_dir: Path, out_dir: Path) -> None:
     specs = [
         spec("bag_recorder", "n_closer", stop_last=True),
         spec("feedback", "n_slowstop"),
@@ -365,7 +370,7 @@ def test_stop_last_node_is_stopped_after_the_others(spec, run_dir: Path, out_dir
     assert term >= max(exits), "the recorder got SIGTERM only after the others had exited"
 
 
-def test_wait_for_a_node_that_finishes(spec, run_dir: Path) -> None:
+def test_wait_for_a_node_that_finishes(spec: MakeSpec, run_dir: Path) -> None:
     cell = Cell([spec("plant", "n_finisher"), spec("feedback", "n_sleeper")], run_dir, ready_timeout_s=10)
     with cell:
         assert cell.wait_for("plant", timeout_s=10) == 0
@@ -376,7 +381,7 @@ def test_wait_for_a_node_that_finishes(spec, run_dir: Path) -> None:
     assert cell.stop() == {"plant": 0, "feedback": -signal.SIGTERM}
 
 
-def test_wait_for_reports_another_required_node_dying(spec, run_dir: Path) -> None:
+def test_wait_for_reports_another_required_node_dying(spec: MakeSpec, run_dir: Path) -> None:
     specs = [
         spec("plant", "n_finisher", env={"FINISH_AFTER_S": "5"}),
         spec("feedback", "n_exit3", env={"EXIT_AFTER_S": "0.3"}),
@@ -387,14 +392,14 @@ def test_wait_for_reports_another_required_node_dying(spec, run_dir: Path) -> No
     assert cell.stop()["plant"] == -signal.SIGTERM
 
 
-def test_wait_for_check_raises_on_nonzero_exit(spec, run_dir: Path) -> None:
+def test_wait_for_check_raises_on_nonzero_exit(spec: MakeSpec, run_dir: Path) -> None:
     with Cell([spec("plant", "n_exit3", env={"EXIT_AFTER_S": "0.2"})], run_dir, ready_timeout_s=10) as cell:
         with pytest.raises(CellError) as info:
             cell.wait_for("plant", timeout_s=10, check=True)
     assert info.value.node == "plant" and info.value.returncode == 3
 
 
-def test_supervise_timeout(spec, run_dir: Path) -> None:
+def test_supervise_timeout(spec: MakeSpec, run_dir: Path) -> None:
     with Cell([spec("plant", "n_sleeper")], run_dir, ready_timeout_s=10) as cell:
         with pytest.raises(TimeoutError):
             supervise(cell, until=lambda: False, poll_s=0.02, timeout_s=0.2)
@@ -424,7 +429,7 @@ except KeyboardInterrupt:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_launcher_interrupted_stops_cleanly(sig, nodes_dir: Path, out_dir: Path, run_dir: Path) -> None:
+def test_launcher_interrupted_stops_cleanly(sig: signal.Signals, nodes_dir: Path, out_dir: Path, run_dir: Path) -> None:
     proc = subprocess.Popen(
         [sys.executable, "-c", LAUNCHER_SCRIPT, str(run_dir), str(nodes_dir), str(out_dir)],
         stdout=subprocess.PIPE,
@@ -449,7 +454,7 @@ def test_launcher_interrupted_stops_cleanly(sig, nodes_dir: Path, out_dir: Path,
 # -- a real rclpy node ------------------------------------------------------------------------
 
 
-def test_rclpy_node_stops_on_sigterm_within_grace(spec, run_dir: Path, ros_env: dict[str, str]) -> None:
+def test_rclpy_node_stops_on_sigterm_within_grace(spec: MakeSpec, run_dir: Path, ros_env: dict[str, str]) -> None:
     cell = Cell(
         [spec("stage_probe", "n_rclpy", parameters={"gain": 2.5})], run_dir, env=ros_env, ready_timeout_s=30, grace_s=8
     )
@@ -511,7 +516,7 @@ def test_namespaces_are_checked(tmp_path: Path) -> None:
             Cell([NodeSpec("plant", "m", namespace=bad)], tmp_path)
 
 
-def test_two_namespaced_nodes_of_one_name(spec, run_dir: Path) -> None:
+def test_two_namespaced_nodes_of_one_name(spec: MakeSpec, run_dir: Path) -> None:
     specs = [
         spec("plant_simulator", "n_sleeper", parameters={"gain": 1.0}, namespace="master"),
         spec("plant_simulator", "n_exit3", parameters={"gain": 2.0}, namespace="/slave", env={"EXIT_AFTER_S": "1.5"}),
@@ -534,7 +539,7 @@ def test_two_namespaced_nodes_of_one_name(spec, run_dir: Path) -> None:
 
 
 def test_rclpy_node_in_a_namespace_gets_its_params(
-    spec, run_dir: Path, nodes_dir: Path, ros_env: dict[str, str]
+    spec: MakeSpec, run_dir: Path, nodes_dir: Path, ros_env: dict[str, str]
 ) -> None:
     (nodes_dir / "n_rclpy_ns.py").write_text(
         "import sys\n"

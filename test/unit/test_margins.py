@@ -23,7 +23,7 @@ KEYS = ["stable", "gain_margin_db", "gain_reduction_margin_db", "phase_margin_de
         "gain_crossover_hz", "phase_crossover_hz"]
 
 
-def tf(num, den, dt=None) -> StateSpace:  # noqa: ANN001
+def tf(num: list[float], den: list[float], dt: float | None = None) -> StateSpace:
     ss = transfer_function_to_state_space(num, den)
     return StateSpace(ss.A, ss.B, ss.C, ss.D, dt)
 

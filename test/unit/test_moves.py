@@ -7,16 +7,16 @@ import math
 import pytest
 
 from stage_cell.blocks.moves import MoveRequest, MoveScheduler
-from stage_cell.scenario import load_scenario
+from stage_cell.scenario import Scenario, load_scenario
 
 
 @pytest.fixture(scope="module")
-def gantry():  # noqa: ANN201 - Scenario
+def gantry() -> Scenario:
     return load_scenario("gantry_multirate_vsptc")
 
 
 @pytest.mark.parametrize("first", range(1000, 1200))
-def test_move_queued_right_behind_another_is_accepted(gantry, first: int) -> None:  # noqa: ANN001
+def test_move_queued_right_behind_another_is_accepted(gantry: Scenario, first: int) -> None:
     """A move with no start tick, and one starting exactly at the previous end tick, join without a gap.
 
     The previous move ends at ``start * T_u + duration_s`` in floats, which can be one
@@ -46,7 +46,8 @@ def test_move_queued_right_behind_another_is_accepted(gantry, first: int) -> Non
     ],
 )
 def test_bad_moves_are_rejected_with_a_reason_and_change_nothing(
-    gantry, axes, targets, duration, order, start, reason,  # noqa: ANN001
+    gantry: Scenario, axes: tuple[str, ...], targets: tuple[float, ...], duration: float, order: int, start: int,
+    reason: str,
 ) -> None:
     scheduler = MoveScheduler(gantry.trajectory, programmed=False)
     before = scheduler.position_at("X2", 10_000)

@@ -21,7 +21,9 @@ def plant() -> obs.AugmentedPlant:
     return obs.single_mass_plant(M, B, T_U)
 
 
-def exact_run(plant: obs.AugmentedPlant, ticks: int, seed: int = 1, n_di: int = 0, x0=(0.0, 0.0, 0.05)):
+def exact_run(
+    plant: obs.AugmentedPlant, ticks: int, seed: int = 1, n_di: int = 0, x0: tuple[float, ...] = (0.0, 0.0, 0.05),
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Exact sampled augmented plant with a random input: (states x[k], commanded u[k], y[k] = x_0[k])."""
     rng = np.random.default_rng(seed)
     u = rng.normal(0.0, 0.05, ticks)
@@ -34,7 +36,7 @@ def exact_run(plant: obs.AugmentedPlant, ticks: int, seed: int = 1, n_di: int = 
     return states, u, applied, states[:, 0].copy()
 
 
-def test_single_mass_plant_is_eq_7_20_augmented_by_eq_7_9(plant):
+def test_single_mass_plant_is_eq_7_20_augmented_by_eq_7_9(plant: obs.AugmentedPlant) -> None:
     expected = np.array([[0.0, 1.0, 0.0], [0.0, -B / M, -1.0 / M], [0.0, 0.0, 0.0]])
     np.testing.assert_array_equal(plant.A_c, expected)
     np.testing.assert_array_equal(plant.b_c, [0.0, 1.0 / M, 0.0])
@@ -45,7 +47,7 @@ def test_single_mass_plant_is_eq_7_20_augmented_by_eq_7_9(plant):
 
 
 @pytest.mark.parametrize("N", [1, 3, 4])
-def test_multirate_model_equals_N_short_steps(plant, N):
+def test_multirate_model_equals_N_short_steps(plant: obs.AugmentedPlant, N: int) -> None:
     A, Bm = obs.multirate_model(plant.A_s, plant.b_s, N)
     rng = np.random.default_rng(N)
     x0, u = rng.normal(size=3), rng.normal(size=N)
@@ -58,7 +60,7 @@ def test_multirate_model_equals_N_short_steps(plant, N):
     np.testing.assert_array_equal(B1, Bm)
 
 
-def test_moving_difference_is_the_velocity_N_over_2_samples_earlier():
+def test_moving_difference_is_the_velocity_N_over_2_samples_earlier() -> None:
     t = np.arange(50) * T_U
     a, b = 3.0, -0.2
     y = a * t**2 + b * t  # v(t) = 2 a t + b; a central difference is exact for a parabola
@@ -75,7 +77,7 @@ def test_moving_difference_is_the_velocity_N_over_2_samples_earlier():
 
 
 @pytest.mark.parametrize("N", [1, 4])
-def test_minimum_order_error_obeys_designed_dynamics(plant, N):
+def test_minimum_order_error_obeys_designed_dynamics(plant: obs.AugmentedPlant, N: int) -> None:
     poles = [obs.discrete_pole(f, N * T_U) for f in (120.0, 7.0)]
     design = obs.minimum_order_observer(plant, N, poles)
     np.testing.assert_allclose(np.sort(np.linalg.eigvals(design.error_dynamics()).real), np.sort(poles), rtol=1e-9)
@@ -90,7 +92,7 @@ def test_minimum_order_error_obeys_designed_dynamics(plant, N):
     assert np.abs(err[0]).max() > 1e-3  # the initial d error is really there
 
 
-def test_full_order_error_obeys_designed_dynamics(plant):
+def test_full_order_error_obeys_designed_dynamics(plant: obs.AugmentedPlant) -> None:
     poles = [obs.discrete_pole(f, T_U) for f in (120.0, 7.0, 400.0)]
     design = obs.full_order_observer(plant, 1, poles)
     np.testing.assert_allclose(np.sort(np.linalg.eigvals(design.F_s).real), np.sort(poles), rtol=1e-9)
@@ -101,7 +103,7 @@ def test_full_order_error_obeys_designed_dynamics(plant):
 
 
 @pytest.mark.parametrize("N", [1, 4])
-def test_lssco_chain_is_the_long_sampling_observer_of_eq_7_15(plant, N):
+def test_lssco_chain_is_the_long_sampling_observer_of_eq_7_15(plant: obs.AugmentedPlant, N: int) -> None:
     """Every N-th estimate of the moving update equals eq. (7.15) run at N T_u on the decimated data."""
     design = obs.minimum_order_observer(plant, N, [obs.discrete_pole(f, N * T_U) for f in (80.0, 3.0)])
     est = obs.StateEstimator(design, plant)
@@ -116,7 +118,7 @@ def test_lssco_chain_is_the_long_sampling_observer_of_eq_7_15(plant, N):
         xi = design.F_s @ xi + design.f_y * y[k] + design.F_u @ u[k:k + N]
 
 
-def test_dead_time_extension_predicts_with_eq_7_18(plant):
+def test_dead_time_extension_predicts_with_eq_7_18(plant: obs.AugmentedPlant) -> None:
     n_do, n_di = 2, 1
     design = obs.minimum_order_observer(plant, 4, [obs.discrete_pole(f, 4 * T_U) for f in (80.0, 30.0)])
     states, u, applied, y = exact_run(plant, 600, n_di=n_di)
@@ -133,7 +135,7 @@ def test_dead_time_extension_predicts_with_eq_7_18(plant):
     np.testing.assert_allclose(with_dead_time[-1], states[-1], rtol=1e-6, atol=1e-9)
 
 
-def test_lssco_cancels_noise_at_multiples_of_1_over_N_T(plant):
+def test_lssco_cancels_noise_at_multiples_of_1_over_N_T(plant: obs.AugmentedPlant) -> None:
     matched = obs.matched_observers(plant, 4, [223.0, 1.5], 830.0, 1, 1)
     lssco = matched["lssco"].estimator
     single = matched["singlerate_minimum_order"].estimator
@@ -149,7 +151,7 @@ def test_lssco_cancels_noise_at_multiples_of_1_over_N_T(plant):
     assert np.abs(single.run(y + noise, u) - single.run(y, u))[1000:, 1].max() > 1e-5
 
 
-def test_matched_observers_have_the_same_low_frequency_sensitivity(plant):
+def test_matched_observers_have_the_same_low_frequency_sensitivity(plant: obs.AugmentedPlant) -> None:
     matched = obs.matched_observers(plant, 4, [223.0, 1.5], 830.0, 1, 1)
     taus = [m.low_frequency_sensitivity_s for m in matched.values()]
     # 1e-6: the precision of evaluating 1 - d_hat/d near DC with the fast full-order pole
@@ -171,7 +173,7 @@ def test_matched_observers_have_the_same_low_frequency_sensitivity(plant):
 # in the feedback block (config/scenarios/lssco_nano_stage_fb.yaml)
 
 
-def test_servo_uses_the_lssco_velocity_estimate():
+def test_servo_uses_the_lssco_velocity_estimate() -> None:
     scenario = load_scenario("lssco_nano_stage_fb")
     servo = build_servo(scenario)
     assert servo.velocity_estimate is not None and servo.velocity_estimate.estimator.N == 4

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -402,7 +403,7 @@ def test_sequence_of_the_002_move_matches_point_to_point() -> None:
         (lambda: sequence({"x": math.inf}, []), "initial['x']", "inf"),
     ],
 )
-def test_invalid_arguments_name_the_argument(build, name: str, shown: str) -> None:  # noqa: ANN001
+def test_invalid_arguments_name_the_argument(build: Callable[[], object], name: str, shown: str) -> None:
     with pytest.raises(ValueError) as info:
         build()
     message = str(info.value)

@@ -223,7 +223,7 @@ def load_run(bag: Path) -> RunData:
         raise BagError(f"{bag}: not a rosbag2 bag (expected a directory with metadata.yaml)")
     try:
         metadata = read_run_metadata(bag)
-    except Exception as exc:  # noqa: BLE001 - yaml, json, key errors: all mean "not a bag of the cell"
+    except Exception as exc:  # yaml, json, key errors: all mean "not a bag of the cell"
         raise BagError(f"{bag}: unreadable metadata.yaml: {type(exc).__name__}: {exc}") from exc
     if not metadata:
         raise BagError(f"{bag}: no run metadata (metadata.yaml custom_data 'stage_cell.run')")
@@ -232,7 +232,7 @@ def load_run(bag: Path) -> RunData:
         raise BagError(f"{bag}: run metadata lacks {missing_keys}")
     try:
         series = read_series(bag)
-    except Exception as exc:  # noqa: BLE001 - rosbags raises several unrelated types for broken bags
+    except Exception as exc:  # rosbags raises several unrelated types for broken bags
         raise BagError(f"{bag}: cannot read the bag: {type(exc).__name__}: {exc}") from exc
     return run_data(bag, metadata, series)
 

@@ -10,8 +10,12 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from stage_cell.json_values import jsonable
+
+if TYPE_CHECKING:  # stage_cell.analysis (rosbags, matplotlib) is imported by the commands that need it
+    from stage_cell.analysis import RunData
 
 _METRICS_HELP = (
     "Errors are reference (/stage/reference channel <axis>.d0) minus true output\n"
@@ -55,7 +59,7 @@ def metric_table(metrics: dict[str, dict]) -> list[str]:
     return lines
 
 
-def _describe(run) -> str:  # noqa: ANN001 - RunData
+def _describe(run: RunData) -> str:
     meta = run.metadata
     engine = f", engine {meta['engine']}" if "engine" in meta else ""
     return (f"scenario {run.scenario or '?'}{engine}: {run.duration_ticks * run.tick_period_s:.4g} s, "
@@ -63,12 +67,12 @@ def _describe(run) -> str:  # noqa: ANN001 - RunData
             f"end of motion at tick {run.settle_start_tick}")
 
 
-def _warn(run) -> None:  # noqa: ANN001 - RunData
+def _warn(run: RunData) -> None:
     for problem in run.problems:
         print(f"warning: {run.bag}: {problem}", file=sys.stderr)
 
 
-def _load(paths: list[Path]) -> list:
+def _load(paths: list[Path]) -> list[RunData]:
     from stage_cell.analysis import load_run
 
     return [load_run(path) for path in paths]
@@ -109,7 +113,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_compare(args: argparse.Namespace) -> int:
+def _cmd_compare(args: argparse.Namespace) -> int:  # noqa: C901 - load, plot, report, print: each may fail on its own
     from stage_cell.analysis import BagError, compare, run_metrics, write_report
 
     if len(args.bags) < 2:

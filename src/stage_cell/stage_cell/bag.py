@@ -14,6 +14,7 @@ import sys
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,6 +29,9 @@ from stage_cell.channels import (
     SHORT_FORM_NAMESPACE,
     topic,
 )
+
+if TYPE_CHECKING:  # rosbags is imported where it is used
+    from rosbags.typesys.store import Typestore
 
 SAMPLE_BLOCK = "stage_interfaces/msg/SampleBlock"
 MOVE_GOAL = "stage_interfaces/msg/MoveGoal"
@@ -66,7 +70,7 @@ def interface_definitions_dir() -> Path:
     raise FileNotFoundError("stage_interfaces message definitions not found (run `make` to build them)")
 
 
-def typestore():  # noqa: ANN201 - rosbags Typestore
+def typestore() -> Typestore:
     """A Jazzy typestore with the ``stage_interfaces`` messages registered."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -139,7 +143,7 @@ class Series:
             raise KeyError(f"{self.topic} has no channel {name!r}; channels are {list(self.channels)}") from None
 
 
-def join_blocks(topic: str, blocks: Iterable) -> Series:  # noqa: C901 - one pass with checks
+def join_blocks(topic: str, blocks: Iterable) -> Series:
     """Concatenate SampleBlock messages (any object with the fields) in tick order.
 
     Overlapping samples (the reference chunks share their last tick with the next

@@ -16,7 +16,13 @@ import argparse
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # rclpy and the rosidl types are imported where they are used (DESIGN.md)
+    from rclpy.qos import QoSProfile
+    from stage_interfaces.msg import SampleBlock
 
 BASE_PERIOD_S = 1.0 / 3000.0  # T_u of the gantry stage (000 Sec. 2.4.2), any T_u will do
 MEASUREMENT_PERIOD_TICKS = 4  # n_y: one measurement every 4 T_u
@@ -84,7 +90,7 @@ def expected_input(tick: int) -> BlockFields:
     )
 
 
-def to_message(fields: BlockFields):  # noqa: ANN201 - rosidl type imported lazily
+def to_message(fields: BlockFields) -> SampleBlock:
     """Build a ``SampleBlock`` message from plain fields."""
     from stage_interfaces.msg import SampleBlock
 
@@ -101,7 +107,7 @@ def to_message(fields: BlockFields):  # noqa: ANN201 - rosidl type imported lazi
     return msg
 
 
-def from_message(msg) -> BlockFields:  # noqa: ANN001
+def from_message(msg: SampleBlock) -> BlockFields:
     """Read every field of a received ``SampleBlock``."""
     return BlockFields(
         frame_id=msg.header.frame_id,
@@ -135,7 +141,7 @@ def _describe(direction: str, topic: str, fields: BlockFields) -> str:
     )
 
 
-def _reliable_qos():  # noqa: ANN202
+def _reliable_qos() -> QoSProfile:
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(
@@ -168,7 +174,7 @@ def run_talker(blocks: int, timeout_s: float) -> int:
     node.create_subscription(SampleBlock, INPUT_TOPIC, on_input, _reliable_qos())
     client = node.create_client(Move, MOVE_SERVICE)
 
-    def wait_for(condition, what: str) -> bool:  # noqa: ANN001
+    def wait_for(condition: Callable[[], bool], what: str) -> bool:
         deadline = time.monotonic() + timeout_s
         while not condition():
             if time.monotonic() > deadline:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import inspect
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from fractions import Fraction
 
@@ -107,7 +108,7 @@ def load_plant(name_or_path: str) -> PlantConfig:
     )
 
 
-def _build_model(builder, parameters: dict[str, float], section: Section) -> PlantModel:  # noqa: ANN001
+def _build_model(builder: Callable[..., PlantModel], parameters: dict[str, float], section: Section) -> PlantModel:
     signature = inspect.signature(builder)
     for key in parameters:
         if key not in signature.parameters:

@@ -15,8 +15,14 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from stage_cell.json_values import jsonable
+
+if TYPE_CHECKING:  # the commands import what they need (rclpy first, see above)
+    from stage_interfaces.action import Move as MoveAction
+
+    from stage_cell.scenario import Scenario
 
 DEFAULT_RUNS = Path("runs")
 
@@ -26,7 +32,8 @@ def _error(message: str, code: int = 2) -> int:
     return code
 
 
-def _load(name: str):  # noqa: ANN202 - Scenario or None (error printed)
+def _load(name: str) -> Scenario | None:
+    """The scenario ``name``, or None when it is invalid (the error is printed)."""
     from stage_cell.config import ConfigError
     from stage_cell.scenario import load_scenario
 
@@ -40,6 +47,14 @@ def _load(name: str):  # noqa: ANN202 - Scenario or None (error printed)
 def _cell_failure(exc: Exception, run_dir: Path | None) -> int:
     print(f"error: {exc}", file=sys.stderr)
     if run_dir is not None:
+        # The first node to exit is not always the one that saw the cause (a plant that timed out on a
+        # stalled controller may exit after a sibling controller that timed out on the plant): show every
+        # node's error line.
+        shown = str(exc)
+        for log in sorted((run_dir / "logs").glob("*.log")):
+            for line in log.read_text(errors="replace").splitlines():
+                if line.startswith("ERROR ") and line not in shown:
+                    print(f"  also in {log.name}: {line}", file=sys.stderr)
         bag = run_dir / "bag"
         state = "closed" if (bag / "metadata.yaml").exists() else "not written"
         print(f"bag ({state}): {bag}; node logs: {run_dir / 'logs'}", file=sys.stderr)
@@ -172,7 +187,7 @@ def _parse_targets(items: list[str]) -> tuple[tuple[str, ...], tuple[float, ...]
     return tuple(axes), tuple(targets)
 
 
-def cmd_move(args: argparse.Namespace) -> int:
+def cmd_move(args: argparse.Namespace) -> int:  # noqa: C901 - one branch per transport (topic, service, action)
     from stage_cell.blocks.moves import MoveRequest
     from stage_cell.engine.ros import CellClient, RunError, ensure_rclpy
 
@@ -202,7 +217,7 @@ def cmd_move(args: argparse.Namespace) -> int:
                 print(f"move {request.move_id!r} rejected: {response.reason}")
             return 0 if response.accepted else 1
 
-        def feedback(fb) -> None:  # noqa: ANN001
+        def feedback(fb: MoveAction.Feedback) -> None:
             if not args.json:
                 errors = ", ".join(f"{a} {e:+.3e}" for a, e in zip(axes, fb.current_error, strict=False))
                 sys.stderr.write(f"\r  tick {fb.tick}, progress {fb.progress:5.1%}, error {errors}   ")

@@ -13,12 +13,16 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from stage_cell.blocks.trajectory import TrajectoryBlock
 from stage_cell.core import trajectory as tj
 from stage_cell.kinds.trajectory import TrajectorySpec
+
+if TYPE_CHECKING:
+    from stage_cell.scenario import Scenario
 
 #: Trajectory kinds that ``stagecell run --engine ros`` sends as moves over the
 #: commanding interfaces; the other kinds (scan, accel_cruise_decel) are programmed.
@@ -205,7 +209,7 @@ def requests_for_trajectory(spec: TrajectorySpec) -> list[MoveRequest]:
     return requests
 
 
-def requests_for_scenario(scenario) -> list[MoveRequest]:  # noqa: ANN001 - stage_cell.scenario.Scenario
+def requests_for_scenario(scenario: Scenario) -> list[MoveRequest]:
     """The moves of the only trajectory block of ``scenario`` (see :func:`requests_for_trajectory`)."""
     return requests_for_trajectory(scenario.trajectory)
 

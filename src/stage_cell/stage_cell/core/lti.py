@@ -10,9 +10,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:  # python-control is slow to import: only where it is used
+    import control
 
 Array = NDArray[np.float64]
 
@@ -128,7 +132,7 @@ def series(first: StateSpace, second: StateSpace) -> StateSpace:
                       (*first.state_names, *second.state_names))
 
 
-def to_control(system: StateSpace):  # noqa: ANN201 - python-control type
+def to_control(system: StateSpace) -> control.StateSpace:
     """The same system as a ``control.StateSpace`` (for margins, Bode plots, ...)."""
     import control
 

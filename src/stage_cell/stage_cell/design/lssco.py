@@ -23,7 +23,7 @@ from stage_cell.blocks.plant import PlantBlock, StepDisturbance, TruthModel
 from stage_cell.config import ConfigError, Section
 from stage_cell.core import observers as obs
 from stage_cell.design import DesignResult
-from stage_cell.scenario import load_plant
+from stage_cell.scenario import PlantConfig, load_plant
 
 OBSERVERS = ("singlerate_minimum_order", "singlerate_full_order", "lssco")
 LABELS = {
@@ -117,7 +117,7 @@ def observer_plant(plant_name: str, tick_s: float, file: str) -> tuple[obs.Augme
     return model, plant
 
 
-def simulate(spec: Spec, plant_cfg, file: str) -> dict[str, np.ndarray]:  # noqa: ANN001 - PlantConfig
+def simulate(spec: Spec, plant_cfg: PlantConfig, file: str) -> dict[str, np.ndarray]:
     """Open-loop run of 000 Sec. 7.5.1 through the plant block; encoder readings with and without noise."""
     T = float(spec.T_u)
     dead = plant_cfg.truth_section["input_dead_time_s"]

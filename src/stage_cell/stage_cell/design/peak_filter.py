@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,6 +20,9 @@ from stage_cell import plotting
 from stage_cell.config import CONFIG_DIR, ConfigError, Section
 from stage_cell.core import peak_filter as pf
 from stage_cell.design import DesignResult
+
+if TYPE_CHECKING:
+    from stage_cell.scenario import Scenario
 
 SOLVERS = ("CLARABEL", "SCS")
 
@@ -43,7 +47,7 @@ def _peak_bin(freqs: np.ndarray, f0: float) -> int:
     return int(np.argmin(np.abs(freqs - f0)))
 
 
-def _loop_eigenvalues(scenario) -> np.ndarray:  # noqa: ANN001 - Scenario
+def _loop_eigenvalues(scenario: Scenario) -> np.ndarray:
     """Closed-loop eigenvalues of the simulated SISO loop (plant ZOH at T_u, servo controller at T_y = T_u)."""
     from stage_cell.core.discretize import zoh
     from stage_cell.scenario import build_servo
@@ -69,7 +73,7 @@ def _loop_eigenvalues(scenario) -> np.ndarray:  # noqa: ANN001 - Scenario
     return np.linalg.eigvals(A)
 
 
-def _with_filter(scenario, series_filter: dict):  # noqa: ANN001, ANN202 - Scenario
+def _with_filter(scenario: Scenario, series_filter: dict) -> Scenario:
     """The scan scenario with the peak filter in series with its controller (003 eq. (1))."""
     from stage_cell.kinds.feedback import PeakFilterSpec
 
@@ -77,7 +81,9 @@ def _with_filter(scenario, series_filter: dict):  # noqa: ANN001, ANN202 - Scena
     return scenario.with_block(scenario.feedback.name, series_filter=peak)
 
 
-def _scan(scenario, series_filter: dict | None, axis: str, regions: dict) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+def _scan(
+    scenario: Scenario, series_filter: dict | None, axis: str, regions: dict,
+) -> tuple[np.ndarray, np.ndarray]:
     from stage_cell.design.peak_filter_data import scan_regions
     from stage_cell.engine.offline import run_offline
 
@@ -89,7 +95,7 @@ def _scan(scenario, series_filter: dict | None, axis: str, regions: dict) -> tup
     return error, scan_regions(error, scenario.periods.T_u, regions["count"], regions["start_s"], regions["length_s"])
 
 
-def run(spec: Section, plots_dir: Path | None) -> DesignResult:
+def run(spec: Section, plots_dir: Path | None) -> DesignResult:  # noqa: PLR0915 - 003 Sec. 4.2-4.5 step by step
     spec.raw("description", "")
     data_section = spec.section("data")
     frd_path, scan_path = _path(spec, data_section, "frd"), _path(spec, data_section, "scan_error")

@@ -22,11 +22,20 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from stage_cell import channels
 from stage_cell.blocks.moves import COMMANDED_KINDS, MoveRequest, requests_for_trajectory
 from stage_cell.launcher import Cell, CellError, NodeSpec, make_run_dir
 from stage_cell.scenario import Scenario
+
+if TYPE_CHECKING:  # rclpy and the rosidl types are imported where they are used (DESIGN.md)
+    from rclpy.client import Client
+    from rclpy.task import Future
+    from rosgraph_msgs.msg import Clock
+    from stage_interfaces.action import Move as MoveAction
+    from stage_interfaces.msg import MoveGoal
+    from stage_interfaces.srv import Move as MoveService
 
 #: The node module of the plant simulator and the recorder; the blocks' nodes come from the registry.
 PLANT_MODULE = "stage_cell.nodes.plant_simulator"
@@ -255,14 +264,14 @@ class CellClient:
             except Exception:  # noqa: BLE001 - the context went away (Ctrl-C): stop spinning
                 return
 
-    def _on_clock(self, msg) -> None:  # noqa: ANN001
+    def _on_clock(self, msg: Clock) -> None:
         self.sim_time_s = msg.clock.sec + msg.clock.nanosec * 1e-9
 
-    def _wait_service(self, client, name: str, timeout_s: float) -> None:  # noqa: ANN001
+    def _wait_service(self, client: Client, name: str, timeout_s: float) -> None:
         if not client.wait_for_service(timeout_sec=timeout_s):
             raise RunError(f"service {name} not available within {timeout_s:g} s (is the cell running?)")
 
-    def _call(self, client, request, name: str, timeout_s: float):  # noqa: ANN001, ANN201
+    def _call(self, client: Client, request: object, name: str, timeout_s: float) -> Any:
         self._wait_service(client, name, timeout_s)
         future = client.call_async(request)
         deadline = time.monotonic() + timeout_s
@@ -274,7 +283,7 @@ class CellClient:
             raise RunError(f"service {name}: {future.exception()}")
         return future.result()
 
-    def move(self, request: MoveRequest, timeout_s: float = 10.0, generator: str = GENERATOR):  # noqa: ANN201
+    def move(self, request: MoveRequest, timeout_s: float = 10.0, generator: str = GENERATOR) -> MoveService.Response:
         """Send a move over ``generator``'s ``~/move`` service; returns the response (accepted, reason, ticks)."""
         from stage_interfaces.srv import Move
 
@@ -305,9 +314,9 @@ class CellClient:
         self.node.destroy_publisher(publisher)
 
     def move_action(
-        self, request: MoveRequest, timeout_s: float, on_feedback: Callable[[object], None] | None = None,
+        self, request: MoveRequest, timeout_s: float, on_feedback: Callable[[MoveAction.Feedback], None] | None = None,
         generator: str = GENERATOR,
-    ):  # noqa: ANN201 - (accepted by the server, Move.Result)
+    ) -> MoveAction.Result:
         """Send a move as an action goal and wait for its result (feedback to ``on_feedback``)."""
         from rclpy.action import ActionClient
         from stage_interfaces.action import Move
@@ -350,7 +359,7 @@ class CellClient:
             rclpy.try_shutdown()
 
 
-def _wait_future(future, timeout_s: float, what: str):  # noqa: ANN001, ANN202
+def _wait_future(future: Future, timeout_s: float, what: str) -> Any:
     deadline = time.monotonic() + timeout_s
     while not future.done():
         if time.monotonic() > deadline:
@@ -359,7 +368,7 @@ def _wait_future(future, timeout_s: float, what: str):  # noqa: ANN001, ANN202
     return future.result()
 
 
-def _fill_move(msg, request: MoveRequest) -> None:  # noqa: ANN001
+def _fill_move(msg: MoveService.Request | MoveAction.Goal | MoveGoal, request: MoveRequest) -> None:
     msg.move_id = request.move_id
     msg.axes = list(request.axes)
     msg.targets = [float(t) for t in request.targets]
@@ -406,7 +415,7 @@ def _plant_done(cell: Cell, label: str = "plant_simulator") -> dict[str, str]:
     return {}
 
 
-def run_ros(
+def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for every plant, stop, analyze
     scenario: Scenario,
     runs_root: Path,
     options: CellOptions | None = None,

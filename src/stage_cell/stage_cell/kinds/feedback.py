@@ -24,6 +24,7 @@ full-order or LSSCO velocity estimate in the loop). Every law is SISO: it drives
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -34,6 +35,10 @@ from stage_cell.config import ConfigError, Section
 from stage_cell.core import feedback as fb
 from stage_cell.core.discretize import zoh
 from stage_cell.kinds.base import BlockKind, BlockSpec, ParseContext
+
+if TYPE_CHECKING:
+    from stage_cell.plants import PlantConfig
+    from stage_cell.scenario import PlantInstance, Scenario
 
 LAWS = ("none", "pppi", "pid", "observer_regulator", "pid_notch", "src_simo")
 
@@ -169,7 +174,7 @@ class FeedbackSpec(BlockSpec):
 
 
 def parse_law(
-    section: Section, law_key: str, name: str, plant_instance, period_ticks: int, feedforward: str,  # noqa: ANN001
+    section: Section, law_key: str, name: str, plant_instance: PlantInstance, period_ticks: int, feedforward: str,
     drives: tuple[str, ...] | None,
 ) -> FeedbackSpec:
     """The law and options of ``section`` (shared by the graph and the short form)."""
@@ -238,7 +243,7 @@ def parse_law(
     )
 
 
-def _velocity_observer_spec(section: Section, plant, period_ticks: int) -> VelocityObserverSpec:  # noqa: ANN001
+def _velocity_observer_spec(section: Section, plant: PlantConfig, period_ticks: int) -> VelocityObserverSpec:
     """``velocity_observer``: ``{kind, measured_output, N, poles_hz, compensate_disturbance}``."""
     from stage_cell.core.observers import OBSERVER_KINDS
 
@@ -278,7 +283,9 @@ def _parse(section: Section, name: str, plant: str, period_ticks: int, context: 
 # building
 
 
-def build(spec: FeedbackSpec, scenario, feedforward_channels: tuple[str, ...] | None = None) -> FeedbackBlock:  # noqa: ANN001
+def build(
+    spec: FeedbackSpec, scenario: Scenario, feedforward_channels: tuple[str, ...] | None = None,
+) -> FeedbackBlock:
     """The block of ``spec``; ``feedforward_channels`` is the layout of the stream it reads.
 
     Without it, the feedforward block is built to learn its channel names (the offline
@@ -305,7 +312,7 @@ def build(spec: FeedbackSpec, scenario, feedforward_channels: tuple[str, ...] | 
     )
 
 
-def build_servo(spec: FeedbackSpec, scenario, nominal_names: tuple[str, ...]) -> ServoBlock:  # noqa: ANN001
+def build_servo(spec: FeedbackSpec, scenario: Scenario, nominal_names: tuple[str, ...]) -> ServoBlock:
     """The servo of ``spec`` at its T_y: loops on ``nominal - measured`` (000 Fig. 2.1 / 2.12)."""
     instance = scenario.plants[spec.plant]
     plant = instance.config
@@ -359,7 +366,7 @@ def build_servo(spec: FeedbackSpec, scenario, nominal_names: tuple[str, ...]) ->
     return ServoBlock(len(spec.drives), spec.period_ticks, loops, observer, observer_index, 0, estimate)
 
 
-def _velocity_estimate(spec: VelocityObserverSpec, instance) -> VelocityEstimate:  # noqa: ANN001
+def _velocity_estimate(spec: VelocityObserverSpec, instance: PlantInstance) -> VelocityEstimate:
     """The observer of ``spec`` on the nominal model plus a step disturbance (000 eq. (7.9), (7.21)).
 
     It knows the truth model's input dead time; the plant block has no output dead time.
@@ -386,7 +393,7 @@ def _velocity_estimate(spec: VelocityObserverSpec, instance) -> VelocityEstimate
 
 
 def _src_controller(
-    c: PIDNotchSpec | SRCSimoSpec, plant, nominal_names: tuple[str, ...], period_s: float,  # noqa: ANN001
+    c: PIDNotchSpec | SRCSimoSpec, plant: PlantConfig, nominal_names: tuple[str, ...], period_s: float,
 ) -> tuple[object, list[int], list[int]]:
     """The discrete SRC controller and the extra (measured, nominal) indices of its inputs."""
     from stage_cell.core import src

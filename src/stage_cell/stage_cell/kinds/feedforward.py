@@ -20,6 +20,7 @@ that feedback blocks compare with the measurement.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from stage_cell import channels
 from stage_cell.blocks.feedforward import FeedforwardBlock
@@ -28,6 +29,9 @@ from stage_cell.core import feedforward as ffm
 from stage_cell.core.lifting import LiftingError
 from stage_cell.core.models import PlantModel
 from stage_cell.kinds.base import BlockKind, BlockSpec, ParseContext
+
+if TYPE_CHECKING:
+    from stage_cell.scenario import Scenario
 
 METHODS = (
     "none", "conventional", "singlerate_vsptc", "multirate_vsptc", "mimo_ptc",
@@ -90,7 +94,7 @@ def _path(model: PlantModel, output: str, input_name: str) -> ffm.SisoPath:
     return ffm.SisoPath(output, input_name, num, den)
 
 
-def build(spec: FeedforwardSpec, scenario) -> FeedforwardBlock:  # noqa: ANN001 - stage_cell.scenario.Scenario
+def build(spec: FeedforwardSpec, scenario: Scenario) -> FeedforwardBlock:
     """The feedforward block of ``spec`` on its plant's nominal model (000 Ch. 2, 002 Sec. 2)."""
     try:
         return _build(spec, scenario)
@@ -100,7 +104,7 @@ def build(spec: FeedforwardSpec, scenario) -> FeedforwardBlock:  # noqa: ANN001 
         raise ConfigError(spec.file, spec.key, str(exc)) from None
 
 
-def _build(spec: FeedforwardSpec, scenario) -> FeedforwardBlock:  # noqa: ANN001, C901 - one branch per method
+def _build(spec: FeedforwardSpec, scenario: Scenario) -> FeedforwardBlock:
     instance = scenario.plants[spec.plant]
     trajectory = scenario.blocks[spec.reference]
     nominal = instance.config.nominal

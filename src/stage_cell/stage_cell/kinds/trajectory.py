@@ -79,7 +79,7 @@ class TrajectorySpec(BlockSpec):
         return TrajectoryBlock(self.trajectories, self.tick_s, self.period_ticks, self.max_order).end_of_motion_tick
 
 
-def parse_profile(
+def parse_profile(  # noqa: C901 - one branch per profile kind
     section: Section, plant: PlantConfig, T_u: float, duration_s: float
 ) -> tuple[dict[str, tj.PiecewisePolynomial], TrajectoryProfile]:
     """The trajectories of every tracked output of ``plant`` (untracked ones hold 0) from ``section``."""

@@ -20,10 +20,15 @@ from __future__ import annotations
 import json
 import struct
 import sys
+from collections.abc import Callable
 from contextlib import ExitStack
+from typing import TYPE_CHECKING
 
 from stage_cell.bag import RECORDED_TOPICS, SAMPLE_BLOCK, TOPIC_TRUTH, BagWriter
 from stage_cell.nodes.common import announce_ready, declare, fail, reliable_qos, run_node
+
+if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
+    from rclpy.node import Node
 
 NAME = "bag_recorder"
 
@@ -39,7 +44,7 @@ def header_stamp_ns(data: bytes) -> int:
     return sec * 1_000_000_000 + nanosec
 
 
-def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
+def _run(node: Node, stack: ExitStack) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.serialization import deserialize_message
     from stage_interfaces.msg import SampleBlock
@@ -67,7 +72,7 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
     qos = reliable_qos()
     stop_requested = []
 
-    def make_callback(topic: str):  # noqa: ANN202
+    def make_callback(topic: str) -> Callable[[bytes], None]:
         def callback(data: bytes) -> None:
             writer.write(topic, header_stamp_ns(data), data)
             if open_ended and topic in truth_topics:
@@ -78,7 +83,7 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
     for topic in topics:
         node.create_subscription(SampleBlock, topic, make_callback(topic), qos, raw=True)
 
-    def on_stop(_request, response):  # noqa: ANN001, ANN202
+    def on_stop(_request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         stop_requested.append(True)
         response.success = True
         response.message = f"bag closed with {writer.messages} messages"

@@ -17,15 +17,22 @@ from array import array
 from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from fractions import Fraction
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:  # rclpy and the rosidl types are imported where they are used (DESIGN.md)
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile
+    from rclpy.subscription import Subscription
+    from stage_interfaces.msg import SampleBlock
 
 
 class NodeFailure(RuntimeError):
     """A fatal condition of a node (timeout, protocol violation); the message names what and where."""
 
 
-def reliable_qos():  # noqa: ANN201 - rclpy QoSProfile
+def reliable_qos() -> QoSProfile:
     """Data topics: reliable, keep all (a consumer never loses a sample of the lockstep)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -52,7 +59,7 @@ def stamp_of(tick: int, tick_s: Fraction) -> tuple[int, int]:
 def make_block(
     tick: int, period_ticks: int, channels: Sequence[str], rows: Sequence[Sequence[float]] | np.ndarray,
     tick_s: Fraction, frame_id: str = "stage",
-):  # noqa: ANN201 - stage_interfaces.msg.SampleBlock
+) -> SampleBlock:
     """A SampleBlock of ``rows`` (one row per sample, one column per channel)."""
     from stage_interfaces.msg import SampleBlock
 
@@ -92,7 +99,7 @@ class BlockWriter:
         self.msg.base_period_s = float(tick_s)
         self.msg.channel_names = list(channels)
 
-    def block(self, tick: int, values: Sequence[float]):  # noqa: ANN201 - stage_interfaces.msg.SampleBlock
+    def block(self, tick: int, values: Sequence[float]) -> SampleBlock:
         """The message for samples from ``tick`` on; ``values`` is sample-major, a multiple of the width."""
         msg = self.msg
         msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_of(tick, self.tick_s)
@@ -102,7 +109,7 @@ class BlockWriter:
         return msg
 
 
-def block_rows(msg, width: int) -> list[list[float]]:  # noqa: ANN001
+def block_rows(msg: SampleBlock, width: int) -> list[list[float]]:
     """The rows of a SampleBlock as lists of floats (checks the size)."""
     data = msg.data.tolist() if hasattr(msg.data, "tolist") else list(msg.data)
     if len(data) != msg.num_samples * width:
@@ -112,7 +119,7 @@ def block_rows(msg, width: int) -> list[list[float]]:  # noqa: ANN001
     return [data[j * width:(j + 1) * width] for j in range(msg.num_samples)]
 
 
-def block_array(msg, width: int) -> np.ndarray:  # noqa: ANN001
+def block_array(msg: SampleBlock, width: int) -> np.ndarray:
     data = np.asarray(msg.data, dtype=float)
     if data.size != msg.num_samples * width:
         raise NodeFailure(
@@ -128,7 +135,7 @@ class LeanReceiver:
     blocks until any subscription (or the SIGINT/SIGTERM guard) is ready.
     """
 
-    def __init__(self, node, subscriptions: Sequence) -> None:  # noqa: ANN001
+    def __init__(self, node: Node, subscriptions: Sequence[Subscription]) -> None:
         from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
         from rclpy.signals import SignalHandlerGuardCondition
 
@@ -138,7 +145,7 @@ class LeanReceiver:
         self._guard = SignalHandlerGuardCondition(context=node.context)
         self._wait_set = _rclpy.WaitSet(len(self.subscriptions), 1, 0, 0, 0, 0, node.context.handle)
 
-    def take(self, subscription):  # noqa: ANN001, ANN201
+    def take(self, subscription: Subscription) -> Any:
         taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
         return None if taken is None else taken[0]
 
@@ -155,7 +162,7 @@ class LeanReceiver:
             raise KeyboardInterrupt
         return bool(ws.get_ready_entities("subscription"))
 
-    def receive(self, subscription, timeout_s: float, what: str):  # noqa: ANN001, ANN201
+    def receive(self, subscription: Subscription, timeout_s: float, what: str) -> Any:
         """The next message of ``subscription``, waiting at most ``timeout_s``; NodeFailure naming ``what``."""
         deadline = time.monotonic() + timeout_s
         while True:
@@ -174,7 +181,7 @@ class LeanReceiver:
             pass
 
 
-def wait_for_subscribers(node, publishers: Sequence[tuple], timeout_s: float) -> None:  # noqa: ANN001
+def wait_for_subscribers(node: Node, publishers: Sequence[tuple], timeout_s: float) -> None:
     """Block until each ``(publisher, count)`` has at least ``count`` matched subscriptions.
 
     Reliable topics do not replay to late joiners: publishing before a consumer
@@ -193,7 +200,7 @@ def wait_for_subscribers(node, publishers: Sequence[tuple], timeout_s: float) ->
         time.sleep(0.01)
 
 
-def wait_acked(node, publishers: Sequence, timeout_s: float = 10.0) -> None:  # noqa: ANN001
+def wait_acked(node: Node, publishers: Sequence, timeout_s: float = 10.0) -> None:
     """Wait until every subscriber acknowledged what ``publishers`` sent (reliable topics).
 
     A SIGINT/SIGTERM during the wait shuts the context down under rclpy's feet; that
@@ -210,12 +217,12 @@ def wait_acked(node, publishers: Sequence, timeout_s: float = 10.0) -> None:  # 
             raise
 
 
-def declare(node, name: str, default):  # noqa: ANN001, ANN201
+def declare(node: Node, name: str, default: Any) -> Any:
     """Declare a parameter and return its value."""
     return node.declare_parameter(name, default).value
 
 
-def run_node(name: str, body: Callable[[object, ExitStack], int], argv: list[str] | None = None) -> int:
+def run_node(name: str, body: Callable[[Node, ExitStack], int], argv: list[str] | None = None) -> int:
     """The life of one node process: ``rclpy.init``, the node, ``body(node, stack)``, teardown.
 
     One place decides what an exit code means: a SIGINT/SIGTERM (``KeyboardInterrupt``, or

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import sys
 from contextlib import ExitStack
+from typing import TYPE_CHECKING
 
 from stage_cell import channels
 from stage_cell.nodes.common import (
@@ -36,10 +37,13 @@ from stage_cell.nodes.common import (
     wait_for_subscribers,
 )
 
+if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
+    from rclpy.node import Node
+
 NAME = "feedback"
 
 
-def _run(node, stack: ExitStack) -> int:  # noqa: ANN001, C901, PLR0915 - the node's one loop
+def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node's one loop
     import time
 
     from stage_interfaces.msg import SampleBlock

@@ -23,14 +23,18 @@ import statistics
 import sys
 import time
 from fractions import Fraction
+from typing import TYPE_CHECKING
 
 from stage_cell.nodes.common import BlockWriter, LeanReceiver, reliable_qos, wait_for_subscribers
+
+if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
+    from rclpy.node import Node
 
 PING, PONG = "/pingpong/ping", "/pingpong/pong"
 TICK_S = Fraction(1, 3000)
 
 
-def _echo(node, mode: str, count: int) -> None:  # noqa: ANN001
+def _echo(node: Node, mode: str, count: int) -> None:
     from stage_interfaces.msg import SampleBlock
 
     qos = reliable_qos()
@@ -41,7 +45,7 @@ def _echo(node, mode: str, count: int) -> None:  # noqa: ANN001
 
         done = []
 
-        def on_ping(msg) -> None:  # noqa: ANN001
+        def on_ping(msg: SampleBlock) -> None:
             pub.publish(writer.block(msg.tick, (float(msg.tick), 0.0)))
             if msg.tick >= count - 1:
                 done.append(True)
@@ -63,7 +67,7 @@ def _echo(node, mode: str, count: int) -> None:  # noqa: ANN001
     pub.wait_for_all_acked(Duration(seconds=5))
 
 
-def _ping(node, mode: str, count: int, warmup: int) -> dict:  # noqa: ANN001
+def _ping(node: Node, mode: str, count: int, warmup: int) -> dict:
     from stage_interfaces.msg import SampleBlock
 
     qos = reliable_qos()

@@ -23,6 +23,7 @@ from __future__ import annotations
 import sys
 import time
 from contextlib import ExitStack
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -42,10 +43,13 @@ from stage_cell.nodes.common import (
     wait_for_subscribers,
 )
 
+if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
+    from rclpy.node import Node
+
 NAME = "plant_simulator"
 
 
-def _run(node, stack: ExitStack) -> int:  # noqa: ANN001, C901, PLR0915 - the node's one loop
+def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node's one loop
     from rosgraph_msgs.msg import Clock
     from stage_interfaces.msg import SampleBlock
 
@@ -107,11 +111,23 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001, C901, PLR0915 - the no
         pub_truth.publish(make_block(first, 1, truth_channels, rows, tick_s))
         pub_log.publish(make_block(first, step, meas_channels, np.array(measured), tick_s))
 
-    def receive_input(j: int, k: int) -> list:
+    def receive_input(j: int, k: int, limit: float, deadline: float) -> list:
+        """Driver j's input block of tick k; the wait for every driver of tick k ends at one deadline.
+
+        The deadline starts when the measurement of tick k goes out, before any controller can
+        start waiting for the next one, so when one controller stalls the plant is the first to
+        time out and names the stalled controller's topic (not a sibling waiting for tick k + 1).
+        """
         nonlocal late
         topic, driver = input_topics[j], drivers[j]
         while True:
-            msg = receiver.receive(subs[j], startup_timeout if k == 0 else input_timeout, f"{topic} tick {k}")
+            msg = receiver.take(subs[j])
+            if msg is None:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise NodeFailure(f"timeout after {limit:g} s waiting for {topic} tick {k}")
+                receiver.wait(remaining)
+                continue
             if msg.tick == k:
                 break
             if msg.tick < k:
@@ -139,8 +155,10 @@ def _run(node, stack: ExitStack) -> int:  # noqa: ANN001, C901, PLR0915 - the no
         y = plant.measure()
         pub_measurement.publish(measurement_writer.block(k, y))
         waited_from = time.perf_counter()
+        limit = startup_timeout if k == 0 else input_timeout
+        deadline = time.monotonic() + limit
         for j in assembler.due(k):
-            assembler.set_block(j, k, receive_input(j, k))
+            assembler.set_block(j, k, receive_input(j, k, limit, deadline))
         if k:
             wait_s += time.perf_counter() - waited_from
         else:  # the lockstep starts with the first input: the wait for it is the cell's start-up

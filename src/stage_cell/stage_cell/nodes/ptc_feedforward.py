@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import sys
 from contextlib import ExitStack
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,10 +32,13 @@ from stage_cell.nodes.common import (
     wait_for_subscribers,
 )
 
+if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
+    from rclpy.node import Node
+
 NAME = "ptc_feedforward"
 
 
-def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
+def _run(node: Node, stack: ExitStack) -> int:
     from stage_interfaces.msg import SampleBlock
 
     from stage_cell.blocks.trajectory import TrajectoryBlock

@@ -25,6 +25,7 @@ import sys
 import threading
 import time
 from contextlib import ExitStack
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -40,13 +41,26 @@ from stage_cell.nodes.common import (
     wait_for_subscribers,
 )
 
+if TYPE_CHECKING:  # rclpy and the rosidl types are imported where they are used (DESIGN.md)
+    from rclpy.action.server import ServerGoalHandle
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+    from stage_interfaces.action import Move as MoveAction
+    from stage_interfaces.msg import MoveGoal, SampleBlock
+    from stage_interfaces.srv import Move
+    from std_srvs.srv import Trigger
+
+    from stage_cell.blocks.moves import MoveDecision
+    from stage_cell.kinds.trajectory import TrajectorySpec
+    from stage_cell.scenario import Scenario
+
 NAME = "trajectory_generator"
 
 
 class TrajectoryGenerator:
     """The node's state and callbacks (created inside :func:`main`)."""
 
-    def __init__(self, node, scenario, spec, programmed: bool) -> None:  # noqa: ANN001
+    def __init__(self, node: Node, scenario: Scenario, spec: TrajectorySpec, programmed: bool) -> None:
         from rosgraph_msgs.msg import Clock
         from stage_interfaces.msg import MoveGoal, SampleBlock
         from stage_interfaces.srv import Move
@@ -87,7 +101,7 @@ class TrajectoryGenerator:
 
     # ---- moves -------------------------------------------------------------------------------
 
-    def _request(self, request) -> object:  # noqa: ANN001 - Move request, goal or MoveGoal
+    def _request(self, request: Move.Request | MoveAction.Goal | MoveGoal) -> MoveDecision:
         from stage_cell.blocks.moves import MoveRequest
 
         move = MoveRequest(
@@ -104,7 +118,7 @@ class TrajectoryGenerator:
             log.warn(f"move {move.move_id!r} rejected: {decision.reason}")
         return decision
 
-    def on_move(self, request, response):  # noqa: ANN001, ANN201
+    def on_move(self, request: Move.Request, response: Move.Response) -> Move.Response:
         decision = self._request(request)
         response.accepted = decision.accepted
         response.reason = decision.reason
@@ -112,10 +126,10 @@ class TrajectoryGenerator:
         response.end_tick = decision.end_tick
         return response
 
-    def on_move_goal(self, msg) -> None:  # noqa: ANN001
+    def on_move_goal(self, msg: MoveGoal) -> None:
         self._request(msg)
 
-    def on_start(self, _request, response):  # noqa: ANN001, ANN201
+    def on_start(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self.lock:
             if not self.started:
                 self.started = True
@@ -126,7 +140,7 @@ class TrajectoryGenerator:
 
     # ---- publishing ---------------------------------------------------------------------------
 
-    def on_clock(self, msg) -> None:  # noqa: ANN001
+    def on_clock(self, msg: Clock) -> None:
         ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
         tick = round(ns / (self.T_u * 1e9))
         with self.lock:
@@ -146,7 +160,7 @@ class TrajectoryGenerator:
 
     # ---- truth, for the action's feedback and result -------------------------------------------
 
-    def on_truth(self, msg) -> None:  # noqa: ANN001
+    def on_truth(self, msg: SampleBlock) -> None:
         names = list(msg.channel_names)
         data = block_array(msg, len(names))
         columns = [names.index(channels.OUTPUT + axis) for axis in self.axes]
@@ -172,7 +186,7 @@ class TrajectoryGenerator:
             goal_callback=lambda _goal: GoalResponse.ACCEPT, callback_group=ReentrantCallbackGroup(),
         )
 
-    def execute_move(self, goal_handle):  # noqa: ANN001, ANN201
+    def execute_move(self, goal_handle: ServerGoalHandle) -> MoveAction.Result:
         result = self._action_type.Result()
         decision = self._request(goal_handle.request)
         result.start_tick, result.end_tick = decision.start_tick, decision.end_tick
@@ -207,7 +221,7 @@ class TrajectoryGenerator:
         return result
 
 
-def _run(node, stack: ExitStack) -> int:  # noqa: ANN001
+def _run(node: Node, stack: ExitStack) -> int:
     from rclpy.executors import MultiThreadedExecutor
 
     from stage_cell.scenario import load_scenario
