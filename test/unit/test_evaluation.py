@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from stage_cell.blocks.evaluation import MoveEvaluator, per_tick_reference
+from stage_cell.blocks.evaluation import MoveEvaluator
 from stage_cell.blocks.moves import MoveRequest, MoveScheduler
 from stage_cell.scenario import load_scenario
 
@@ -240,10 +240,10 @@ def test_progress_is_the_clipped_fraction_of_the_move(tick: int, start: int, end
 # ---- with the trajectory generator's scheduler ------------------------------------------------------
 
 
-def test_per_tick_reference_follows_the_scheduler_and_a_perfect_plant_settles_at_once() -> None:
+def test_the_schedulers_reference_follows_its_moves_and_a_perfect_plant_settles_at_once() -> None:
     scenario = load_scenario("gantry_multirate_vsptc")
     scheduler = MoveScheduler(scenario.trajectory, programmed=False)
-    reference = per_tick_reference(scheduler.position_at)
+    reference = scheduler.positions
     before = reference("X2", 0, 3)
     decision = scheduler.request(MoveRequest("a", ("X2",), (0.01,), 0.3, 5, -1))
     assert decision.accepted
@@ -258,3 +258,6 @@ def test_per_tick_reference_follows_the_scheduler_and_a_perfect_plant_settles_at
     outcome = evaluator.result(decision.end_tick, window_end, scenario.tolerances, ["X2"])
     assert outcome.final_error[0] == pytest.approx(1e-8, rel=1e-6)
     assert outcome.settling_time_s == pytest.approx(40 * T_u, rel=1e-12)
+    # the reference the evaluator reads is the one the published chunks hold
+    first, chunk = scheduler.next_chunk()
+    np.testing.assert_array_equal(reference("X2", first, chunk["X2"].shape[0]), chunk["X2"][:, 0])

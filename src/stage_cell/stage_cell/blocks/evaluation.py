@@ -10,9 +10,9 @@ end of the motion, like t_set of 000 Table 2.2).
 
 The reference is not sampled here: the caller passes a function
 ``reference(axis, first_tick, count)`` returning the reference positions of
-``axis`` at ticks ``first_tick .. first_tick + count - 1`` (see
-:func:`per_tick_reference`). No wall clock, no threads, no locking: the node
-serializes the calls.
+``axis`` at ticks ``first_tick .. first_tick + count - 1`` (the trajectory generator passes
+:meth:`stage_cell.blocks.moves.MoveScheduler.positions`, the samples its chunks hold).
+No wall clock, no threads, no locking: the node serializes the calls.
 """
 
 from __future__ import annotations
@@ -27,27 +27,6 @@ from stage_cell.metrics import settling_time
 
 #: ``reference(axis, first_tick, count) -> positions``, shape ``(count,)``.
 Reference = Callable[[str, int, int], np.ndarray]
-
-
-def per_tick_reference(position_at: Callable[[str, int], float]) -> Reference:
-    """A :data:`Reference` from a scalar accessor ``position_at(axis, tick)``, one call per tick.
-
-    Parameters
-    ----------
-    position_at : callable
-        Reference position of ``axis`` at ``tick``, e.g.
-        :meth:`stage_cell.blocks.moves.MoveScheduler.position_at`.
-
-    Returns
-    -------
-    Reference
-        ``reference(axis, first_tick, count)``: ``[position_at(axis, first_tick + i) for i < count]``.
-    """
-
-    def reference(axis: str, first_tick: int, count: int) -> np.ndarray:
-        return np.array([position_at(axis, tick) for tick in range(first_tick, first_tick + count)], dtype=float)
-
-    return reference
 
 
 class MoveOutcome(NamedTuple):

@@ -84,8 +84,9 @@ def cpu_sets(pin: bool, pairs: int = 1) -> tuple[list[tuple[int, ...] | None], t
     (here: 0.14-0.27 ms per lean round trip on one core, 0.35-0.63 ms across two), so each
     group shares one core. With one group, everything off the critical path (trajectory,
     feedforward, recorder) runs on the other cores; with as many groups as cores, the groups
-    take a core each and the rest is not pinned. With fewer than two CPUs, or ``pin=False``,
-    nothing is pinned.
+    take a core each and the rest is not pinned (measured on graph_two_plants, 2 cores: a core
+    per group gave 0.39-0.42 x real time, both groups on one core 0.22-0.26). With fewer than
+    two CPUs, or ``pin=False``, nothing is pinned.
     """
     cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
     if not pin or len(cpus) < 2:

@@ -27,6 +27,9 @@ if TYPE_CHECKING:  # rclpy and the rosidl types are imported where they are used
     from rclpy.subscription import Subscription
     from stage_interfaces.msg import SampleBlock
 
+    from stage_cell.kinds.base import BlockSpec
+    from stage_cell.scenario import Scenario
+
 
 class NodeFailure(RuntimeError):
     """A fatal condition of a node (timeout, protocol violation); the message names what and where."""
@@ -220,6 +223,22 @@ def wait_acked(node: Node, publishers: Sequence, timeout_s: float = 10.0) -> Non
 def declare(node: Node, name: str, default: Any) -> Any:
     """Declare a parameter and return its value."""
     return node.declare_parameter(name, default).value
+
+
+def load_block(node: Node, kind: str) -> tuple[Scenario, BlockSpec]:
+    """The scenario (parameter ``scenario_file``) and this node's block of ``kind`` (parameter ``block``).
+
+    ``block`` may be left out when the scenario has one block of the kind. The scenario is
+    loaded without building its designs (the launcher checked the whole graph already).
+    """
+    from stage_cell.scenario import load_scenario
+
+    scenario = load_scenario(declare(node, "scenario_file", ""), validate=False)
+    names = [spec.name for spec in scenario.of_kind(kind)]
+    name = declare(node, "block", names[0] if len(names) == 1 else "")
+    if name not in names:
+        raise NodeFailure(f"parameter block: {name!r} is not a {kind} block; they are {names}")
+    return scenario, scenario.blocks[name]
 
 
 def run_node(name: str, body: Callable[[Node, ExitStack], int], argv: list[str] | None = None) -> int:

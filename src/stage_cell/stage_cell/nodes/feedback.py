@@ -30,6 +30,7 @@ from stage_cell.nodes.common import (
     block_array,
     block_rows,
     declare,
+    load_block,
     make_block,
     reliable_qos,
     run_node,
@@ -50,14 +51,9 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node
 
     from stage_cell.blocks.feedback import StreamError
     from stage_cell.kinds import kind_of
-    from stage_cell.scenario import load_scenario
 
-    scenario = load_scenario(declare(node, "scenario_file", ""), validate=False)
-    names = [spec.name for spec in scenario.of_kind("feedback")]
-    name = declare(node, "block", names[0] if len(names) == 1 else "")
-    if name not in names:
-        raise NodeFailure(f"parameter block: {name!r} is not a feedback block; they are {names}")
-    spec = scenario.blocks[name]
+    scenario, spec = load_block(node, "feedback")
+    name = spec.name
     tick_s, n_y = scenario.tick_s, spec.period_ticks
     duration = declare(node, "duration_ticks", -1)
     total = scenario.duration_ticks if duration < 0 else (duration or None)

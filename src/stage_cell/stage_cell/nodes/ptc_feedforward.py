@@ -26,6 +26,7 @@ from stage_cell.nodes.common import (
     announce_ready,
     block_array,
     declare,
+    load_block,
     make_block,
     reliable_qos,
     run_node,
@@ -43,14 +44,9 @@ def _run(node: Node, stack: ExitStack) -> int:
 
     from stage_cell.blocks.trajectory import TrajectoryBlock
     from stage_cell.kinds.feedforward import output_channels
-    from stage_cell.scenario import load_scenario
 
-    scenario = load_scenario(declare(node, "scenario_file", ""), validate=False)
-    names = [spec.name for spec in scenario.of_kind("feedforward")]
-    name = declare(node, "block", names[0] if len(names) == 1 else "")
-    if name not in names:
-        raise NodeFailure(f"parameter block: {name!r} is not a feedforward block; they are {names}")
-    spec = scenario.blocks[name]
+    scenario, spec = load_block(node, "feedforward")
+    name = spec.name
     trajectory = scenario.blocks[spec.reference]
     tick_s = scenario.tick_s
     duration = declare(node, "duration_ticks", -1)

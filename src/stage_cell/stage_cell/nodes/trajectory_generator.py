@@ -31,10 +31,10 @@ import numpy as np
 
 from stage_cell import channels
 from stage_cell.nodes.common import (
-    NodeFailure,
     announce_ready,
     block_array,
     declare,
+    load_block,
     make_block,
     reliable_qos,
     run_node,
@@ -224,14 +224,8 @@ class TrajectoryGenerator:
 def _run(node: Node, stack: ExitStack) -> int:
     from rclpy.executors import MultiThreadedExecutor
 
-    from stage_cell.scenario import load_scenario
-
-    scenario = load_scenario(declare(node, "scenario_file", ""), validate=False)
-    names = [spec.name for spec in scenario.of_kind("trajectory")]
-    name = declare(node, "block", names[0] if len(names) == 1 else "")
-    if name not in names:
-        raise NodeFailure(f"parameter block: {name!r} is not a trajectory block; they are {names}")
-    generator = TrajectoryGenerator(node, scenario, scenario.blocks[name], declare(node, "programmed", True))
+    scenario, spec = load_block(node, "trajectory")
+    generator = TrajectoryGenerator(node, scenario, spec, declare(node, "programmed", True))
     subscribers = declare(node, "reference_subscribers", 1)
     startup_timeout = declare(node, "startup_timeout_s", 60.0)
     autostart = declare(node, "autostart", True)
