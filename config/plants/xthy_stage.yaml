@@ -29,6 +29,9 @@ travel_limits:
 motion_limits:                   # chosen: 002's 100 um / 20 ms move needs 11 mm/s and 1.9 m/s^2
   x_m: {velocity: 0.05, acceleration: 5.0}        # [m/s], [m/s^2]
   theta_y: {velocity: 0.1, acceleration: 50.0}    # [rad/s], [rad/s^2]
+actuator_limits:                 # chosen (002 gives none): what the fine-stage voice coils deliver
+  f_x_N: 50.0                    # [N]; 002's 100 um / 20 ms move needs about 12 N with indices (2, 2)
+  tau_y_Nm: 5.0                  # [N m]
 truth:                           # used only by scenarios with `truth: modelled` (the 002 ones use the nominal plant)
   parameters:
     M_x2_kg: 5.5                 # chosen: +3.8 % carriage mass (payload)

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 import yaml
 
+from stage_cell.analysis import input_summary
 from stage_cell.bag import TOPIC_TRUTH, read_run_metadata, read_series, storage_files
 from stage_cell.engine.offline import run_offline
 from stage_cell.engine.ros import recorded_topics
@@ -96,8 +97,13 @@ def test_ros_engine_equals_offline_engine(repo: Path, ros_env: dict[str, str], t
     assert summary["real_time_factor"] > 0
     bag = Path(summary["bag"])
     _compare_with_offline(bag, scenario)
-    offline = {axis: m.as_dict() for axis, m in run_offline(load_scenario(scenario)).metrics().items()}
+    cell = load_scenario(scenario)
+    offline_run = run_offline(cell)
+    offline = {axis: m.as_dict() for axis, m in offline_run.metrics().items()}
     _assert_metrics(summary["metrics"], offline, "ROS vs offline")
+    peaks, warnings = input_summary(offline_run.run_data(cell))
+    assert summary["warnings"] == warnings
+    assert summary["inputs"] == {name: pytest.approx(peak, rel=1e-12) for name, peak in peaks.items()}
     if scenario in BEFORE_GRAPH:
         _assert_metrics(summary["metrics"], BEFORE_GRAPH[scenario], "ROS vs before the graph")
     params = sorted(p.name for p in (bag.parent / "params").glob("*.yaml"))

@@ -79,7 +79,7 @@ def _load(paths: list[Path]) -> list[RunData]:
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    from stage_cell.analysis import BagError, run_metrics, write_plots, write_report
+    from stage_cell.analysis import BagError, input_lines, input_summary, run_metrics, write_plots, write_report
 
     try:
         (run,) = _load([args.bag])
@@ -88,7 +88,9 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     _warn(run)
-    summary: dict = {"bag": str(args.bag), "scenario": run.scenario, "metrics": metrics, "problems": run.problems}
+    peaks, warnings = input_summary(run, metrics)
+    summary: dict = {"bag": str(args.bag), "scenario": run.scenario, "metrics": metrics, "inputs": peaks,
+                     "warnings": warnings, "problems": run.problems}
     try:
         if args.plots:
             summary["plots"] = [str(p) for p in write_plots(run, Path(args.plots))]
@@ -103,6 +105,8 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     print(f"{args.bag}")
     print(_describe(run))
     for line in metric_table(metrics):
+        print(line)
+    for line in input_lines(peaks, warnings):
         print(line)
     if run.problems:
         print(f"{len(run.problems)} problem(s) in the bag, see the warnings")

@@ -55,12 +55,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     metrics = {
         axis: {k: jsonable(m.as_dict()[k]) for k in keys} for axis, m in result.metrics().items()
     }
+    from stage_cell.analysis import input_lines, input_summary
+
+    peaks, warnings = input_summary(result.run_data(scenario))
     summary = {
         "scenario": scenario.name,
         "engine": "offline",
         "sim_seconds": result.sim_seconds,
         "wall_seconds": wall,
         "metrics": metrics,
+        "inputs": jsonable(peaks),
+        "warnings": warnings,
     }
     if args.out:
         out = Path(args.out)
@@ -78,6 +83,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             settle = "never" if m["settling_time"] is None else f"{m['settling_time']:.4f}"
             print(f"{axis:<10} {m['max_error_at_frames']:>16.3e} {m['max_error']:>12.3e} "
                   f"{m['rms_error']:>12.3e} {settle:>13}")
+        for line in input_lines(peaks, warnings):
+            print(line)
         if args.out:
             print(f"series saved to {summary['series']}")
     return 0

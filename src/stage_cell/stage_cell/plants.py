@@ -33,6 +33,8 @@ class PlantConfig:
     state_references: list[tuple[str, int]]
     travel_limits: dict[str, tuple[float, float]]
     motion_limits: dict[str, dict[str, float]] = field(default_factory=dict)
+    #: largest |u| each actuator can give, in the unit its input name carries (``f_x_N``: N)
+    actuator_limits: dict[str, float] = field(default_factory=dict)
 
 
 def load_plant(name_or_path: str) -> PlantConfig:
@@ -80,6 +82,20 @@ def load_plant(name_or_path: str) -> PlantConfig:
         if not (isinstance(item, list) and len(item) == 2 and isinstance(item[0], str) and isinstance(item[1], int)):
             raise ConfigError(root.file, f"state_references[{i}]", f"expected [axis, derivative order], got {item!r}")
         state_references.append((item[0], item[1]))
+    travel_limits, motion_limits, actuator_limits = _limits(root, nominal, model)
+    root.done()
+    return PlantConfig(
+        name=path.stem, file=root.file, model=model, nominal_parameters=nominal_parameters, nominal=nominal,
+        truth=truth_model, truth_section=truth_spec, velocity_outputs=velocity_outputs,
+        state_references=state_references, travel_limits=travel_limits, motion_limits=motion_limits,
+        actuator_limits=actuator_limits,
+    )
+
+
+def _limits(
+    root: Section, nominal: PlantModel, model: str
+) -> tuple[dict[str, tuple[float, float]], dict[str, dict[str, float]], dict[str, float]]:
+    """``travel_limits`` (per output), ``motion_limits`` (per output) and ``actuator_limits`` (per input)."""
     limits_section = root.section("travel_limits", required=False)
     travel_limits = {}
     for key in limits_section.keys():
@@ -100,12 +116,14 @@ def load_plant(name_or_path: str) -> PlantConfig:
         }
         axis_section.done()
     motion_section.done()
-    root.done()
-    return PlantConfig(
-        name=path.stem, file=root.file, model=model, nominal_parameters=nominal_parameters, nominal=nominal,
-        truth=truth_model, truth_section=truth_spec, velocity_outputs=velocity_outputs,
-        state_references=state_references, travel_limits=travel_limits, motion_limits=motion_limits,
-    )
+    actuator_section = root.section("actuator_limits", required=False)
+    actuator_limits = {}
+    for key in actuator_section.keys():
+        if key not in nominal.system.input_names:
+            raise actuator_section.error(key, f"{key!r} is not an input of {model}: {list(nominal.system.input_names)}")
+        actuator_limits[key] = actuator_section.number(key, positive=True)
+    actuator_section.done()
+    return travel_limits, motion_limits, actuator_limits
 
 
 def _build_model(builder: Callable[..., PlantModel], parameters: dict[str, float], section: Section) -> PlantModel:

@@ -101,6 +101,8 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
         "sim_seconds": run.sim_seconds,
         "wall_seconds": run.total_wall_seconds,
         "metrics": {axis: {k: jsonable(m[k]) for k in keys} for axis, m in run.metrics.items()},
+        "inputs": jsonable(run.inputs),
+        "warnings": run.warnings,
         "bag": str(run.bag),
         "real_time_factor": run.real_time_factor,
     }
@@ -118,6 +120,10 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
         settle = "never" if m["settling_time"] is None else f"{m['settling_time']:.4f}"
         print(f"{axis:<10} {m['max_error_at_frames']:>16.3e} {m['max_error']:>12.3e} "
               f"{m['rms_error']:>12.3e} {settle:>13}")
+    from stage_cell.analysis import input_lines
+
+    for line in input_lines(run.inputs, run.warnings):
+        print(line)
     for problem in run.problems:
         print(f"warning: {problem}", file=sys.stderr)
     print(f"bag: {run.bag}")

@@ -18,7 +18,7 @@ import itertools
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,6 +28,9 @@ from stage_cell.blocks.trajectory import TrajectoryBlock
 from stage_cell.kinds.feedforward import output_channels
 from stage_cell.metrics import TrackingMetrics, tracking_metrics
 from stage_cell.scenario import Scenario
+
+if TYPE_CHECKING:
+    from stage_cell.analysis import RunData
 
 
 @dataclass
@@ -118,6 +121,14 @@ class CellRun:
             channels.qualified_name(plant, axis, several): m
             for plant, run in self.plants.items() for axis, m in run.metrics().items()
         }
+
+    def run_data(self, scenario: Scenario) -> RunData:
+        """The run as :mod:`stage_cell.analysis` sees a bag of it (same topics, same metadata)."""
+        from stage_cell.analysis import run_data
+        from stage_cell.engine.ros import run_metadata
+
+        total = int(next(iter(self.plants.values())).signals["tick"].size)
+        return run_data(Path(f"<offline {self.scenario}>"), run_metadata(scenario, total, "offline"), self.topics)
 
     def save_npz(self, path: Path) -> Path:
         """One plant: its signals as before; several: ``<plant>/<signal>`` keys."""

@@ -139,6 +139,7 @@ def run_metadata(scenario: Scenario, duration_ticks: int | None, engine: str = "
                                     for b in scenario.drivers_of(name)],
             "inputs": list(system.input_names), "outputs": list(system.output_names),
             "states": list(system.state_names), "step_ticks": scenario.input_assembler(name).step_ticks,
+            "actuator_limits": dict(instance.config.actuator_limits),
         }
     first = scenario.of_kind("trajectory")[0]
     first_plant = plants[first.plant]
@@ -392,6 +393,8 @@ class RosRun:
     metrics: dict = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
     plants: dict[str, dict[str, str]] = field(default_factory=dict)  # the DONE line of each plant simulator
+    inputs: dict[str, dict] = field(default_factory=dict)  # per input: max |u| and the actuator limit
+    warnings: list[str] = field(default_factory=list)  # intersample errors, inputs beyond their limits
 
     @property
     def real_time_factor(self) -> float:
@@ -430,7 +433,7 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
     move is rejected or a plant does not finish; the cell is stopped and the bag closed
     in every case.
     """
-    from stage_cell.analysis import load_run, run_metrics
+    from stage_cell.analysis import input_summary, load_run, run_metrics
 
     ensure_rclpy()
     options = options or CellOptions(commanded=is_commanded(scenario))
@@ -485,6 +488,8 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
             client.close()
     total_wall = time.monotonic() - started
     run = load_run(bag)
+    metrics = run_metrics(run)
+    inputs, warnings = input_summary(run, metrics)
     # the slowest plant's loop time, from the first input on: steps - 1 round trips
     slowest = max(done.values(), key=lambda d: float(d.get("loop_wall_s", total_wall)))
     steps = max(int(slowest.get("steps", 1)) - 1, 0)
@@ -493,8 +498,8 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
         sim_seconds=scenario.duration_ticks * tick_s,
         wall_seconds=float(slowest.get("loop_wall_s", total_wall)),
         total_wall_seconds=total_wall, steps=steps,
-        metrics=run_metrics(run), problems=list(run.problems),
-        plants={label: dict(line) for label, line in done.items()},
+        metrics=metrics, problems=list(run.problems),
+        plants={label: dict(line) for label, line in done.items()}, inputs=inputs, warnings=warnings,
     )
 
 
