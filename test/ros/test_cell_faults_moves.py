@@ -290,6 +290,39 @@ def test_killing_feedback_ends_launch_naming_the_node(
         launch.kill_everything()
 
 
+def test_a_killed_recorder_loses_at_most_a_second_and_recover_makes_the_bag_readable(
+    repo: Path, python: str, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """SIGKILL to ``bag_recorder`` mid-scan: the launch fails naming it; the bag has no metadata.yaml, but
+    the recorder wrote whole MCAP chunks every simulated second, so ``stagecell recover`` makes it readable
+    and ``stagecell analyze`` reads what was recorded and says where the run was cut short."""
+    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.5")
+    try:
+        pids = launch.wait_ready()
+        killed_s = _signal_at_sim_time(python, ros_env, 1.3, pids["bag_recorder"], signal.SIGKILL)
+        rc = launch.wait(30.0)
+        assert rc == 1, (rc, launch.stdout, launch.stderr)
+        assert "error: node bag_recorder exited with code -9" in launch.stderr, launch.stderr
+        _assert_nodes_gone(pids, launch.run_dir)
+    finally:
+        launch.kill_everything()
+    bag = launch.run_dir / "bag"
+    assert not (bag / "metadata.yaml").exists(), "the recorder was killed: nobody closed the bag"
+    rc, out, err = _run_cli(repo, ros_env, "recover", str(bag), "--json")
+    assert rc == 0, err
+    recovered = _json_line(out)
+    assert recovered["recovered"] and recovered["topics"].get(TOPIC_TRUTH, 0) >= 1, recovered
+    rc, out, err = _run_cli(repo, ros_env, "analyze", str(bag), "--json")
+    assert rc == 0, err
+    analyzed = _json_line(out)
+    cut = [p for p in analyzed["problems"] if p.startswith("the run was cut short: the truth ends at tick ")]
+    assert cut, analyzed["problems"]
+    last_tick = int(cut[0].split("tick ")[1].split()[0])
+    # at most about 1 s of simulated data lost: the last flush, plus one truth block of 64 frames
+    assert (killed_s - 1.0) * TICKS_PER_S - 256 <= last_tick < killed_s * TICKS_PER_S, (last_tick, killed_s)
+    assert analyzed["metrics"][AXIS]["samples"] == last_tick + 1
+
+
 GRAPH = "graph_two_rates"  # one plant, feedback_x at T_y = T_u and feedback_theta_y at T_y = 4 T_u
 GRAPH_NODES = ("bag_recorder", "xthy.plant_simulator", "xthy.trajectory_generator", "xthy.ptc_feedforward",
                "xthy.feedback_x", "xthy.feedback_theta_y")

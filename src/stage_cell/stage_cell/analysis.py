@@ -114,6 +114,7 @@ class RunData:
     problems: list[str] = field(default_factory=list)
     track_frame_ticks: dict[str, int] = field(default_factory=dict)  # per tracked output, when it differs
     track_settle_start_tick: dict[str, int] = field(default_factory=dict)
+    cut_short_tick: int | None = None  # one past the last tick of truth, when the run ended before its duration
 
     def frame_ticks_of(self, axis: str) -> int:
         return self.track_frame_ticks.get(axis, self.frame_ticks)
@@ -188,6 +189,24 @@ def _coverage_problem(series: Series, end: int) -> str | None:
     )
 
 
+def _problems(series: dict[str, Series], topics: list[str], end: int, cut_short: int | None,
+              tick_s: float) -> list[str]:
+    """A run cut short, missing topics, gaps and disagreements: what the analysis must not hide."""
+    problems: list[str] = []
+    if cut_short is not None:
+        problems.append(f"the run was cut short: the truth ends at tick {cut_short - 1} "
+                        f"({cut_short * tick_s:.6g} s) of {end} ticks")
+    for topic in topics:
+        if topic not in series:
+            problems.append(f"{topic}: no messages in the bag")
+            continue
+        problems.extend(series[topic].problems)
+        coverage = _coverage_problem(series[topic], end)
+        if coverage:
+            problems.append(coverage)
+    return problems
+
+
 def _layout(metadata: dict) -> tuple[dict[str, dict], list[dict]]:
     """The plants and tracks of the run metadata; a bag of the first (single-loop) cell gets the short form's."""
     plants = metadata.get("plants")
@@ -245,25 +264,16 @@ def run_data(bag: Path, metadata: dict, series: dict[str, Series]) -> RunData:  
     for topic in required:
         if topic not in series:
             raise BagError(f"{bag}: no messages on topic {topic} (topic missing or empty)")
-    if metadata["duration_ticks"] is None:  # open-ended run whose recorder did not close cleanly
-        ends = [int(series[p["truth_topic"]].ticks[-1]) + 1 for p in plants.values()
-                if series[p["truth_topic"]].ticks.size]
-        end = min(ends) if ends else 0
-    else:
-        end = int(metadata["duration_ticks"])
+    truth_ends = [int(series[p["truth_topic"]].ticks[-1]) + 1 if series[p["truth_topic"]].ticks.size else 0
+                  for p in plants.values()]
+    # an open-ended run (interactive) whose recorder did not close cleanly ends where its truth does
+    end = min(truth_ends) if metadata["duration_ticks"] is None else int(metadata["duration_ticks"])
+    cut_short = min(truth_ends) if min(truth_ends) < end else None
     expected_topics = list(dict.fromkeys(required + [
         topic for p in plants.values()
         for topic in (p["measurement_log_topic"], *p["feedforward_topics"], *p["feedback_log_topics"])
     ]))
-    problems: list[str] = []
-    for topic in expected_topics:
-        if topic not in series:
-            problems.append(f"{topic}: no messages in the bag")
-            continue
-        problems.extend(series[topic].problems)
-        coverage = _coverage_problem(series[topic], end)
-        if coverage:
-            problems.append(coverage)
+    problems = _problems(series, expected_topics, end, cut_short, float(metadata["T_u_s"]))
 
     reference_values: dict[str, np.ndarray] = {}
     reference_ticks = None
@@ -331,6 +341,7 @@ def run_data(bag: Path, metadata: dict, series: dict[str, Series]) -> RunData:  
         problems=problems,
         track_frame_ticks={t["metric"]: int(t["frame_ticks"]) for t in tracks},
         track_settle_start_tick={t["metric"]: int(t["settle_start_tick"]) for t in tracks},
+        cut_short_tick=cut_short,
     )
 
 

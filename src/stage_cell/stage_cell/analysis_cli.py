@@ -1,6 +1,6 @@
-"""``stagecell analyze`` and ``stagecell compare``: tracking metrics, plots and HTML reports of recorded bags.
+"""``stagecell analyze``, ``compare`` and ``recover``: metrics, plots and HTML reports of recorded bags.
 
-:func:`add_subcommands` registers both on the ``stagecell`` parser; this module
+:func:`add_subcommands` registers them on the ``stagecell`` parser; this module
 also runs on its own: ``python -m stage_cell.analysis_cli analyze BAG``.
 """
 
@@ -164,6 +164,31 @@ def _cmd_compare(args: argparse.Namespace) -> int:  # noqa: C901 - load, plot, r
     return 0
 
 
+def _cmd_recover(args: argparse.Namespace) -> int:
+    from stage_cell.bag import recover_bag
+
+    try:
+        done = recover_bag(args.bag)
+    except (OSError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    summary = {
+        "bag": str(done.bag), "file": str(done.file), "recovered": done.recovered, "bytes_kept": done.bytes_kept,
+        "bytes_dropped": done.bytes_dropped, "message_count": done.message_count, "topics": done.topics,
+    }
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    if not done.recovered:
+        print(f"{done.bag}: complete already ({done.message_count} messages); nothing changed")
+        return 0
+    print(f"{done.bag}: recovered {done.message_count} messages ({done.bytes_kept} bytes kept, "
+          f"{done.bytes_dropped} bytes of a record cut off by the crash dropped); metadata.yaml rebuilt")
+    for topic, count in sorted(done.topics.items()):
+        print(f"  {topic}: {count}")
+    return 0
+
+
 def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     """Register ``analyze`` and ``compare`` on a parser's subparsers (``set_defaults(func=...)``)."""
     analyze = subparsers.add_parser(
@@ -202,6 +227,24 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     comp.add_argument("--report", metavar="FILE.html",
                       help="write a self-contained HTML report: metric table of all runs, overlays, per-run plots")
     comp.set_defaults(func=_cmd_compare)
+
+    recover = subparsers.add_parser(
+        "recover",
+        help="make a bag readable whose recorder died (rebuild metadata.yaml, like `ros2 bag reindex`)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=(
+            "A recorder that is killed leaves its bag without metadata.yaml and its MCAP file without\n"
+            "an end. The recorder writes whole MCAP chunks every second of simulated time, so what it\n"
+            "had written is still there: this cuts the file after its last complete record, ends it\n"
+            "properly and rebuilds metadata.yaml (with the run description the recorder stored when it\n"
+            "started). `stagecell analyze BAG` then reads what was recorded and says where the run\n"
+            "was cut short. A complete bag is left as it is."
+        ),
+    )
+    recover.add_argument("bag", metavar="BAG", type=Path, help="rosbag2 bag directory (holding one .mcap file)")
+    recover.add_argument("--json", action="store_true",
+                         help='print one JSON object {"bag", "recovered", "message_count", "topics", ...}')
+    recover.set_defaults(func=_cmd_recover)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -49,6 +49,9 @@ TOPIC_MOVE_GOAL = "/trajectory_generator/move_goal"  # fire-and-forget MoveGoal
 
 #: Key under ``custom_data`` in metadata.yaml holding the run description as JSON.
 RUN_METADATA_KEY = "stage_cell.run"
+#: The same JSON as a file in the bag folder, written when the run starts: metadata.yaml is only
+#: written when the bag is closed, and :func:`recover_bag` needs the description of a bag that was not.
+RUN_METADATA_FILE = "stage_cell_run.json"
 
 RECORDED_TOPICS: dict[str, str] = {
     TOPIC_REFERENCE: SAMPLE_BLOCK,
@@ -109,14 +112,35 @@ class BagWriter:
         self._connections[topic] = self._writer.add_connection(topic, msgtype, typestore=self._store)
 
     def set_run_metadata(self, metadata: dict) -> None:
-        """Store the run description (scenario, periods, tolerances...) in metadata.yaml ``custom_data``."""
+        """Store the run description (scenario, periods, tolerances...) in metadata.yaml ``custom_data``.
+
+        It also goes to ``RUN_METADATA_FILE`` in the bag folder at once, for :func:`recover_bag`.
+        """
         import json
 
-        self._writer.set_custom_data(RUN_METADATA_KEY, json.dumps(metadata, sort_keys=True))
+        text = json.dumps(metadata, sort_keys=True)
+        self._writer.set_custom_data(RUN_METADATA_KEY, text)
+        (self.path / RUN_METADATA_FILE).write_text(text)
 
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
         self._writer.write(self._connections[topic], int(timestamp_ns), bytes(data))
         self.messages += 1
+
+    def flush(self) -> None:
+        """Put everything written so far into the file as complete MCAP chunks.
+
+        rosbags' MCAP writer keeps a chunk in memory until it holds 1 MiB and writes the
+        summary only at :meth:`close`, so a recorder that dies loses everything since the last
+        chunk. After ``flush`` the file ends with whole records; :func:`recover_bag` turns such a
+        file into a readable bag. Uses the MCAP storage of rosbags 0.11 (``Writer.storage``,
+        ``McapWriter.close_chunk``), pinned in requirements.txt.
+        """
+        storage = self._writer.storage
+        if storage is None or self._closed:
+            return
+        if storage.chunk.bio.tell():
+            storage.close_chunk()
+        storage.bio.flush()
 
     def close(self) -> None:
         if not self._closed:
@@ -218,3 +242,145 @@ def read_run_metadata(bag: Path) -> dict:
     info = yaml.safe_load((Path(bag) / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     custom = info.get("custom_data") or {}
     return json.loads(custom[RUN_METADATA_KEY]) if RUN_METADATA_KEY in custom else {}
+
+
+# --------------------------------------------------------------------------------------------
+# recovery of a bag whose writer died (``stagecell recover``, like ``ros2 bag reindex``)
+
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
+_OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK, _OP_DATA_END = 0x02, 0x03, 0x04, 0x05, 0x06, 0x0F
+
+
+@dataclass
+class Recovery:
+    """What :func:`recover_bag` found and did."""
+
+    bag: Path
+    file: Path
+    recovered: bool  # False: the bag was already complete
+    bytes_kept: int
+    bytes_dropped: int  # a record cut off by the crash
+    message_count: int
+    topics: dict[str, int]
+
+
+def _records(data: bytes, start: int, end: int) -> Iterable[tuple[int, int, int]]:
+    """``(opcode, body start, body end)`` of the complete MCAP records in ``data[start:end]``."""
+    import struct
+
+    offset = start
+    while offset + 9 <= end:
+        op, length = data[offset], struct.unpack_from("<Q", data, offset + 1)[0]
+        if offset + 9 + length > end:
+            return
+        yield op, offset + 9, offset + 9 + length
+        offset += 9 + length
+
+
+def _string(data: bytes, offset: int) -> tuple[str, int]:
+    import struct
+
+    (length,) = struct.unpack_from("<I", data, offset)
+    return data[offset + 4:offset + 4 + length].decode(), offset + 4 + length
+
+
+def _scan_mcap(data: bytes) -> tuple[dict[int, str], dict[int, tuple[str, int]], list[tuple[int, int, int, bytes]],
+                                     int, bool]:
+    """Schemas (id -> type name), channels (id -> (topic, schema id)) and messages of an MCAP file.
+
+    Only complete records count: a record cut off by a crash ends the scan. Messages are
+    ``(log time, order, channel id, data)``. Also returns the end of the last complete record
+    and whether the file has its footer. Chunks must be uncompressed (what the recorder writes).
+    """
+    import struct
+
+    if not data.startswith(_MCAP_MAGIC):
+        raise ValueError("not an MCAP file (bad magic)")
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, int]] = {}
+    messages: list[tuple[int, int, int, bytes]] = []
+
+    def inner(op: int, lo: int, hi: int) -> None:
+        if op == _OP_SCHEMA:
+            (schema_id,) = struct.unpack_from("<H", data, lo)
+            schemas[schema_id] = _string(data, lo + 2)[0]
+        elif op == _OP_CHANNEL:
+            channel_id, schema_id = struct.unpack_from("<HH", data, lo)
+            channels[channel_id] = (_string(data, lo + 4)[0], schema_id)
+        elif op == _OP_MESSAGE:
+            channel_id, _, log_time = struct.unpack_from("<HIQ", data, lo)
+            messages.append((log_time, len(messages), channel_id, data[lo + 22:hi]))
+
+    end, complete = len(_MCAP_MAGIC), False
+    for op, lo, hi in _records(data, len(_MCAP_MAGIC), len(data)):
+        if op in (_OP_FOOTER, _OP_DATA_END):
+            complete = True
+            break
+        if op == _OP_CHUNK:
+            compression, records = _string(data, lo + 28)
+            if compression:
+                raise ValueError(f"compressed chunks ({compression}) are not supported")
+            (size,) = struct.unpack_from("<Q", data, records)
+            for record in _records(data, records + 8, records + 8 + size):
+                inner(*record)
+        else:
+            inner(op, lo, hi)
+        end = hi
+    return schemas, channels, messages, end, complete
+
+
+def recover_bag(bag: Path) -> Recovery:
+    """Make a bag whose writer died readable again: a new, indexed MCAP file and metadata.yaml.
+
+    The recorder flushes whole MCAP chunks as it goes (:meth:`BagWriter.flush`), so the file of
+    a killed recorder holds complete chunks, maybe a record cut off by the crash, and no
+    summary or footer. This reads every complete record (schemas, channels, messages; the cut-off
+    record is dropped) and writes them again, in time order, to a new bag in the same folder
+    with the run description the recorder stored when it started (``RUN_METADATA_FILE``), then
+    replaces the old file: the bag then opens with any reader, as ``ros2 bag reindex`` would
+    make it. A complete bag (footer present and metadata.yaml there) is left as it is. Raises
+    ``ValueError`` naming the bag when there is nothing to recover from.
+    """
+    import json
+    import shutil
+
+    bag = Path(bag)
+    files = storage_files(bag)
+    if not bag.is_dir() or not files:
+        raise ValueError(f"{bag}: no MCAP file to recover (expected <bag>/*.mcap)")
+    if len(files) > 1:
+        raise ValueError(f"{bag}: {len(files)} MCAP files; recover handles a bag of one file")
+    path = files[0]
+    data = path.read_bytes()
+    try:
+        schemas, channels, messages, end, complete = _scan_mcap(data)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    topics: dict[str, int] = {}
+    for _, _, channel_id, _ in messages:
+        topic = channels[channel_id][0]
+        topics[topic] = topics.get(topic, 0) + 1
+    if complete and (bag / "metadata.yaml").exists():
+        return Recovery(bag, path, False, len(data), 0, len(messages), topics)
+    if not channels:
+        raise ValueError(f"{path}: no complete record after the MCAP header (the recorder wrote nothing)")
+    sidecar = bag / RUN_METADATA_FILE
+    staging = bag.parent / f".{bag.name}.recovering"
+    if staging.exists():
+        shutil.rmtree(staging)
+    writer = BagWriter(staging, {topic: schemas[schema] for topic, schema in channels.values()})
+    try:
+        if sidecar.exists():
+            writer.set_run_metadata(json.loads(sidecar.read_text()))
+        for log_time, _, channel_id, payload in sorted(messages):
+            writer.write(channels[channel_id][0], log_time, payload)
+    finally:
+        writer.close()
+    # replace the bag's contents: the new file under the old name, the new metadata.yaml
+    new_file = storage_files(staging)[0]
+    path.unlink()
+    shutil.move(str(new_file), str(path))
+    metadata = (staging / "metadata.yaml").read_text().replace(new_file.name, path.name)
+    (bag / "metadata.yaml").write_text(metadata)
+    shutil.rmtree(staging)
+    return Recovery(bag, path, True, end, len(data) - end, len(messages), topics)

@@ -9,6 +9,11 @@ reproducible message for message. The bag is closed cleanly on the ``~/stop``
 service, on SIGINT/SIGTERM (which is how the launcher stops it, last, after the
 other nodes, also when one of them died), and on any error.
 
+The recorder puts what it has into the file as complete MCAP chunks every
+``flush_period_s`` of simulated time (default 1.0; :meth:`stage_cell.bag.BagWriter.flush`),
+so a recorder that crashes loses at most that much; ``stagecell recover BAG`` then makes
+the bag readable (:func:`stage_cell.bag.recover_bag`).
+
 Parameters: ``bag_path`` (must not exist), ``topics`` (SampleBlock topics to record),
 ``truth_topics`` (those that carry a plant's truth), ``run_metadata`` (JSON stored in
 metadata.yaml ``custom_data``; a ``duration_ticks`` of null, for an open-ended
@@ -56,6 +61,8 @@ def _run(node: Node, stack: ExitStack) -> int:
     metadata = json.loads(declare(node, "run_metadata", "{}"))
     topics = list(declare(node, "topics", list(RECORDED_TOPICS)))
     truth_topics = set(declare(node, "truth_topics", [TOPIC_TRUTH]))
+    flush_ns = round(declare(node, "flush_period_s", 1.0) * 1e9)
+    flushed_ns = [0]
     # An open-ended run (interactive) learns its length from the truth blocks it recorded.
     open_ended = metadata.get("duration_ticks") is None
     truth_end = [0]
@@ -74,7 +81,11 @@ def _run(node: Node, stack: ExitStack) -> int:
 
     def make_callback(topic: str) -> Callable[[bytes], None]:
         def callback(data: bytes) -> None:
-            writer.write(topic, header_stamp_ns(data), data)
+            stamp = header_stamp_ns(data)
+            writer.write(topic, stamp, data)
+            if stamp - flushed_ns[0] >= flush_ns:
+                writer.flush()
+                flushed_ns[0] = stamp
             if open_ended and topic in truth_topics:
                 msg = deserialize_message(data, SampleBlock)
                 truth_end[0] = max(truth_end[0], msg.tick + msg.num_samples)
