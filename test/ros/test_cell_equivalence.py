@@ -126,7 +126,7 @@ def test_the_graphs_name_their_processes_and_outputs(repo: Path, ros_env: dict[s
     assert list(params["gantry.plant_simulator"]) == ["/gantry/plant_simulator"]
     assert params["gantry.plant_simulator"]["/gantry/plant_simulator"]["ros__parameters"]["plant"] == "gantry"
     series = read_series(Path(summary["bag"]))
-    assert {"/step/truth", "/gantry/truth", "/step/step_feedback/feedback_log"} <= set(series)
+    assert {"/step/truth", "/gantry/truth", "/step/feedback_log", "/gantry/reference"} <= set(series)
 
 
 def test_bag_is_mcap_with_stored_definitions(repo: Path, ros_env: dict[str, str], tmp_path: Path) -> None:
