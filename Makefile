@@ -8,6 +8,10 @@ PYTHON ?= python3
 VENV := .venv
 VPY := $(VENV)/bin/python
 BUILD := build
+# Where stage_interfaces is installed: the venv (its libraries then sit in <venv>/lib, which the
+# rclpy wheels' bootstrapper already puts on LD_LIBRARY_PATH). The set-up test builds into another
+# prefix, on a copy of the tree.
+IFACE_PREFIX ?= $(CURDIR)/$(VENV)
 
 REQ_HASH := $(shell sha256sum requirements.txt | cut -c1-16)
 VENV_STAMP := $(VENV)/.stamp-requirements-$(REQ_HASH)
@@ -44,7 +48,7 @@ $(IFACE_STAMP): $(VENV_STAMP) $(IFACE_SRCS)
 	@scripts/check_prereqs.sh $(PYTHON)
 	@echo "setup: building stage_interfaces"
 	@PATH="$(CURDIR)/$(VENV)/bin:$$PATH" AMENT_PREFIX_PATH="$(CURDIR)/$(VENV)" CMAKE_PREFIX_PATH="$(CURDIR)/$(VENV)" \
-	  cmake -S stage_interfaces -B $(BUILD)/stage_interfaces -DCMAKE_INSTALL_PREFIX="$(CURDIR)/$(VENV)" \
+	  cmake -S stage_interfaces -B $(BUILD)/stage_interfaces -DCMAKE_INSTALL_PREFIX="$(IFACE_PREFIX)" \
 	    -DPython3_EXECUTABLE="$(CURDIR)/$(VPY)" -DBUILD_TESTING=OFF > $(BUILD)/stage_interfaces.configure.log 2>&1 \
 	  || { tail -n 40 $(BUILD)/stage_interfaces.configure.log; exit 1; }
 	@cmake --build $(BUILD)/stage_interfaces -j2 > $(BUILD)/stage_interfaces.build.log 2>&1 \

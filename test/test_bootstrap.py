@@ -30,22 +30,57 @@ def test_setup_is_current_after_make(repo: Path) -> None:
     assert "installing" not in result.stdout
 
 
-def test_touching_a_msg_rebuilds_the_interfaces(repo: Path) -> None:
-    msg = repo / "stage_interfaces" / "msg" / "SampleBlock.msg"
-    stamp = repo / IFACE_STAMP
+def _copy_for_setup(repo: Path, copy: Path) -> None:
+    """What `make setup` reads, copied with its times, and a venv of links to the real one with its own stamps.
+
+    The copy's interface build reads the real venv (ament, rosidl) through the links and installs
+    into a prefix of its own (``IFACE_PREFIX``): neither the tested tree nor its venv changes.
+    """
+    for name in ("Makefile", "requirements.txt"):
+        shutil.copy2(repo / name, copy / name)
+    for folder in ("scripts", "stage_interfaces"):
+        shutil.copytree(repo / folder, copy / folder)
+    (copy / "src" / "stage_cell").mkdir(parents=True)
+    for name in ("setup.py", "package.xml"):
+        shutil.copy2(repo / "src" / "stage_cell" / name, copy / "src" / "stage_cell" / name)
+    (copy / "build").mkdir()
+    venv = copy / ".venv"
+    venv.mkdir()
+    for entry in (repo / ".venv").iterdir():
+        if entry.name.startswith(".stamp-"):
+            shutil.copy2(entry, venv / entry.name)
+        else:
+            (venv / entry.name).symlink_to(entry)
+
+
+def test_touching_a_msg_rebuilds_the_interfaces(repo: Path, tmp_path: Path) -> None:
+    """On a copy of the tree: a touched .msg makes the interfaces stale and `make setup` rebuilds only them."""
+    copy = tmp_path / "tree"
+    copy.mkdir()
+    _copy_for_setup(repo, copy)
+    prefix = tmp_path / "prefix"
+    variables = (f"IFACE_PREFIX={prefix}",)
+    assert _make(copy, "-q", "setup", *variables).returncode == 0, "the copy must start up to date"
+    msg = copy / "stage_interfaces" / "msg" / "SampleBlock.msg"
+    stamp = copy / IFACE_STAMP
     before = stamp.stat().st_mtime
     now = time.time()
     os.utime(msg, (now, now))
-    assert _make(repo, "-q", IFACE_STAMP).returncode == 1, "a touched .msg must make the interfaces stale"
-    result = _make(repo, "setup")
+    assert _make(copy, "-q", IFACE_STAMP, *variables).returncode == 1, "a touched .msg must make the interfaces stale"
+    result = _make(copy, "setup", *variables)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "setup: building stage_interfaces" in result.stdout
     assert "creating .venv" not in result.stdout, "touching a .msg must not recreate the venv"
+    assert "installing src/stage_cell" not in result.stdout
     assert stamp.stat().st_mtime > before
+    assert list(prefix.rglob("SampleBlock.msg")), "the rebuilt interfaces went to the copy's prefix"
     # And after the rebuild, touching nothing rebuilds nothing.
-    again = _make(repo, "setup")
+    again = _make(copy, "setup", *variables)
     assert again.returncode == 0
     assert "building stage_interfaces" not in again.stdout
+    # The tested tree was not touched.
+    assert (repo / "stage_interfaces" / "msg" / "SampleBlock.msg").stat().st_mtime < now
+    assert _make(repo, "-q", "setup").returncode == 0
 
 
 def test_missing_cmake_is_named_with_its_apt_line(repo: Path, tmp_path: Path) -> None:

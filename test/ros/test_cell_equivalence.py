@@ -103,7 +103,10 @@ def test_ros_engine_equals_offline_engine(repo: Path, ros_env: dict[str, str], t
     _assert_metrics(summary["metrics"], offline, "ROS vs offline")
     peaks, warnings = input_summary(offline_run.run_data(cell))
     assert summary["warnings"] == warnings
-    assert summary["inputs"] == {name: pytest.approx(peak, rel=1e-12) for name, peak in peaks.items()}
+    assert set(summary["inputs"]) == set(peaks)
+    for name, peak in peaks.items():
+        assert summary["inputs"][name]["limit"] == peak["limit"], name
+        assert summary["inputs"][name]["max_abs"] == pytest.approx(peak["max_abs"], rel=1e-12, abs=1e-300), name
     if scenario in BEFORE_GRAPH:
         _assert_metrics(summary["metrics"], BEFORE_GRAPH[scenario], "ROS vs before the graph")
     params = sorted(p.name for p in (bag.parent / "params").glob("*.yaml"))

@@ -7,6 +7,7 @@ and kills whatever is left (launcher and node process groups) in a ``finally`` b
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -403,9 +404,11 @@ def test_stopped_upstream_publisher_times_out_naming_topic_and_tick(
         stderr = launch.stderr
         assert "plant finished" not in launch.stdout, "the scan ended before the stall: the test proves nothing"
         assert rc == 1, (rc, launch.stdout, stderr)
-        match = re.search(r"timeout after 2 s waiting for /stage/feedforward tick (\d+)", stderr)
+        # feedback times out on the stalled stream; the plant, waiting on feedback, times out within a
+        # fraction of a millisecond too, so either may be the first to exit: the launcher shows both errors
+        match = re.search(r"ERROR feedback: timeout after 2 s waiting for /stage/feedforward tick (\d+)", stderr)
         assert match, stderr
-        assert "error: node feedback exited with code 1" in stderr, stderr
+        assert re.search(r"error: node (feedback|plant_simulator) exited with code 1", stderr), stderr
         # chunks are 256 ticks: the feedback waits at the start of the first chunk it does not have
         assert int(match[1]) > 0 and int(match[1]) % 256 == 0, match[0]
         assert took >= 2.0, f"the cell failed {took:.2f} s after the stall, before the 2 s timeout"
@@ -541,3 +544,59 @@ def test_rejected_moves_then_valid_move(repo: Path, ros_env: dict[str, str], tmp
         )
     finally:
         launch.kill_everything()
+
+
+def test_action_goals_follow_ros_conventions_and_three_at_once_do_not_starve_the_cell(
+    repo: Path, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """An invalid action goal is rejected at goal time with its reason; three concurrent goals all run.
+
+    The generator checks and schedules a goal in its goal callback and rejects an invalid one there
+    (the client prints the reason, published on ``~/goal_rejections``); accepted goals wait in
+    coroutines, not in sleeping executor threads, so three of them at once neither block each other
+    nor /clock or the reference stream: all three succeed back to back with their final error and
+    settling time, the reference never stops, and a client prints each feedback tick once.
+    """
+    launch = Launch(repo, ros_env, tmp_path, "--interactive", "--max-real-time-factor", "1")
+    try:
+        launch.wait_ready()
+        rc, out, err = _run_cli(repo, ros_env, "move", "X2=5", "--duration", "0.3", "--via", "action",
+                                "--id", "bad-goal", "--json")
+        assert rc == 1, (out, err)
+        rejected = _json_line(out)
+        assert rejected["accepted"] is False and "beyond the travel" in rejected["reason"], rejected
+        log = launch.run_dir / "logs" / "trajectory_generator.log"
+        assert re.search(r"move 'bad-goal' rejected: ", log.read_text()), log.read_text()
+
+        targets = (0.01, 0.02, 0.015)
+        procs = [_move(repo, ros_env, f"X2={t}", "--duration", "0.3", "--via", "action", "--id", f"goal-{i}")
+                 for i, t in enumerate(targets)]
+        shown = _cli(repo, ros_env, "move", "X2=0.0", "--duration", "0.3", "--via", "action", "--id", "shown")
+        answers = []
+        for proc in procs:
+            rc, out, err = _finish(proc, 120.0)
+            assert rc == 0, (out, err)
+            answers.append(_json_line(out))
+        rc, out, err = _finish(shown, 120.0)
+        assert rc == 0, (out, err)
+        for answer in answers:
+            assert answer["accepted"] is True and answer["success"] is True and answer["reason"] == "", answer
+            assert math.isfinite(answer["final_error"][AXIS]) and abs(answer["final_error"][AXIS]) < 1e-3, answer
+            assert answer["settling_time_s"] is None or answer["settling_time_s"] >= 0.0, answer
+        spans = sorted((a["start_tick"], a["end_tick"]) for a in answers)
+        assert all(later[0] >= earlier[1] for earlier, later in itertools.pairwise(spans)), spans  # queued
+        ticks_shown = [int(m) for m in re.findall(r"tick (\d+), progress", err)]
+        assert ticks_shown and len(ticks_shown) == len(set(ticks_shown)), f"a feedback tick printed twice: {err!r}"
+        assert launch.proc.poll() is None, launch.stderr
+        os.kill(launch.proc.pid, signal.SIGINT)
+        assert launch.wait(30.0) == 0, launch.stderr
+    finally:
+        launch.kill_everything()
+    bag = launch.run_dir / "bag"
+    reference = read_series(bag, [TOPIC_REFERENCE])[TOPIC_REFERENCE]
+    assert reference.problems == [], reference.problems  # the stream never stopped nor skipped a chunk
+    truth = _assert_truth_from_tick_zero(bag)
+    assert truth[-1] > max(end for _, end in spans), "the plant did not get past the last goal"
+    position = dict(zip(reference.ticks.tolist(), reference.channel(f"{AXIS}.d0").tolist(), strict=True))
+    for answer, target in zip(answers, targets, strict=True):
+        assert position[answer["end_tick"]] == pytest.approx(target, abs=1e-12)

@@ -148,6 +148,28 @@ class BagWriter:
             self._writer.close()
 
 
+class Completion:
+    """Whether every topic of a run holds samples to its last tick: the recorder's end-of-run signal.
+
+    A SampleBlock from ``tick`` with ``num_samples`` samples every ``period`` ticks reaches tick
+    ``tick + num_samples * period``; a topic is complete when it reaches ``duration_ticks``
+    (``None``: an open-ended run, never complete).
+    """
+
+    def __init__(self, topics: Iterable[str], duration_ticks: int | None) -> None:
+        self.duration_ticks = duration_ticks
+        self.reached = dict.fromkeys(topics, 0)
+        self.complete = False
+
+    def add(self, topic: str, tick: int, num_samples: int, period_ticks: int) -> bool:
+        """Record a block; True exactly once, when the last topic reaches the end."""
+        self.reached[topic] = max(self.reached[topic], tick + num_samples * max(period_ticks, 1))
+        if self.complete or self.duration_ticks is None:
+            return False
+        self.complete = all(end >= self.duration_ticks for end in self.reached.values())
+        return self.complete
+
+
 @dataclass
 class Series:
     """One topic's SampleBlocks joined into arrays indexed by tick."""

@@ -123,7 +123,6 @@ class Cell:
         self._group = ProcessGroup(nodes, Path(run_dir), dict(os.environ if env is None else env))
         self._readiness = Readiness(self._group, ready_timeout_s)
         self._stopper = StopPolicy(self._group, grace_s)
-        self._finishing: set[str] = set()
 
     # -- configuration ------------------------------------------------------------------------
 
@@ -225,8 +224,6 @@ class Cell:
         for node in self._group.nodes.values():
             if node.label == exclude or not node.spec.required or node.expected_exit:
                 continue
-            if node.label in self._finishing and node.returncode() == 0:
-                continue
             if node.returncode() is not None:
                 dead.append(node)
         if not dead:
@@ -241,12 +238,39 @@ class Cell:
         if node is not None:
             raise CellError(node.label, node.returncode(), self.last_lines(node.label))
 
-    def expect_finish(self, names: Iterable[str]) -> None:
-        """Nodes that end by themselves when their work is done (the plants of a multi-plant cell).
+    def wait_for_line(self, name: str, prefix: str, timeout_s: float) -> str:
+        """Wait until node ``name``'s log holds a line starting with ``prefix``; return that line.
 
-        Such a node exiting with code 0 is not a failure of the cell; with any other code it is.
+        The end-of-run handshake (docs/ros_cell.md): a plant prints ``DONE ...`` after its last
+        tick and stays up, the recorder prints ``COMPLETE ...`` once it holds every topic to the
+        end. Raises ``CellError`` if a required node exits meanwhile (naming it) and
+        ``TimeoutError`` after ``timeout_s``.
         """
-        self._finishing.update(names)
+        target = self._group.node(name)
+        deadline = time.monotonic() + timeout_s
+        offset = 0
+        pending = b""
+        while True:
+            try:
+                with open(target.log_path, "rb") as log:
+                    log.seek(offset)
+                    chunk = log.read()
+            except FileNotFoundError:
+                chunk = b""
+            offset += len(chunk)
+            pending += chunk
+            *lines, pending = pending.split(b"\n")
+            for line in lines:
+                text = line.decode(errors="replace").rstrip("\r")
+                if text.startswith(prefix):
+                    return text
+            if self._stopper.running:
+                dead = self._dead_required()
+                if dead is not None:
+                    raise CellError(dead.label, dead.returncode(), self.last_lines(dead.label))
+            if time.monotonic() >= deadline:
+                raise TimeoutError(f"node {name} printed no line {prefix!r} within {timeout_s:g} s")
+            time.sleep(_POLL_S)
 
     def wait_for(self, name: str, timeout_s: float | None = None, check: bool = False) -> int:
         """Wait for node ``name`` to exit and return its exit code.

@@ -134,7 +134,15 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
-    from stage_cell.engine.ros import CellOptions, cell_nodes, ensure_rclpy, generator_node, plant_labels
+    from stage_cell.engine.ros import (
+        CellOptions,
+        RunError,
+        cell_nodes,
+        ensure_rclpy,
+        generator_node,
+        plant_labels,
+        wait_recorded,
+    )
     from stage_cell.launcher import Cell, CellError, make_run_dir, supervise
 
     ensure_rclpy()
@@ -164,11 +172,11 @@ def cmd_launch(args: argparse.Namespace) -> int:
                 print("Ctrl-C stops the cell.", flush=True)
                 supervise(cell, until=lambda: False)
             else:
-                cell.expect_finish(plant_labels(scenario))
                 for label in plant_labels(scenario):
-                    cell.wait_for(label, check=True)
-                print("every plant finished the scenario; stopping", flush=True)
-    except CellError as exc:
+                    cell.wait_for_line(label, "DONE plant_simulator", timeout_s=float("inf"))
+                wait_recorded(cell)
+                print("every plant finished the scenario and the bag holds it; stopping", flush=True)
+    except (CellError, RunError) as exc:
         return _cell_failure(exc, run_dir)
     except KeyboardInterrupt:
         print("\nstopped (Ctrl-C)", flush=True)
@@ -223,17 +231,26 @@ def cmd_move(args: argparse.Namespace) -> int:  # noqa: C901 - one branch per tr
                 print(f"move {request.move_id!r} rejected: {response.reason}")
             return 0 if response.accepted else 1
 
+        shown: list[int] = []
+
         def feedback(fb: MoveAction.Feedback) -> None:
-            if not args.json:
-                errors = ", ".join(f"{a} {e:+.3e}" for a, e in zip(axes, fb.current_error, strict=False))
-                sys.stderr.write(f"\r  tick {fb.tick}, progress {fb.progress:5.1%}, error {errors}   ")
-                sys.stderr.flush()
+            if args.json or (shown and shown[-1] == fb.tick):  # one line per tick of feedback
+                return
+            shown.append(fb.tick)
+            errors = ", ".join(f"{a} {e:+.3e}" for a, e in zip(axes, fb.current_error, strict=False))
+            sys.stderr.write(f"\r  tick {fb.tick}, progress {fb.progress:5.1%}, error {errors}   ")
+            sys.stderr.flush()
 
         result = client.move_action(request, args.timeout, feedback, generator=args.generator)
-        if not args.json:
+        if not args.json and shown:
             sys.stderr.write("\n")
+        if isinstance(result, str):  # rejected at goal time
+            out = {"move_id": request.move_id, "accepted": False, "reason": result, "start_tick": -1,
+                   "end_tick": -1}
+            print(json.dumps(out) if args.json else f"move {request.move_id!r} rejected: {result}")
+            return 1
         out = jsonable({
-            "move_id": request.move_id, "success": result.success, "reason": result.reason,
+            "move_id": request.move_id, "accepted": True, "success": result.success, "reason": result.reason,
             "start_tick": result.start_tick, "end_tick": result.end_tick,
             "final_error": dict(zip(axes, result.final_error, strict=False)),
             "settling_time_s": result.settling_time_s,
@@ -294,6 +311,13 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:
     scenario = _load(args.scenario)
     if scenario is None:
         return 2
+    # The cell runs first, so that its start-up counts from the command's start (imports included).
+    root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="stagecell-bench-"))
+    try:
+        run = run_ros(scenario, root, CellOptions(commanded=is_commanded(scenario)))
+    except (CellError, RunError) as exc:
+        return _cell_failure(exc, _latest_run_dir(root, scenario.name))
+    startup_s, shutdown_s = run.startup_s(), run.shutdown_s()
     # The floor is the fastest bare round trip this machine offers: each waiting style with the two
     # processes free to run anywhere and with both on the one core the cell gives its lockstep pair.
     groups, _ = cpu_sets(True)
@@ -305,11 +329,6 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:
     }
     floor_mode = min(floors, key=lambda m: floors[m]["mean_s"])
     floor = floors[floor_mode]["mean_s"]
-    root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="stagecell-bench-"))
-    try:
-        run = run_ros(scenario, root, CellOptions(commanded=is_commanded(scenario)))
-    except (CellError, RunError) as exc:
-        return _cell_failure(exc, _latest_run_dir(root, scenario.name))
     per_step = run.wall_per_step_s
     summary = {
         "scenario": scenario.name,
@@ -324,6 +343,8 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:
         "real_time_factor": run.real_time_factor,
         "sim_seconds": run.sim_seconds,
         "loop_wall_seconds": run.wall_seconds,
+        "startup_s": startup_s,
+        "shutdown_s": shutdown_s,
         "bag": str(run.bag),
     }
     if args.json:
@@ -335,6 +356,8 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:
     print(f"cell {scenario.name} with every node and the recorder: {per_step * 1e3:.3f} ms per T_y "
           f"over {run.steps} steps ({run.real_time_factor:.3f} x real time)")
     print(f"ratio cell / floor: {per_step / floor:.2f}")
+    print(f"start-up (command start to first tick) {startup_s:.2f} s, shut-down (last tick to bag closed and "
+          f"analyzed) {shutdown_s:.2f} s")
     print(f"bag: {run.bag}")
     return 0
 

@@ -24,7 +24,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg import matrix_balance
-from scipy.signal import place_poles
 
 from stage_cell.core.discretize import tustin
 from stage_cell.core.lti import Array, StateSpace
@@ -401,6 +400,8 @@ def _place(A: Array, B: Array, poles: Array, period_s: float, what: str) -> Arra
         except ValueError as exc:
             raise ValueError(f"{what} is not controllable; the poles cannot be placed") from exc
     try:
+        from scipy.signal import place_poles  # here, not at import: scipy.signal costs 0.5 s per node process
+
         return place_poles(A, B, poles).gain_matrix
     except ValueError as exc:
         raise ValueError(f"{what}: pole placement failed ({exc}); give distinct poles") from exc

@@ -26,11 +26,12 @@ from typing import TYPE_CHECKING, Any
 
 from stage_cell import channels
 from stage_cell.blocks.moves import COMMANDED_KINDS, MoveRequest, requests_for_trajectory
-from stage_cell.launcher import Cell, CellError, NodeSpec, make_run_dir
+from stage_cell.launcher import Cell, NodeSpec, make_run_dir
 from stage_cell.scenario import Scenario
 
 if TYPE_CHECKING:  # rclpy and the rosidl types are imported where they are used (DESIGN.md)
     from rclpy.client import Client
+    from rclpy.subscription import Subscription
     from rclpy.task import Future
     from rosgraph_msgs.msg import Clock
     from stage_interfaces.action import Move as MoveAction
@@ -318,25 +319,42 @@ class CellClient:
     def move_action(
         self, request: MoveRequest, timeout_s: float, on_feedback: Callable[[MoveAction.Feedback], None] | None = None,
         generator: str = GENERATOR,
-    ) -> MoveAction.Result:
-        """Send a move as an action goal and wait for its result (feedback to ``on_feedback``)."""
+    ) -> MoveAction.Result | str:
+        """Send a move as an action goal and wait for its result (feedback to ``on_feedback``).
+
+        Returns the ``Move.Result`` of an accepted goal, or the reason (a string) the generator
+        rejected it at goal time (it publishes the reason on ``~/goal_rejections``, since the action
+        protocol has no field for it).
+        """
         from rclpy.action import ActionClient
         from stage_interfaces.action import Move
+        from std_msgs.msg import String
 
         action = f"{generator}/move"
+        reasons: list[str] = []
+        prefix = f"{request.move_id}: "
+        rejections = self.node.create_subscription(
+            String, f"{generator}/goal_rejections",
+            lambda msg: reasons.append(msg.data[len(prefix):]) if msg.data.startswith(prefix) else None, 10,
+        )
         client = ActionClient(self.node, Move, action)
         try:
             if not client.wait_for_server(timeout_sec=min(timeout_s, 10.0)):
                 raise RunError(f"action {action} not available (is the cell running?)")
+            _wait_matched(rejections, min(timeout_s, 5.0))
             goal = Move.Goal()
             _fill_move(goal, request)
             callback = (lambda fb: on_feedback(fb.feedback)) if on_feedback else None
             future = client.send_goal_async(goal, feedback_callback=callback)
             handle = _wait_future(future, timeout_s, f"action {action} goal")
+            if not handle.accepted:
+                _wait_until(lambda: bool(reasons), 2.0)
+                return reasons[0] if reasons else "rejected by the trajectory generator (no reason received)"
             result_future = handle.get_result_async()
             return _wait_future(result_future, timeout_s, f"action {action} result").result
         finally:
             client.destroy()
+            self.node.destroy_subscription(rejections)
 
     def start(self, timeout_s: float = 10.0, generator: str = GENERATOR) -> None:
         from std_srvs.srv import Trigger
@@ -359,6 +377,20 @@ class CellClient:
         self.node.destroy_node()
         if self._owns_context:
             rclpy.try_shutdown()
+
+
+def _wait_until(condition: Callable[[], bool], timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
+    return True
+
+
+def _wait_matched(subscription: Subscription, timeout_s: float) -> None:
+    """Wait until ``subscription`` has matched a publisher (a message sent before would be lost)."""
+    _wait_until(lambda: subscription.get_publisher_count() > 0, timeout_s)
 
 
 def _wait_future(future: Future, timeout_s: float, what: str) -> Any:
@@ -396,6 +428,17 @@ class RosRun:
     inputs: dict[str, dict] = field(default_factory=dict)  # per input: max |u| and the actuator limit
     warnings: list[str] = field(default_factory=list)  # intersample errors, inputs beyond their limits
 
+    first_input_boot_s: float = 0.0  # CLOCK_BOOTTIME of the first lockstep tick (the earliest plant)
+    last_tick_boot_s: float = 0.0  # CLOCK_BOOTTIME of the last tick (the latest plant)
+
+    def startup_s(self) -> float:
+        """From this command's start to the first lockstep tick (process start: /proc, so imports count)."""
+        return self.first_input_boot_s - process_start_boot_s()
+
+    def shutdown_s(self) -> float:
+        """From the last lockstep tick to now (call it where the command exits)."""
+        return time.clock_gettime(time.CLOCK_BOOTTIME) - self.last_tick_boot_s
+
     @property
     def real_time_factor(self) -> float:
         return self.sim_seconds / self.wall_seconds if self.wall_seconds > 0 else float("inf")
@@ -405,18 +448,34 @@ class RosRun:
         return self.wall_seconds / self.steps if self.steps else float("nan")
 
 
+def process_start_boot_s() -> float:
+    """When this process started, in seconds of ``CLOCK_BOOTTIME`` (``/proc/self/stat`` field 22)."""
+    fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+    return int(fields[19]) / os.sysconf("SC_CLK_TCK")
+
+
 def plant_labels(scenario: Scenario) -> list[str]:
     """The launcher labels of the plant simulators (``plant_simulator`` in the short form)."""
     return [NodeSpec("plant_simulator", PLANT_MODULE, namespace=scenario.node_namespace(p)).label
             for p in scenario.plants]
 
 
-def _plant_done(cell: Cell, label: str = "plant_simulator") -> dict[str, str]:
-    """The ``DONE plant_simulator key=value ...`` line of a plant's log, as a dict."""
-    for line in reversed(cell.last_lines(label, 50)):
-        if line.startswith("DONE plant_simulator"):
-            return dict(item.split("=", 1) for item in line.split()[2:] if "=" in item)
-    return {}
+def _done_fields(line: str) -> dict[str, str]:
+    """The ``key=value`` fields of a ``DONE <node> ...`` line."""
+    return dict(item.split("=", 1) for item in line.split()[2:] if "=" in item)
+
+
+def wait_recorded(cell: Cell, timeout_s: float = 30.0) -> str:
+    """Wait for the recorder's ``COMPLETE`` line: every topic is in the bag to the run's last tick.
+
+    The plants stay up after their last tick so that the reliable topics deliver everything;
+    this is the moment to stop the cell (docs/ros_cell.md, "End of a run").
+    """
+    try:
+        return cell.wait_for_line("bag_recorder", "COMPLETE bag_recorder", timeout_s)
+    except TimeoutError:
+        raise RunError(f"the recorder did not hold every topic to the last tick within {timeout_s:g} s "
+                       f"after the plants finished") from None
 
 
 def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for every plant, stop, analyze
@@ -448,7 +507,6 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
     done: dict[str, dict[str, str]] = {}
     try:
         with Cell(cell_nodes(scenario, bag, options), run_dir, ready_timeout_s=options.startup_timeout_s) as cell:
-            cell.expect_finish(labels)  # one plant may finish before another
             if commanded or options.commanded or progress is not None:
                 client = CellClient(tick_s, watch_clock=progress is not None)
             ends: list[int] = []
@@ -468,7 +526,7 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
             for label in labels:
                 while True:
                     try:
-                        rc = cell.wait_for(label, timeout_s=0.25)
+                        line = cell.wait_for_line(label, "DONE plant_simulator", timeout_s=0.25)
                         break
                     except TimeoutError:
                         if time.monotonic() > deadline:
@@ -477,9 +535,8 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
                             sim = client.sim_time_s
                             moves_done = sum(1 for end in ends if end * tick_s <= sim)
                             progress(sim, time.monotonic() - started, moves_done, len(ends))
-                if rc != 0:
-                    raise CellError(label, rc, cell.last_lines(label))
-                done[label] = _plant_done(cell, label)
+                done[label] = _done_fields(line)
+            wait_recorded(cell)
             if client is not None:
                 client.close()
                 client = None
@@ -500,6 +557,8 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
         total_wall_seconds=total_wall, steps=steps,
         metrics=metrics, problems=list(run.problems),
         plants={label: dict(line) for label, line in done.items()}, inputs=inputs, warnings=warnings,
+        first_input_boot_s=min(float(d.get("first_input_boot_s", 0.0)) for d in done.values()),
+        last_tick_boot_s=max(float(d.get("last_tick_boot_s", 0.0)) for d in done.values()),
     )
 
 

@@ -9,6 +9,9 @@ reproducible message for message. The bag is closed cleanly on the ``~/stop``
 service, on SIGINT/SIGTERM (which is how the launcher stops it, last, after the
 other nodes, also when one of them died), and on any error.
 
+When every recorded topic holds samples up to the run's ``duration_ticks`` the node prints
+``COMPLETE bag_recorder ...`` once: the launcher stops the cell on that line.
+
 The recorder puts what it has into the file as complete MCAP chunks every
 ``flush_period_s`` of simulated time (default 1.0; :meth:`stage_cell.bag.BagWriter.flush`),
 so a recorder that crashes loses at most that much; ``stagecell recover BAG`` then makes
@@ -25,11 +28,10 @@ from __future__ import annotations
 import json
 import struct
 import sys
-from collections.abc import Callable
 from contextlib import ExitStack
 from typing import TYPE_CHECKING
 
-from stage_cell.bag import RECORDED_TOPICS, SAMPLE_BLOCK, TOPIC_TRUTH, BagWriter
+from stage_cell.bag import RECORDED_TOPICS, SAMPLE_BLOCK, TOPIC_TRUTH, BagWriter, Completion
 from stage_cell.nodes.common import announce_ready, declare, fail, reliable_qos, run_node
 
 if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
@@ -49,9 +51,51 @@ def header_stamp_ns(data: bytes) -> int:
     return sec * 1_000_000_000 + nanosec
 
 
+class _Recording:
+    """The bag and what the recorder knows of the run: flushes by simulated time, completion, open end."""
+
+    def __init__(self, writer: BagWriter, metadata: dict, topics: list[str], truth_topics: set[str],
+                 flush_period_s: float) -> None:
+        self.writer = writer
+        self.metadata = metadata
+        self.truth_topics = truth_topics
+        self.flush_ns = round(flush_period_s * 1e9)
+        self.flushed_ns = 0
+        # an open-ended run (interactive) learns its length from the truth blocks it recorded
+        self.open_ended = metadata.get("duration_ticks") is None
+        self.truth_end = 0
+        # end-of-run handshake: once every topic holds samples to the run's last tick, say so once
+        self.completion = Completion(topics, metadata.get("duration_ticks"))
+
+    def write(self, topic: str, data: bytes) -> None:
+        from rclpy.serialization import deserialize_message
+        from stage_interfaces.msg import SampleBlock
+
+        stamp = header_stamp_ns(data)
+        self.writer.write(topic, stamp, data)
+        if stamp - self.flushed_ns >= self.flush_ns:
+            self.writer.flush()
+            self.flushed_ns = stamp
+        if self.completion.complete and not self.open_ended:
+            return
+        msg = deserialize_message(data, SampleBlock)
+        if self.open_ended and topic in self.truth_topics:
+            self.truth_end = max(self.truth_end, msg.tick + msg.num_samples)
+        if self.completion.add(topic, msg.tick, msg.num_samples, msg.period_ticks):
+            self.writer.flush()
+            print(f"COMPLETE {NAME} ticks={self.completion.duration_ticks} messages={self.writer.messages}",
+                  flush=True)
+
+    def close(self) -> None:
+        """On every way out, also after an error."""
+        if self.open_ended:
+            self.writer.set_run_metadata({**self.metadata, "duration_ticks": self.truth_end})
+        self.writer.close()
+        print(f"CLOSED {NAME} messages={self.writer.messages}", flush=True)
+
+
 def _run(node: Node, stack: ExitStack) -> int:
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.serialization import deserialize_message
     from stage_interfaces.msg import SampleBlock
     from std_srvs.srv import Trigger
 
@@ -60,39 +104,15 @@ def _run(node: Node, stack: ExitStack) -> int:
         return fail(NAME, "parameter bag_path is required")
     metadata = json.loads(declare(node, "run_metadata", "{}"))
     topics = list(declare(node, "topics", list(RECORDED_TOPICS)))
-    truth_topics = set(declare(node, "truth_topics", [TOPIC_TRUTH]))
-    flush_ns = round(declare(node, "flush_period_s", 1.0) * 1e9)
-    flushed_ns = [0]
-    # An open-ended run (interactive) learns its length from the truth blocks it recorded.
-    open_ended = metadata.get("duration_ticks") is None
-    truth_end = [0]
     writer = BagWriter(path, {topic: SAMPLE_BLOCK for topic in topics})
     writer.set_run_metadata(metadata)
-
-    def close_bag() -> None:  # on every way out, also after an error
-        if open_ended:
-            writer.set_run_metadata({**metadata, "duration_ticks": truth_end[0]})
-        writer.close()
-        print(f"CLOSED {NAME} messages={writer.messages}", flush=True)
-
-    stack.callback(close_bag)
+    recording = _Recording(writer, metadata, topics, set(declare(node, "truth_topics", [TOPIC_TRUTH])),
+                           declare(node, "flush_period_s", 1.0))
+    stack.callback(recording.close)
     qos = reliable_qos()
     stop_requested = []
-
-    def make_callback(topic: str) -> Callable[[bytes], None]:
-        def callback(data: bytes) -> None:
-            stamp = header_stamp_ns(data)
-            writer.write(topic, stamp, data)
-            if stamp - flushed_ns[0] >= flush_ns:
-                writer.flush()
-                flushed_ns[0] = stamp
-            if open_ended and topic in truth_topics:
-                msg = deserialize_message(data, SampleBlock)
-                truth_end[0] = max(truth_end[0], msg.tick + msg.num_samples)
-        return callback
-
     for topic in topics:
-        node.create_subscription(SampleBlock, topic, make_callback(topic), qos, raw=True)
+        node.create_subscription(SampleBlock, topic, lambda data, t=topic: recording.write(t, data), qos, raw=True)
 
     def on_stop(_request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         stop_requested.append(True)

@@ -203,23 +203,6 @@ def wait_for_subscribers(node: Node, publishers: Sequence[tuple], timeout_s: flo
         time.sleep(0.01)
 
 
-def wait_acked(node: Node, publishers: Sequence, timeout_s: float = 10.0) -> None:
-    """Wait until every subscriber acknowledged what ``publishers`` sent (reliable topics).
-
-    A SIGINT/SIGTERM during the wait shuts the context down under rclpy's feet; that
-    is a stop, not a failure, so it surfaces as ``KeyboardInterrupt``.
-    """
-    from rclpy.duration import Duration
-
-    for publisher in publishers:
-        try:
-            publisher.wait_for_all_acked(Duration(seconds=timeout_s))
-        except Exception:
-            if not node.context.ok():
-                raise KeyboardInterrupt from None
-            raise
-
-
 def declare(node: Node, name: str, default: Any) -> Any:
     """Declare a parameter and return its value."""
     return node.declare_parameter(name, default).value

@@ -34,7 +34,6 @@ from stage_cell.nodes.common import (
     make_block,
     reliable_qos,
     run_node,
-    wait_acked,
     wait_for_subscribers,
 )
 
@@ -146,7 +145,6 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node
             log_first, log_rows = k, []
     if log_rows:
         pub_log.publish(make_block(log_first, n_y, log_channels, log_rows, tick_s))
-    wait_acked(node, (pub_log, pub_input))
     print(f"DONE {NAME} block={name} ticks={k} late_measurements={late} "
           f"loop_wall_s={time.perf_counter() - loop_start:.3f} wait_s={wait_s:.3f}", flush=True)
     # Stay up until stopped: the launcher treats a required node that exits as a failure.

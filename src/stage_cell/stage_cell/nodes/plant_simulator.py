@@ -11,6 +11,8 @@ outputs, applied and commanded inputs) and the measurements go to ``<ns>/truth``
 the plant's clock topics every ``clock_period_s`` of simulated time. Topic names come from
 the scenario (:mod:`stage_cell.channels`).
 
+After its last tick the node prints ``DONE plant_simulator ...`` and stays up until it is stopped.
+
 Parameters: ``scenario_file``; ``plant`` (instance name; default the only one);
 ``duration_ticks`` (-1: the scenario's duration, 0: run until stopped); ``input_timeout_s``;
 ``startup_timeout_s`` (the first input may wait for the cell to start); ``log_block_ticks``;
@@ -39,7 +41,6 @@ from stage_cell.nodes.common import (
     reliable_qos,
     run_node,
     stamp_of,
-    wait_acked,
     wait_for_subscribers,
 )
 
@@ -150,6 +151,7 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node
     log_first, log_states, log_applied, log_commanded, log_measured = 0, [], [], [], []
     publish_clock(0)
     ready_at = wall_start = time.monotonic()
+    first_input_boot = 0.0
     startup_s = 0.0
     while total is None or k < total:
         y = plant.measure()
@@ -163,6 +165,7 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node
             wait_s += time.perf_counter() - waited_from
         else:  # the lockstep starts with the first input: the wait for it is the cell's start-up
             wall_start = time.monotonic()
+            first_input_boot = time.clock_gettime(time.CLOCK_BOOTTIME)
             startup_s = wall_start - ready_at
         commanded = assembler.rows(k)
         states, applied = plant.advance(commanded)
@@ -181,13 +184,21 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node
             if ahead > 0:
                 time.sleep(ahead)
     loop_end = time.monotonic()
+    last_tick_boot = time.clock_gettime(time.CLOCK_BOOTTIME)
     flush(log_first, log_states, log_applied, log_commanded, log_measured)
     publish_clock(k)
-    wait_acked(node, (pub_truth, pub_log, pub_measurement))
     # loop_wall_s: from the first input (tick 0) to the last, i.e. steps - 1 lockstep round trips
     print(f"DONE {NAME} plant={plant_name} ticks={k} steps={k // step} late_inputs={late} startup_s={startup_s:.3f} "
-          f"loop_wall_s={loop_end - wall_start:.3f} input_wait_s={wait_s:.3f}", flush=True)
-    return 0
+          f"loop_wall_s={loop_end - wall_start:.3f} input_wait_s={wait_s:.3f} "
+          f"first_input_boot_s={first_input_boot:.6f} last_tick_boot_s={last_tick_boot:.6f}", flush=True)
+    # Stay up until stopped, so that the reliable topics deliver what this node published last (waiting
+    # for the acknowledgements instead takes up to a DDS heartbeat period, seconds); the launcher stops the
+    # cell once the recorder says it holds every topic to the end (docs/ros_cell.md, "End of a run").
+    while True:
+        receiver.wait(1.0)
+        for sub in subs:
+            while receiver.take(sub) is not None:
+                pass
 
 
 def main(argv: list[str] | None = None) -> int:

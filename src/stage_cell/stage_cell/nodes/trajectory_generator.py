@@ -20,11 +20,10 @@ action's feedback); ``startup_timeout_s``.
 
 from __future__ import annotations
 
-import math
 import sys
-import threading
 import time
 from contextlib import ExitStack
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -42,8 +41,10 @@ from stage_cell.nodes.common import (
 )
 
 if TYPE_CHECKING:  # rclpy and the rosidl types are imported where they are used (DESIGN.md)
+    from rclpy.action import GoalResponse
     from rclpy.action.server import ServerGoalHandle
     from rclpy.node import Node
+    from rclpy.task import Future
     from rosgraph_msgs.msg import Clock
     from stage_interfaces.action import Move as MoveAction
     from stage_interfaces.msg import MoveGoal, SampleBlock
@@ -73,7 +74,6 @@ class TrajectoryGenerator:
         self.spec = spec
         self.tick_s = scenario.tick_s
         self.T_u = scenario.T_u
-        self.lock = threading.RLock()
         self.scheduler = MoveScheduler(spec, programmed)
         duration = declare(node, "duration_ticks", -1)
         self.total = scenario.duration_ticks if duration < 0 else (duration or None)
@@ -109,8 +109,7 @@ class TrajectoryGenerator:
             duration_s=float(request.duration_s), order=int(request.polynomial_order),
             start_tick=int(request.start_tick),
         )
-        with self.lock:
-            decision = self.scheduler.request(move)
+        decision = self.scheduler.request(move)
         log = self.node.get_logger()
         if decision.accepted:
             log.info(f"move {move.move_id!r} accepted: ticks {decision.start_tick} .. {decision.end_tick}")
@@ -130,10 +129,9 @@ class TrajectoryGenerator:
         self._request(msg)
 
     def on_start(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        with self.lock:
-            if not self.started:
-                self.started = True
-                self.publish_ahead()
+        if not self.started:
+            self.started = True
+            self.publish_ahead()
         response.success = True
         response.message = "started"
         return response
@@ -143,10 +141,9 @@ class TrajectoryGenerator:
     def on_clock(self, msg: Clock) -> None:
         ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
         tick = round(ns / (self.T_u * 1e9))
-        with self.lock:
-            self.plant_tick = max(self.plant_tick, tick)
-            if self.started:
-                self.publish_ahead()
+        self.plant_tick = max(self.plant_tick, tick)
+        if self.started:
+            self.publish_ahead()
 
     def publish_ahead(self) -> None:
         s = self.scheduler
@@ -164,65 +161,98 @@ class TrajectoryGenerator:
         names = list(msg.channel_names)
         data = block_array(msg, len(names))
         columns = [names.index(channels.OUTPUT + axis) for axis in self.axes]
-        with self.lock:
-            self.evaluator.add_truth(int(msg.tick), data[:, columns])
-            self.last_truth_wall = time.monotonic()
+        self.evaluator.add_truth(int(msg.tick), data[:, columns])
+        self.last_truth_wall = time.monotonic()
+        self._update_goals()
 
     def errors_between(self, first: int, last: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Reference minus true output of every axis over ticks ``first .. last`` (what the window holds)."""
-        with self.lock:
-            return self.evaluator.errors_between(first, last)
+        return self.evaluator.errors_between(first, last)
 
     # ---- action -------------------------------------------------------------------------------
+    #
+    # ROS conventions: a goal is checked and scheduled in the goal callback, and an invalid one is
+    # rejected there (its reason logged and published on ~/goal_rejections, since the action protocol
+    # carries no reason for a rejection); an accepted goal's execute callback is a coroutine that waits
+    # on a future the truth callback completes, publishing feedback once per truth block. Nothing sleeps
+    # or polls in an executor callback, so concurrent goals cannot starve /clock or the reference stream.
 
     def _make_action_server(self) -> None:
-        from rclpy.action import ActionServer, GoalResponse
-        from rclpy.callback_groups import ReentrantCallbackGroup
+        from rclpy.action import ActionServer
         from stage_interfaces.action import Move as MoveAction
+        from std_msgs.msg import String
 
         self._action_type = MoveAction
-        ActionServer(
-            self.node, MoveAction, "~/move", execute_callback=self.execute_move,
-            goal_callback=lambda _goal: GoalResponse.ACCEPT, callback_group=ReentrantCallbackGroup(),
-        )
+        self._decisions: dict[int, MoveDecision] = {}  # accepted goals by id() of their request
+        self._goals: list[_GoalWatch] = []
+        self.rejections = self.node.create_publisher(String, "~/goal_rejections", 10)
+        ActionServer(self.node, MoveAction, "~/move", execute_callback=self.execute_move,
+                     goal_callback=self.on_goal)
+        self.node.create_timer(1.0, self._check_stale)
 
-    def execute_move(self, goal_handle: ServerGoalHandle) -> MoveAction.Result:
-        result = self._action_type.Result()
-        decision = self._request(goal_handle.request)
-        result.start_tick, result.end_tick = decision.start_tick, decision.end_tick
-        result.final_error = [math.nan] * len(goal_handle.request.axes)
-        result.settling_time_s = math.nan
+    def on_goal(self, goal: MoveAction.Goal) -> GoalResponse:
+        from rclpy.action import GoalResponse
+        from std_msgs.msg import String
+
+        decision = self._request(goal)
         if not decision.accepted:
-            result.success, result.reason = False, decision.reason
-            goal_handle.abort()
-            return result
-        axes = list(goal_handle.request.axes)
-        window_end = decision.end_tick + self.settle_window_ticks
-        feedback = self._action_type.Feedback()
-        while True:
-            with self.lock:
-                latest = self.evaluator.latest_tick
-                stale = time.monotonic() - self.last_truth_wall > 5.0 and latest >= 0
-                current_error = self.evaluator.current_error(axes)
-            feedback.tick = latest
-            feedback.progress = self.evaluator.progress(latest, decision.start_tick, decision.end_tick)
-            feedback.current_error = current_error
-            goal_handle.publish_feedback(feedback)
-            if latest >= window_end or stale:
-                break
-            time.sleep(0.05)
-        with self.lock:
-            outcome = self.evaluator.result(decision.end_tick, window_end, self.spec.tolerances, axes)
+            self.rejections.publish(String(data=f"{goal.move_id}: {decision.reason}"))
+            return GoalResponse.REJECT
+        # rclpy hands the execute callback the same request object (ServerGoalHandle.request)
+        self._decisions[id(goal)] = decision
+        return GoalResponse.ACCEPT
+
+    async def execute_move(self, goal_handle: ServerGoalHandle) -> MoveAction.Result:
+        from rclpy.task import Future
+
+        decision = self._decisions.pop(id(goal_handle.request))
+        watch = _GoalWatch(goal_handle, decision, list(goal_handle.request.axes),
+                           decision.end_tick + self.settle_window_ticks, Future())
+        self._goals.append(watch)
+        self._update_goals()
+        outcome, reason = await watch.future
+        result = self._action_type.Result()
+        result.start_tick, result.end_tick = decision.start_tick, decision.end_tick
         result.final_error = list(outcome.final_error)
         result.settling_time_s = outcome.settling_time_s
         result.success = True
-        result.reason = "" if not stale else "the plant stopped before the settling window ended"
+        result.reason = reason
         goal_handle.succeed()
         return result
 
+    def _update_goals(self, reason: str = "") -> None:
+        """Feedback for every running goal; the result of those whose settling window the truth has passed."""
+        latest = self.evaluator.latest_tick
+        for watch in list(self._goals):
+            feedback = self._action_type.Feedback()
+            feedback.tick = latest
+            feedback.progress = self.evaluator.progress(latest, watch.decision.start_tick, watch.decision.end_tick)
+            feedback.current_error = self.evaluator.current_error(watch.axes)
+            watch.goal_handle.publish_feedback(feedback)
+            if latest >= watch.window_end or reason:
+                self._goals.remove(watch)
+                outcome = self.evaluator.result(watch.decision.end_tick, watch.window_end, self.spec.tolerances,
+                                                watch.axes)
+                watch.future.set_result((outcome, reason))
+
+    def _check_stale(self) -> None:
+        if self._goals and self.evaluator.latest_tick >= 0 and time.monotonic() - self.last_truth_wall > 5.0:
+            self._update_goals("the plant stopped before the settling window ended")
+
+
+@dataclass
+class _GoalWatch:
+    """An accepted action goal waiting for the truth to pass its settling window."""
+
+    goal_handle: ServerGoalHandle
+    decision: MoveDecision
+    axes: list[str]
+    window_end: int
+    future: Future
+
 
 def _run(node: Node, stack: ExitStack) -> int:
-    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
 
     scenario, spec = load_block(node, "trajectory")
     generator = TrajectoryGenerator(node, scenario, spec, declare(node, "programmed", True))
@@ -232,10 +262,10 @@ def _run(node: Node, stack: ExitStack) -> int:
     announce_ready(node.get_name())
     wait_for_subscribers(node, [(generator.publisher, subscribers)], startup_timeout)
     if autostart:
-        with generator.lock:
-            generator.started = True
-            generator.publish_ahead()
-    executor = MultiThreadedExecutor(num_threads=3)
+        generator.started = True
+        generator.publish_ahead()
+    # one thread: no callback blocks (the action's execute callbacks are coroutines)
+    executor = SingleThreadedExecutor()
     executor.add_node(node)
     executor.spin()  # until SIGINT/SIGTERM, which run_node turns into exit 0
     return 0
