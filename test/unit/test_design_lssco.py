@@ -1,4 +1,18 @@
-"""``stagecell design lssco_nano_stage --json``: 000 Table 7.2 and the Fig. 7.9 noise case."""
+"""``stagecell design lssco_nano_stage --json``: 000 Table 7.2 and the Fig. 7.9 noise case.
+
+Each assertion against a seed number says which kind it is (README, "Seed numbers: reproduced or
+fitted"):
+
+* regression pin: the observer poles (``config/designs/lssco_nano_stage.yaml``) were fitted from
+  Table 7.2 rows 1-2 (minimum-order velocity and disturbance, full-order velocity), so agreement
+  with those numbers is not a reproduction;
+* reproduction: predicted, not fitted -- the full-order disturbance, the order of the rows and the
+  Fig. 7.9 noise case.
+
+The LSSCO row itself is deliberately not asserted against the text: ours, 5.58e-5 m/s / 7.46 mN,
+is 35 % / 32 % below the printed 8.58e-5 m/s / 11.0 mN (README, "Why the LSSCO row of Table 7.2
+is not reproduced").
+"""
 
 from __future__ import annotations
 
@@ -30,6 +44,7 @@ def spec() -> dict:
 
 
 def test_plant_is_table_7_1(result: dict) -> None:
+    """Input check: the 000 Table 7.1 values copied into the plant and design files (not a result)."""
     plant = result["plant"]
     assert result["kind"] == "lssco" and result["spec"] == "lssco_nano_stage"
     assert (plant["M_kg"], plant["B_N_s_per_m"], plant["T_u_s"], plant["N"]) == (14.3, 22.8, 0.0005, 4)
@@ -40,19 +55,24 @@ def test_plant_is_table_7_1(result: dict) -> None:
 def test_table_7_2_has_the_text_values_next_to_ours_and_lssco_is_smallest(result: dict, spec: dict) -> None:
     rows = result["table_7_2"]
     assert set(rows) == set(OBSERVERS)
+    # the text's column is echoed from the spec (no computation)
     for name in OBSERVERS:
         text = spec["text_table_7_2"][name]
         assert rows[name]["text_velocity_3sigma_m_s"] == text["velocity_m_s"]
         assert rows[name]["text_disturbance_3sigma_N"] == text["disturbance_N"]
     for key in ("velocity_3sigma_m_s", "disturbance_3sigma_N"):
         values = [rows[name][key] for name in OBSERVERS]
-        # 000 Table 7.2: min-order > full-order > LSSCO
+        # 000 Table 7.2: min-order > full-order > LSSCO. Reproduction: predicted, not fitted, for
+        # full-order > LSSCO and for the disturbance; the velocity's min-order > full-order is a
+        # regression pin (both velocities were fitted: 10.5e-5 and 9.62e-5 m/s)
         assert values[0] > values[1] > values[2] > 0, (key, values)
     assert result["smallest"] == {"velocity": "lssco", "disturbance": "lssco"}
-    # the poles were chosen on the minimum-order row and the full-order velocity; the full-order
-    # disturbance is a prediction and comes out within 5 % of the text's 12.6 mN
+    # reproduction: predicted, not fitted -- the full-order disturbance (the extra pole was fitted to
+    # the full-order velocity only) comes out within 5 % of the text's 12.6 mN (ours 12.84 mN)
     full = rows["singlerate_full_order"]
     assert abs(full["disturbance_3sigma_N"] / full["text_disturbance_3sigma_N"] - 1) < 0.05
+    # regression pin: fitted from Table 7.2 row 1 (the poles 223 Hz / 1.5 Hz were chosen to give
+    # 10.5e-5 m/s and 14.1 mN), not a reproduction
     minimum = rows["singlerate_minimum_order"]
     assert abs(minimum["velocity_3sigma_m_s"] / minimum["text_velocity_3sigma_m_s"] - 1) < 0.05
     assert abs(minimum["disturbance_3sigma_N"] / minimum["text_disturbance_3sigma_N"] - 1) < 0.05
@@ -69,12 +89,17 @@ def test_observers_share_the_low_frequency_sensitivity(result: dict) -> None:
 
 def test_moving_difference_delay_and_noise(result: dict) -> None:
     md = result["moving_difference"]
-    # eq. (7.2), (7.5): N/2 samples, plus one input and one output dead time
+    # regression pin of the reported delay (no seed number): eq. (7.2), (7.5) N/2 samples plus one
+    # input and one output dead time. The measured delay of v_dif behind the true velocity is
+    # N/2 + n_do = 1.5 and 3.0 samples (the input dead time does not delay the measurement), see
+    # ../shared/notes/table-7-2.md; pinned as the design reports it
     assert md["moving_difference_N1"]["delay_samples"] == 2.5 and md["moving_difference_N4"]["delay_samples"] == 4.0
     assert md["moving_difference_N4"]["velocity_3sigma_m_s"] < md["moving_difference_N1"]["velocity_3sigma_m_s"] / 2
 
 
 def test_noise_case_of_fig_7_9_leaves_only_the_lssco_unaffected(result: dict) -> None:
+    """Reproduction: predicted, not fitted -- 000 Fig. 7.9 (qualitative): 100 nm at 500 Hz moves the
+    singlerate estimates and leaves the LSSCO's (N T_u = 2 ms) unchanged. The thresholds are ours."""
     noise = result["noise_case"]
     assert noise["amplitude_m"] == 1e-7 and noise["frequency_hz"] == 500.0
     methods = noise["methods"]

@@ -2,6 +2,13 @@
 
 The 6-DOF model is used here only to confirm, independently of the data-based verdict, that the MIMO
 closed loop with the designed filter is stable (the design itself never sees the model).
+
+No assertion here reproduces a 003 result. The numbers from 003 Sec. 4.2 that appear (beta = 6 dB,
+the alpha range 1e5..1e7, 1000 points on 1..500 Hz, the 6.54 Hz peak, the feasible initial point)
+are design inputs copied into the config. 003's optimum (alpha_x = 1482520, rho_x = 0.02325,
+eta_x = 0.011653) comes from the FPD stage's measured data, which we do not have: our data are made
+from our own 6-DOF model, so it is not comparable and not asserted. The spectrum test checks our
+engine against our own data-based prediction (003 eq. (29)), not against a printed value.
 """
 
 from __future__ import annotations
@@ -36,7 +43,7 @@ def test_design_reports_rho_eta_and_the_alpha_dichotomy(design: dict) -> None:
     assert design["kind"] == "peak_filter" and design["spec"] == "peak_filter_scan_x"
     rho, eta = design["rho"], design["eta"]
     beta = design["conditions"]["beta"]
-    assert beta == pytest.approx(10 ** (6 / 20))
+    assert beta == pytest.approx(10 ** (6 / 20))  # input: 003 Sec. 4.2 beta = 6 dB
     assert 0 <= beta * eta <= rho <= 1  # 003 eq. (22)
     iterations = design["iterations"]
     assert len(iterations) >= 2
@@ -44,7 +51,7 @@ def test_design_reports_rho_eta_and_the_alpha_dichotomy(design: dict) -> None:
     assert all(it["ratio"] > 1.01 for it in iterations[:-1])
     assert iterations[-1]["rho"] == rho and iterations[-1]["eta"] == eta
     oks = [it["alpha"] for it in iterations if it["feasible"]]
-    assert design["alpha"] == max(oks) and 1e5 < design["alpha"] < 1e7
+    assert design["alpha"] == max(oks) and 1e5 < design["alpha"] < 1e7  # inside 003's search range (an input)
     assert design["alpha"] <= design["alpha_bound_of_final_filter"]
     assert design["data"]["frequency_points"] == 1000
     assert design["data"]["f_min_hz"] == pytest.approx(1.0) and design["data"]["f_max_hz"] == pytest.approx(500.0)

@@ -1,4 +1,9 @@
-"""Tests of stage_cell.core.margins: loops with analytic margins, stability from closed-loop poles."""
+"""Tests of stage_cell.core.margins: loops with analytic margins, stability from closed-loop poles.
+
+No assertion here is against a seed number: every expected value is analytic (closed-form margins,
+Routh limits). The seed margins (000 Tables 8.2, 8.4) are in test_design_src.py and test_src.py,
+each labelled regression pin (fitted) or reproduction (predicted).
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,10 @@
-"""Tests of stage_cell.core.observers: moving difference, minimum/full-order observers, LSSCO (000 Ch. 7)."""
+"""Tests of stage_cell.core.observers: moving difference, minimum/full-order observers, LSSCO (000 Ch. 7).
+
+No assertion here is against a Table 7.2 number: they check identities of 000 eq. (7.1)-(7.19) and
+the qualitative Fig. 7.6 / 7.9 property (reproduction: predicted, not fitted). Where the poles
+223 Hz / 1.5 Hz and 830 Hz appear they are inputs -- the config's values, fitted from Table 7.2
+rows 1-2 -- not results (see test/unit/test_design_lssco.py for the table itself).
+"""
 
 from __future__ import annotations
 
@@ -136,6 +142,8 @@ def test_dead_time_extension_predicts_with_eq_7_18(plant: obs.AugmentedPlant) ->
 
 
 def test_lssco_cancels_noise_at_multiples_of_1_over_N_T(plant: obs.AugmentedPlant) -> None:
+    """Reproduction: predicted, not fitted -- 000 Fig. 7.6 / 7.9 (qualitative): the LSSCO folds 1/(N T_u)
+    to DC and ignores it, the singlerate observer passes it. Poles are the fitted config values (inputs)."""
     matched = obs.matched_observers(plant, 4, [223.0, 1.5], 830.0, 1, 1)
     lssco = matched["lssco"].estimator
     single = matched["singlerate_minimum_order"].estimator
@@ -152,6 +160,7 @@ def test_lssco_cancels_noise_at_multiples_of_1_over_N_T(plant: obs.AugmentedPlan
 
 
 def test_matched_observers_have_the_same_low_frequency_sensitivity(plant: obs.AugmentedPlant) -> None:
+    """000 Sec. 7.5.3 matching (same slope of S at low frequency); structural, no seed number."""
     matched = obs.matched_observers(plant, 4, [223.0, 1.5], 830.0, 1, 1)
     taus = [m.low_frequency_sensitivity_s for m in matched.values()]
     # 1e-6: the precision of evaluating 1 - d_hat/d near DC with the fast full-order pole
@@ -199,4 +208,5 @@ def test_servo_uses_the_lssco_velocity_estimate() -> None:
     v_hat = est.run(result.signals["measured"][:, 0], result.signals["inputs"][:, 0])[:, 1]
     v_true = result.signals["states"][:, 1]
     assert np.abs(v_true).max() > 5e-3
+    # a bound of ours for the closed loop (no printed counterpart), not a Table 7.2 number
     assert 3 * np.std((v_hat - v_true)[200:]) < 2e-4

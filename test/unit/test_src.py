@@ -1,4 +1,10 @@
-"""Tests of stage_cell.core.src: self resonance cancellation (000 Ch. 8) and its feedback kinds."""
+"""Tests of stage_cell.core.src: self resonance cancellation (000 Ch. 8) and its feedback kinds.
+
+Most assertions are identities of 000 eq. (8.12)-(8.42) (analytic, no printed result). Those against
+a printed number are labelled: the Table 8.4 SISO margins are a regression pin (the notch was fitted
+to them), the Table 8.4 SIMO margins a reproduction (predicted, without the HPF); the tracking error
+2.38e-6 m is a regression pin of our own simulation (the text prints no such number).
+"""
 
 from __future__ import annotations
 
@@ -80,6 +86,7 @@ def test_motor_load_plant_and_exact_cancellation_eq_8_25_to_8_40() -> None:
 
 
 def test_notch_depth_and_prewarped_tustin() -> None:
+    """Filter identities at the Nano-stage notch values (32 Hz; zeta, depth fitted to Table 8.2); no seed number."""
     n = src.notch_filter(32.0, 0.5, 0.025)
     f = np.array([1e-3, 32.0, 1e5])
     resp = n.frequency_response(f)[:, 0, 0]
@@ -97,12 +104,16 @@ def test_table_8_4_margins_of_the_two_inertia_loops() -> None:
     loops, _ = src.case_loops("motor_load_two_inertia", TABLE_8_3, TABLE_8_3, siso, simo, 2e-4)
     m_siso, _ = lti_loop_margins(loops["siso"])
     m_simo, _ = lti_loop_margins(loops["simo"])
-    # 000 Table 8.4: SISO 12.2 dB / 30.2 deg, SIMO Inf / 43.5 deg
+    # 000 Table 8.4: SISO 12.2 dB / 30.2 deg, SIMO Inf / 43.5 deg.
+    # SISO -- regression pin: fitted from Table 8.4 (notch_zeta 1.0, notch_depth 0 were chosen to give
+    # it, config/designs/src_two_inertia.yaml), not a reproduction
     assert m_siso.stable and m_siso.gain_margin_db == pytest.approx(12.2, abs=0.05)
     assert m_siso.phase_margin_deg == pytest.approx(30.2, abs=0.05)
+    # SIMO -- reproduction: predicted, not fitted (no free parameter), under the reading chosen to match:
+    # hpf_hz None, although 000 Sec. 8.7.3 names a 1 Hz HPF (with it: 5.75 dB / 26.2 deg)
     assert m_simo.stable and m_simo.gain_margin_db == math.inf
     assert m_simo.phase_margin_deg == pytest.approx(43.5, abs=0.06)
-    # the SIMO rigid loop alpha/(D_c D_p) in normalized form (6x^2+4x+1)/(x^3 (x+4)) crosses at x = 1.451
+    # analytic: the SIMO rigid loop alpha/(D_c D_p) in normalized form (6x^2+4x+1)/(x^3 (x+4)) crosses at x = 1.451
     assert m_simo.gain_crossover_hz / 20.0 == pytest.approx(1.451, abs=1e-3)
 
 
@@ -121,7 +132,9 @@ def test_src_feedback_kinds_in_the_offline_engine() -> None:
     for name in ("src_siso_fb", "src_simo_fb", "src_simo_vsptc_fb"):
         result = run_offline(load_scenario(name))
         errors[name] = result.metrics()["X2"].max_error
-    # 20 Hz SRC tracks far better than the 5 Hz PID x notch (000 Sec. 8.6.2), VSPTC better again
+    # 20 Hz SRC tracks far better than the 5 Hz PID x notch (000 Sec. 8.6.2), VSPTC better again:
+    # reproduction of the qualitative claim (predicted; the factors 10 and 20 are ours)
     assert errors["src_simo_fb"] < errors["src_siso_fb"] / 10
     assert errors["src_simo_vsptc_fb"] < errors["src_simo_fb"] / 20
+    # regression pin of our own simulation (no printed counterpart)
     assert errors["src_simo_vsptc_fb"] == pytest.approx(2.38e-6, rel=0.05)
