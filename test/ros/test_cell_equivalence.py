@@ -166,3 +166,27 @@ def test_two_ros_runs_are_identical(repo: Path, ros_env: dict[str, str], tmp_pat
         assert a[topic].channels == b[topic].channels
         np.testing.assert_array_equal(a[topic].ticks, b[topic].ticks)
         assert np.array_equal(a[topic].data, b[topic].data), f"{topic}: samples differ between two runs"
+
+
+def _start_elsewhere(tmp_path: Path, case: str) -> Path:
+    """A shipped scenario whose trajectory does not start at 0 (issue 9: the plant starts at rest there)."""
+    if case == "step_from_30_mm":
+        data = yaml.safe_load((REPO / "config/scenarios/step_stage_multirate_vsptc.yaml").read_text())
+        data["trajectory"].update(start=0.03, distance=0.2)
+    else:  # the stiff x/theta_y stage, commanded over ~/move, at rest away from 0 with its holding input
+        data = yaml.safe_load((REPO / "config/scenarios/xthy_mimo_ptc_22.yaml").read_text())
+        data["trajectory"] = {"kind": "sequence", "initial": {"x_m": -0.001, "theta_y": 0.002}, "t_start_s": 0.004,
+                              "moves": [{"targets": {"x_m": -0.0009}, "duration_s": 0.02, "order": 7}]}
+    path = tmp_path / f"{case}.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+@pytest.mark.parametrize("case", ["step_from_30_mm", "xthy_from_rest_away_from_zero"])
+def test_a_start_away_from_zero_tracks_at_frames_through_ros(repo: Path, ros_env: dict[str, str], tmp_path: Path,
+                                                           case: str) -> None:
+    path = _start_elsewhere(tmp_path, case)
+    summary = _ros_run(repo, ros_env, str(path), tmp_path / "runs")
+    for axis, metrics in summary["metrics"].items():
+        assert metrics["max_error_at_frames"] < 1e-12, (axis, metrics)
+    _compare_with_offline(Path(summary["bag"]), str(path))

@@ -35,6 +35,8 @@ class PlantConfig:
     motion_limits: dict[str, dict[str, float]] = field(default_factory=dict)
     #: largest |u| each actuator can give, in the unit its input name carries (``f_x_N``: N)
     actuator_limits: dict[str, float] = field(default_factory=dict)
+    #: where the stage rests at power-up, per tracked output: the default start of every trajectory
+    initial_position: dict[str, float] = field(default_factory=dict)
 
 
 def load_plant(name_or_path: str) -> PlantConfig:
@@ -83,12 +85,19 @@ def load_plant(name_or_path: str) -> PlantConfig:
             raise ConfigError(root.file, f"state_references[{i}]", f"expected [axis, derivative order], got {item!r}")
         state_references.append((item[0], item[1]))
     travel_limits, motion_limits, actuator_limits = _limits(root, nominal, model)
+    position = root.section("initial_position", required=False)
+    initial_position = {}
+    for key in position.keys():
+        if key not in nominal.tracked_outputs:
+            raise position.error(key, f"{key!r} is not a tracked output of {model}: {list(nominal.tracked_outputs)}")
+        initial_position[key] = position.number(key)
+    position.done()
     root.done()
     return PlantConfig(
         name=path.stem, file=root.file, model=model, nominal_parameters=nominal_parameters, nominal=nominal,
         truth=truth_model, truth_section=truth_spec, velocity_outputs=velocity_outputs,
         state_references=state_references, travel_limits=travel_limits, motion_limits=motion_limits,
-        actuator_limits=actuator_limits,
+        actuator_limits=actuator_limits, initial_position=initial_position,
     )
 
 

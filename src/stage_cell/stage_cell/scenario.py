@@ -43,6 +43,7 @@ from stage_cell.blocks.lockstep import Driver, InputAssembler
 from stage_cell.blocks.plant import PlantBlock, TruthModel
 from stage_cell.config import ConfigError, Section, load_yaml, resolve, ticks_of
 from stage_cell.core import trajectory as tj
+from stage_cell.core.lti import rest_state
 from stage_cell.core.models import siso_channel
 from stage_cell.kinds import KINDS, kind_of
 from stage_cell.kinds.base import BlockSpec, ParseContext
@@ -80,13 +81,21 @@ class Periods:
 
 @dataclass(frozen=True)
 class PlantInstance:
-    """One mechanical system of the cell: a plant file, its truth model at T_u, its ROS namespace."""
+    """One mechanical system of the cell: a plant file, its truth model at T_u, its ROS namespace.
+
+    ``rest_state`` and ``rest_input`` are the nominal model's state and (holding) input at rest at
+    the start of its trajectories (:func:`stage_cell.core.lti.rest_state`); the truth model starts at
+    rest there too (its own rest state), unless the scenario gives an ``initial_state``.
+    """
 
     name: str
     config: PlantConfig
     truth: TruthModel
     tick_s: Fraction
     namespace: str
+    rest_state: tuple[float, ...] = ()
+    rest_input: tuple[float, ...] = ()
+    explicit_initial_state: bool = False
 
 
 @dataclass
@@ -267,6 +276,7 @@ def load_scenario(name_or_path: str, validate: bool = True) -> Scenario:
     root = load_yaml(path)
     scenario = _load_graph(root, path) if root.has("plants") or root.has("blocks") else _load_short_form(root, path)
     _check_wiring(scenario, root)
+    _rest_at_start(scenario, root)
     if validate:
         for name in scenario.blocks:
             scenario.build(name)
@@ -326,7 +336,7 @@ def _plant_instance(root: Section, key: str, name: str, plant_name: str, tick: F
         truth = TruthModel(system=plant.nominal.system, initial_state=state)
     else:
         truth = truth_model(plant, tick, state)
-    return PlantInstance(name, plant, truth, tick, namespace)
+    return PlantInstance(name, plant, truth, tick, namespace, explicit_initial_state=bool(state))
 
 
 def _load_short_form(root: Section, path: Path) -> Scenario:
@@ -399,6 +409,31 @@ def _load_graph(root: Section, path: Path) -> Scenario:
     scenario = Scenario(path.stem, root.file, description, tick, _rounded(duration_ticks, blocks), plants, blocks,
                         False)
     return scenario
+
+
+def _rest_at_start(scenario: Scenario, root: Section) -> None:
+    """Every plant starts at rest at the start of its trajectories (issue 9: a start that is not 0).
+
+    The nominal rest state and holding input go to the feedforward and the observers; the truth
+    model starts at its own rest state there (its parameters may differ), unless the scenario
+    names an ``initial_state``. A start no state can rest at is a ConfigError at the trajectory.
+    """
+    for name, instance in scenario.plants.items():
+        trajectories = scenario.of_kind("trajectory", name)
+        starts = {axis: spec.trajectories[axis].start_value for spec in trajectories for axis in spec.axes}
+        key = "trajectory" if scenario.short_form else (f"blocks.{trajectories[0].name}.profile" if trajectories
+                                                        else f"plants.{name}")
+        try:
+            x0, u0 = rest_state(instance.config.nominal.system, starts)
+            truth = instance.truth
+            if not instance.explicit_initial_state:
+                x_truth = x0 if truth.system is instance.config.nominal.system else rest_state(truth.system, starts)[0]
+                truth = dataclasses.replace(truth, initial_state=tuple(float(v) for v in x_truth))
+        except ValueError as exc:
+            raise ConfigError(root.file, key, f"plant {instance.config.name} cannot start at rest: {exc}") from None
+        scenario.plants[name] = dataclasses.replace(
+            instance, truth=truth, rest_state=tuple(float(v) for v in x0), rest_input=tuple(float(v) for v in u0),
+        )
 
 
 def _check_name(section: Section, name: str) -> None:

@@ -64,6 +64,7 @@ class ServoBlock:
         observer_measured_index: int = 0,
         observer_input_index: int = 0,
         velocity_estimate: VelocityEstimate | None = None,
+        observer_initial: Sequence[float] | None = None,
     ) -> None:
         self.n_inputs = n_inputs
         self.period_ticks = period_ticks
@@ -72,6 +73,8 @@ class ServoBlock:
         self._observer_measured = observer_measured_index
         self._observer_input = observer_input_index
         self.velocity_estimate = velocity_estimate
+        # the disturbance observer's estimate [x_p; d] at tick 0: the plant at rest, no disturbance
+        self._observer_initial = None if observer_initial is None else tuple(observer_initial)
         self.reset()
 
     def reset(self) -> None:
@@ -89,7 +92,7 @@ class ServoBlock:
             step = compile_linear_function(matrix, operands, "x, nominal, measured", "controller_step", prelude)
             self._fused.append([step, (0.0,) * c.n_states, loop.input_index])
         if self.observer is not None:
-            self.observer.reset()
+            self.observer.reset(self._observer_initial)
         self.last_feedback = [0.0] * self.n_inputs
         self.last_disturbance_estimate = 0.0
         if self.velocity_estimate is not None:

@@ -8,7 +8,7 @@ explicit state and no hidden copies. :func:`to_control` converts for analysis.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -162,3 +162,36 @@ class DiscreteSimulator:
         y = self.output(u)
         self.advance(u)
         return y
+
+
+def rest_state(system: StateSpace, outputs: Mapping[str, float]) -> tuple[Array, Array]:
+    """The state and input at which a continuous system rests with the given outputs.
+
+    Solves ``A x + B u = 0`` (at rest: every derivative zero) together with ``y_j = C_j x`` for
+    the named outputs; where the plant has stiffness the input ``u`` is the holding force. The
+    system ``[[A, B], [C_o, 0]] [x; u] = [0; y_o]`` is solved exactly when it is square and
+    regular (every plant of this project), else in the least-norm sense.
+
+    Raises
+    ------
+    ValueError
+        When no state rests at those outputs (e.g. a velocity that is not zero), naming them.
+    """
+    if system.is_discrete:
+        raise ValueError("rest_state needs the continuous system")
+    names = list(outputs)
+    rows = np.array([system.C[system.output_index(name)] for name in names]).reshape(len(names), system.n_states)
+    n, m = system.n_states, system.n_inputs
+    matrix = np.block([[system.A, system.B], [rows, np.zeros((len(names), m))]])
+    rhs = np.concatenate([np.zeros(n), [float(outputs[name]) for name in names]])
+    if matrix.shape[0] == matrix.shape[1] and np.linalg.matrix_rank(matrix) == matrix.shape[0]:
+        solution = np.linalg.solve(matrix, rhs)
+    else:
+        solution = np.linalg.lstsq(matrix, rhs, rcond=None)[0]
+    scale = np.abs(matrix).max() * max(np.abs(solution).max(), np.abs(rhs).max(), 1e-300)
+    residual = np.abs(matrix @ solution - rhs).max()
+    if residual > 1e-9 * scale:
+        wanted = ", ".join(f"{name} = {outputs[name]:g}" for name in names)
+        raise ValueError(f"no state of the plant rests at {wanted} (a velocity or a coupled output cannot "
+                         f"be held there; residual {residual:.3g})")
+    return solution[:n], solution[n:]

@@ -355,6 +355,7 @@ def build_servo(spec: FeedbackSpec, scenario: Scenario, nominal_names: tuple[str
         loops.append(FeedbackLoop(controller, tuple(measured), tuple(nominal), 0))
     observer = None
     observer_index = 0
+    observer_initial = None
     if spec.disturbance_observer is not None:
         if system.n_inputs != 1:
             raise ValueError(f"the disturbance observer needs a single-input plant; {plant.name} has "
@@ -362,8 +363,10 @@ def build_servo(spec: FeedbackSpec, scenario: Scenario, nominal_names: tuple[str
         dob = spec.disturbance_observer
         observer = fb.disturbance_observer(zoh(system, T_y), dob.measured_output, dob.pole_hz)
         observer_index = outputs.index(dob.measured_output)
+        observer_initial = (*(instance.rest_state or (0.0,) * system.n_states), 0.0)  # at rest, d = 0
     estimate = _velocity_estimate(spec.velocity_observer, instance) if spec.velocity_observer else None
-    return ServoBlock(len(spec.drives), spec.period_ticks, loops, observer, observer_index, 0, estimate)
+    return ServoBlock(len(spec.drives), spec.period_ticks, loops, observer, observer_index, 0, estimate,
+                      observer_initial)
 
 
 def _velocity_estimate(spec: VelocityObserverSpec, instance: PlantInstance) -> VelocityEstimate:
@@ -374,6 +377,9 @@ def _velocity_estimate(spec: VelocityObserverSpec, instance: PlantInstance) -> V
     from stage_cell.core import observers as obs
 
     system = instance.config.nominal.system
+    if any(abs(v) > 0 for v in instance.rest_state):
+        raise ValueError(f"the velocity observer starts from rest at 0; the trajectory of {instance.name} starts "
+                         f"elsewhere (start it at 0, or leave the velocity observer out)")
     outputs = system.output_names
     c = system.C[outputs.index(spec.measured_output)]
     c_v = system.C[outputs.index(spec.velocity_output)]

@@ -19,11 +19,14 @@ that feedback blocks compare with the measurement.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from stage_cell import channels
-from stage_cell.blocks.feedforward import FeedforwardBlock
+from stage_cell.blocks.feedforward import FeedforwardBlock, RestOffset
 from stage_cell.config import ConfigError, Section
 from stage_cell.core import feedforward as ffm
 from stage_cell.core.lifting import LiftingError
@@ -138,8 +141,8 @@ def _build(spec: FeedforwardSpec, scenario: Scenario) -> FeedforwardBlock:
         elif method == "singlerate_vsptc":
             ff = ffm.SinglerateVSPTC(tracked, system, [axis, *([vel] if vel else [])], T_u, n_r)
         else:
-            start = trajectory.trajectories[axis].start_value
-            ff = ffm.MultirateVSPTC(tracked, extras, T_u, degree, spec.virtual_position, start)
+            # the method sees the motion relative to the start (RestOffset): it starts at rest at 0
+            ff = ffm.MultirateVSPTC(tracked, extras, T_u, degree, spec.virtual_position, 0.0)
     elif method == "mimo_ptc":
         if not instance.config.state_references:
             raise ValueError(f"mimo_ptc needs state_references in the plant file {instance.config.file}")
@@ -162,7 +165,19 @@ def _build(spec: FeedforwardSpec, scenario: Scenario) -> FeedforwardBlock:
             f"{method} needs frames of {ff.frame_ticks} T_u (T_r = {ff.frame_ticks * T_u:.6g} s), "
             f"but the block has T_r = {n_r} T_u; set its T_r_s accordingly"
         )
-    return FeedforwardBlock(ff, n_r)
+    return FeedforwardBlock(ff, n_r, rest_offset(instance, trajectory, ff.input_names, ff.nominal_names))
+
+
+def rest_offset(instance, trajectory, input_names: Sequence[str], nominal_names: Sequence[str]) -> RestOffset:  # noqa: ANN001
+    """The rest point the block's trajectory starts from, in the method's inputs and nominal signals."""
+    system = instance.config.nominal.system
+    x0 = np.asarray(instance.rest_state if instance.rest_state else np.zeros(system.n_states))
+    u0 = instance.rest_input if instance.rest_input else (0.0,) * system.n_inputs
+    return RestOffset(
+        {axis: float(trajectory.trajectories[axis].start_value) for axis in trajectory.axes},
+        tuple(float(u0[system.input_names.index(name)]) for name in input_names),
+        tuple(float(system.C[system.output_index(name)] @ x0) for name in nominal_names),
+    )
 
 
 def output_channels(block: FeedforwardBlock) -> tuple[str, ...]:

@@ -85,10 +85,11 @@ def parse_profile(  # noqa: C901 - one branch per profile kind
     """The trajectories of every tracked output of ``plant`` (untracked ones hold 0) from ``section``."""
     kind = section.string("kind", choices=PROFILE_KINDS)
     outputs = plant.nominal.tracked_outputs
+    rest = plant.initial_position  # where the stage rests at power-up: the default start
     try:
         if kind == "sequence":
             initial_section = section.section("initial", required=False)
-            initial = {axis: initial_section.number(axis, 0.0) for axis in outputs}
+            initial = {axis: initial_section.number(axis, rest.get(axis, 0.0)) for axis in outputs}
             initial_section.done()
             moves = []
             for i, item in enumerate(section.raw("moves")):
@@ -108,23 +109,23 @@ def parse_profile(  # noqa: C901 - one branch per profile kind
             t0 = section.number("t_start_s", 0.0, minimum=0.0)
             profile = TrajectoryProfile(kind, axis=axis, t_start_s=t0)
             if kind == "point_to_point":
-                start, end = section.number("start"), section.number("end")
+                start, end = section.number("start", rest.get(axis, 0.0)), section.number("end")
                 duration, order = section.number("duration_s"), section.integer("order", 7)
                 main = tj.point_to_point(start, end, duration, order, t0)
                 profile = TrajectoryProfile(kind, axis, start, end, duration, order, t0)
             elif kind == "accel_cruise_decel":
-                main = tj.accel_cruise_decel(section.number("start", 0.0), section.number("distance"),
+                main = tj.accel_cruise_decel(section.number("start", rest.get(axis, 0.0)), section.number("distance"),
                                              section.number("t_acc_s"), section.number("t_con_s"),
                                              section.number("t_dec_s"), t0)
             elif kind == "scan":
                 main = tj.scan(section.number("v_const"), section.number("t_acc_s"),
-                               section.number("start", 0.0), t0)
+                               section.number("start", rest.get(axis, 0.0)), t0)
             else:
-                main = tj.hold(section.number("position", 0.0), t0)
+                main = tj.hold(section.number("position", rest.get(axis, 0.0)), t0)
             trajectories = {axis: main}
             for other in outputs:
                 if other != axis:
-                    trajectories[other] = tj.hold(0.0)
+                    trajectories[other] = tj.hold(rest.get(other, 0.0))
     except ValueError as exc:
         raise config_error(section.file, section.path, exc) from None
     section.done()
