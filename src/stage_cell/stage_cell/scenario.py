@@ -145,6 +145,15 @@ class Scenario:
         spec = self.blocks[name]
         return kind_of(spec.kind).build(spec, self)
 
+    def feedforward_channels(self, name: str) -> tuple[str, ...]:
+        """The channel layout of feedforward block ``name``'s stream (its design is built once per scenario)."""
+        from stage_cell.kinds.feedforward import output_channels
+
+        cache = self.__dict__.setdefault("_feedforward_channels", {})
+        if name not in cache:
+            cache[name] = output_channels(self.build(name))
+        return cache[name]
+
     def plant_block(self, plant: str) -> PlantBlock:
         instance = self.plants[plant]
         block = PlantBlock(instance.truth, float(self.tick_s))
@@ -278,8 +287,11 @@ def load_scenario(name_or_path: str, validate: bool = True) -> Scenario:
     _check_wiring(scenario, root)
     _rest_at_start(scenario, root)
     if validate:
-        for name in scenario.blocks:
-            scenario.build(name)
+        for name, spec in scenario.blocks.items():
+            if spec.kind == "feedforward":
+                scenario.feedforward_channels(name)  # builds it, and keeps its layout for the feedback blocks
+            else:
+                scenario.build(name)
         for plant in scenario.plants:
             try:
                 scenario.plant_block(plant)

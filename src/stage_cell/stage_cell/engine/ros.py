@@ -191,7 +191,6 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
     plus the recorder.
     """
     from stage_cell.kinds import kind_of
-    from stage_cell.kinds.feedforward import output_channels
 
     duration = 0 if options.interactive else scenario.duration_ticks
     common = {"scenario_file": str(scenario.file), "duration_ticks": duration, "use_sim_time": True}
@@ -230,7 +229,7 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
                                "feedforward_subscribers": 1 + len(scenario.consumers_of(name))})
         elif spec.kind == "feedback":
             parameters.update({"timeout_s": options.timeout_s, "log_subscribers": 1,
-                               "feedforward_channels": list(output_channels(scenario.build(spec.feedforward)))})
+                               "feedforward_channels": list(scenario.feedforward_channels(spec.feedforward))})
         cpus = group_of[spec.plant] if kind.role == "controller" else others
         nodes.append(NodeSpec(scenario.node_name(name), kind.node_module, parameters, cpus=cpus,
                               namespace=scenario.node_namespace(spec.plant)))

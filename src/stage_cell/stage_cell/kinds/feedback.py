@@ -292,9 +292,8 @@ def build(
     engine); a node is given the layout by the launcher instead.
     """
     if feedforward_channels is None:
-        from stage_cell.kinds.feedforward import output_channels
 
-        feedforward_channels = output_channels(scenario.build(spec.feedforward))
+        feedforward_channels = scenario.feedforward_channels(spec.feedforward)
     u_o_names = [c[len(channels.FEEDFORWARD_INPUT):] for c in feedforward_channels
                  if c.startswith(channels.FEEDFORWARD_INPUT)]
     nominal_names = tuple(c[len(channels.FEEDFORWARD_NOMINAL):] for c in feedforward_channels

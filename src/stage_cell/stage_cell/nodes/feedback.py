@@ -64,9 +64,8 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node
     ff_channels = ff_channels if any(ff_channels) else None
     block = kind_of("feedback").build(spec, scenario, ff_channels)
     if ff_channels is None:
-        from stage_cell.kinds.feedforward import output_channels
 
-        ff_channels = output_channels(scenario.build(spec.feedforward))
+        ff_channels = scenario.feedforward_channels(spec.feedforward)
     outputs = scenario.plants[spec.plant].config.nominal.system.output_names
     p = len(outputs)
     width = len(ff_channels)
