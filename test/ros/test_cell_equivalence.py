@@ -168,6 +168,19 @@ def test_two_ros_runs_are_identical(repo: Path, ros_env: dict[str, str], tmp_pat
         assert np.array_equal(a[topic].data, b[topic].data), f"{topic}: samples differ between two runs"
 
 
+def test_controllers_at_n_y_1_and_16_drive_one_plant_through_ros(repo: Path, ros_env: dict[str, str],
+                                                                  tmp_path: Path) -> None:
+    """graph_two_rates with theta_y's feedback at T_y = 16 T_u: blocks of 16 ticks beside blocks of 1."""
+    data = yaml.safe_load((REPO / "config/scenarios/graph_two_rates.yaml").read_text())
+    data["blocks"]["feedback_theta_y"]["T_y_s"] = 0.0032  # 16 T_u
+    path = tmp_path / "graph_two_rates_16.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    summary = _ros_run(repo, ros_env, str(path), tmp_path / "runs")
+    _compare_with_offline(Path(summary["bag"]), str(path))
+    log = read_series(Path(summary["bag"]), ["/xthy/feedback_theta_y/feedback_log"])
+    assert log["/xthy/feedback_theta_y/feedback_log"].period_ticks == 16
+
+
 def _start_elsewhere(tmp_path: Path, case: str) -> Path:
     """A shipped scenario whose trajectory does not start at 0 (issue 9: the plant starts at rest there)."""
     if case == "step_from_30_mm":

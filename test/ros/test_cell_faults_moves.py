@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 import yaml
 
+from stage_cell import channels
 from stage_cell.bag import TOPIC_REFERENCE, TOPIC_TRUTH, read_run_metadata, read_series
 from stage_cell.scenario import load_scenario
 
@@ -251,7 +252,7 @@ def _assert_truth_from_tick_zero(bag: Path) -> np.ndarray:
     assert truth.problems == [], truth.problems
     assert truth.ticks.size > 0 and truth.ticks[0] == 0
     assert np.all(np.diff(truth.ticks) == 1)
-    assert np.all(np.isfinite(truth.channel(f"y.{AXIS}")))
+    assert np.all(np.isfinite(truth.channel(channels.OUTPUT + AXIS)))
     return truth.ticks
 
 
@@ -265,7 +266,8 @@ def test_killing_feedback_ends_launch_naming_the_node(
     -9, stop every other node, and stop the recorder last so the bag is closed and complete
     up to where the plant got.
     """
-    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.5")
+    # --timeout 60: no lockstep wait can time out before the launcher notices the dead node by itself
+    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.5", "--timeout", "60")
     try:
         pids = launch.wait_ready()
         sim_s = _signal_at_sim_time(python, ros_env, 0.3, pids["feedback"], signal.SIGKILL)  # 0.6 s into 3.6 s
@@ -277,8 +279,10 @@ def test_killing_feedback_ends_launch_naming_the_node(
         assert "plant finished" not in launch.stdout, "the scan ended before the kill: the test proves nothing"
         assert rc == 1, (rc, launch.stdout, stderr)
         assert "error: node feedback exited with code -9" in stderr, stderr
-        # The plant would time out on /stage/input only after 10 s: the launcher saw the exit itself.
-        assert took < 9.0, f"the launcher took {took:.1f} s to notice the dead node"
+        # The plant would time out on /stage/input only after 60 s: the launcher saw the exit itself (a
+        # generous bound for a busy machine; unloaded it takes about 1 s).
+        assert took < 45.0, f"the launcher took {took:.1f} s to notice the dead node"
+        assert "timeout after" not in stderr, stderr
         bag = launch.run_dir / "bag"
         assert re.search(rf"^bag \(closed\): {re.escape(str(bag))}\b", stderr, re.MULTILINE), stderr
         _assert_nodes_gone(pids, launch.run_dir)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stage_cell import channels
 from stage_cell.bag import (
     TOPIC_FEEDBACK_LOG,
     TOPIC_FEEDFORWARD,
@@ -78,8 +79,8 @@ def offline_messages(
         ns = stamp_ns(scenario, tick)
         messages[topic].append((tick, ns, sample_block(tick, period, T, channels, rows, ns)))
 
-    ref_channels = [f"{axis}.d{d}" for axis in trajectory.axes for d in range(trajectory.max_order + 1)]
-    ff_channels = [f"u_o.{n}" for n in feedforward.input_names] + [f"nominal.{n}" for n in feedforward.nominal_names]
+    ref_channels = list(channels.reference_channels(trajectory.axes, trajectory.max_order))
+    ff_channels = list(channels.feedforward_channels(feedforward.input_names, feedforward.nominal_names))
     for index in range(-(-total // chunk_ticks)):
         chunk = trajectory.chunk(index)  # (64 n_r + 1, D + 1) per axis
         add(TOPIC_REFERENCE, index * chunk_ticks, 1, ref_channels, np.hstack([chunk[a] for a in trajectory.axes]))
@@ -87,15 +88,16 @@ def offline_messages(
         add(TOPIC_FEEDFORWARD, index * chunk_ticks, 1, ff_channels, np.hstack([ff.inputs, ff.nominal]))
 
     s, n = result.signals, result.names
-    truth_channels = ([f"x.{v}" for v in n["states"]] + [f"y.{v}" for v in n["outputs"]]
-                      + [f"u.{v}" for v in n["applied_inputs"]] + [f"u_cmd.{v}" for v in n["inputs"]])
+    truth_channels = list(channels.truth_channels(n["states"], n["outputs"], n["inputs"]))
     truth = np.hstack([s["states"], s["outputs"], s["applied_inputs"], s["inputs"]])
     per_block = max(block_ticks // n_y, 1)
     for first in range(0, total, block_ticks):
         add(TOPIC_TRUTH, first, 1, truth_channels, truth[first:first + block_ticks])
+    measured_channels = list(channels.measurement_log_channels(n["measured"]))
+    feedback_channels = list(channels.feedback_channels(n["feedback"]))
     for j in range(0, len(s["measured"]), per_block):
-        add(TOPIC_MEASUREMENT_LOG, j * n_y, n_y, [f"y_meas.{v}" for v in n["measured"]], s["measured"][j:j + per_block])
-        add(TOPIC_FEEDBACK_LOG, j * n_y, n_y, [f"u_fb.{v}" for v in n["feedback"]], s["feedback"][j:j + per_block])
+        add(TOPIC_MEASUREMENT_LOG, j * n_y, n_y, measured_channels, s["measured"][j:j + per_block])
+        add(TOPIC_FEEDBACK_LOG, j * n_y, n_y, feedback_channels, s["feedback"][j:j + per_block])
     return messages
 
 

@@ -18,6 +18,7 @@ import pytest
 import yaml
 from bagtools import write_offline_bag
 
+from stage_cell import channels
 from stage_cell.analysis import (
     BagError,
     compare,
@@ -129,10 +130,10 @@ def test_bag_is_mcap_and_self_describing(gantry: Recorded) -> None:
         _, timestamp, raw = next(reader.messages(connections=[connection]))
         msg = reader.deserialize(raw, connection.msgtype)
     assert msg.tick == 0 and timestamp == 0 and msg.period_ticks == 1
-    assert "y.X2" in msg.channel_names and "u.f_N" in msg.channel_names
+    assert channels.OUTPUT + "X2" in msg.channel_names and channels.APPLIED_INPUT + "f_N" in msg.channel_names
     assert msg.num_samples * len(msg.channel_names) == len(msg.data)
     column = gantry.result.names["outputs"].index("X2")
-    y = np.asarray(msg.data).reshape(msg.num_samples, -1)[:, list(msg.channel_names).index("y.X2")]
+    y = np.asarray(msg.data).reshape(msg.num_samples, -1)[:, list(msg.channel_names).index(channels.OUTPUT + "X2")]
     np.testing.assert_array_equal(y, gantry.result.signals["outputs"][: msg.num_samples, column])
 
 

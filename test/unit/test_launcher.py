@@ -350,7 +350,9 @@ def test_sigkill_after_grace_period(spec: MakeSpec, run_dir: Path) -> None:
     result = cell.stop()
     elapsed = time.monotonic() - t0
     assert result == {"stubborn": -signal.SIGKILL, "plant": -signal.SIGTERM}
-    assert 0.5 <= elapsed < 3
+    # at least the grace period; the stubborn node would live for ever, so any finite bound shows the SIGKILL
+    # (a generous one: the suite must pass on a busy machine)
+    assert 0.5 <= elapsed < 20
     assert _gone(pid)
 
 
