@@ -320,15 +320,16 @@ class Cell:
 
     # -- stop ---------------------------------------------------------------------------------
 
-    def stop(self) -> dict[str, int | None]:
+    def stop(self, together: bool = False) -> dict[str, int | None]:
         """Stop every node; return name -> exit code (``None``: could not be reaped).
 
         SIGTERM to the process groups of the ordinary nodes, up to ``grace_s`` for them
-        to exit, SIGKILL for the survivors; then the same for the ``stop_last`` nodes.
+        to exit, SIGKILL for the survivors; then the same for the ``stop_last`` nodes
+        (with ``together``, once the recorder said it holds everything, all in one batch).
         Idempotent: later calls return the first call's result. A Ctrl-C while stopping
         turns the remaining grace periods into an immediate SIGKILL.
         """
-        return self._stopper.stop()
+        return self._stopper.stop(together)
 
 
 def supervise(cell: Cell, until: Callable[[], bool], poll_s: float = 0.05, timeout_s: float | None = None) -> None:

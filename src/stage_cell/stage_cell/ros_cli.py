@@ -176,6 +176,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
                     cell.wait_for_line(label, "DONE plant_simulator", timeout_s=float("inf"))
                 wait_recorded(cell)
                 print("every plant finished the scenario and the bag holds it; stopping", flush=True)
+                cell.stop(together=True)
     except (CellError, RunError) as exc:
         return _cell_failure(exc, run_dir)
     except KeyboardInterrupt:

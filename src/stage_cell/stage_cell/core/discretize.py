@@ -10,7 +10,6 @@ and the LPF of eq. (2.16).
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
 
 from stage_cell.core.lti import StateSpace
 
@@ -23,6 +22,8 @@ def zoh_matrices(A: np.ndarray, B: np.ndarray, period_s: float) -> tuple[np.ndar
     augmented = np.zeros((n + m, n + m))
     augmented[:n, :n] = A
     augmented[:n, n:] = B
+    from scipy.linalg import expm  # here: scipy.linalg costs 0.2 s at import, and not every node discretizes
+
     phi = expm(augmented * period_s)
     return phi[:n, :n], phi[:n, n:]
 

@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.linalg import matrix_balance
 
 from stage_cell.core.discretize import tustin
 from stage_cell.core.lti import Array, StateSpace
@@ -375,6 +374,8 @@ def ackermann_gain(A: ArrayLike, b: ArrayLike, poles: ArrayLike, period_s: float
         scale = float(np.linalg.norm(a_delta)) or 1.0
     a_t = a_delta / scale
     d_t = deltas / scale
+    from scipy.linalg import matrix_balance  # at use: see core.discretize
+
     _, (s, _) = matrix_balance(a_t, permute=False, separate=True)
     a_h = (a_t * s[None, :]) / s[:, None]          # S^-1 A S, S = diag(s)
     b_h = (np.asarray(b, float).reshape(n) / period_s / scale) / s

@@ -31,8 +31,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lu_factor
-from scipy.linalg.lapack import dgetrs
 
 from stage_cell.core.discretize import tustin, zoh
 from stage_cell.core.lifting import LiftedSystem, lift
@@ -242,6 +240,8 @@ class MultirateVSPTC:
         n = canonical.n_states
         self.lifted: LiftedSystem = lift(zoh(canonical, tick_period_s), (n,))
         self.frame_ticks = self.lifted.frame_ticks
+        from scipy.linalg import lu_factor  # at use: see core.discretize
+
         self._lu = lu_factor(self.lifted.lifted_input_matrix)
         self.generator = VirtualPositionGenerator(
             tracked.numerator, n, max_trajectory_degree, tick_period_s, virtual_position, self.frame_ticks
@@ -368,6 +368,8 @@ class MimoPTC:
         self.frame_ticks = self.lifted.frame_ticks
         self.input_names = nominal_plant.input_names
         self.nominal_names = tuple(nominal_outputs)
+        from scipy.linalg import lu_factor  # at use: see core.discretize
+
         self._lu = lu_factor(self.lifted.lifted_input_matrix)
 
     def reset(self) -> None:  # the desired state is read, not filtered
@@ -503,6 +505,8 @@ def decoupling_precompensator(
 
 def _solve(lu_and_pivots: tuple[np.ndarray, np.ndarray], rhs: np.ndarray) -> np.ndarray:
     """``B^-1 rhs`` from the LU factors (LAPACK getrs directly: backward stable, no wrapper overhead)."""
+    from scipy.linalg.lapack import dgetrs
+
     solution, info = dgetrs(lu_and_pivots[0], lu_and_pivots[1], rhs)
     if info:
         raise ValueError(f"LAPACK getrs failed (info = {info})")

@@ -20,7 +20,6 @@ shorter than the filter's time constant.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
 
 from stage_cell.core.discretize import tustin
 from stage_cell.core.lti import StateSpace
@@ -98,6 +97,8 @@ class VirtualPositionGenerator:
             rows.append(rows[-1] @ M)
         self.state_map = np.vstack(rows)  # x_d = state_map @ [w; Y]
         self.tick_period_s = tick_period_s
+        from scipy.linalg import expm  # at use: see core.discretize
+
         self.transition = expm(M * tick_period_s)[:m, :]  # w(t+T_u) from s(t)
         if method == "tustin" and m > 0:
             w_filter = StateSpace(M[:m, :m], M[:m, m:m + 1], np.eye(m), np.zeros((m, 1)))

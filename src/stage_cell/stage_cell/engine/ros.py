@@ -536,6 +536,7 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
                             progress(sim, time.monotonic() - started, moves_done, len(ends))
                 done[label] = _done_fields(line)
             wait_recorded(cell)
+            cell.stop(together=True)  # the bag holds everything: no need to stop the recorder last
             if client is not None:
                 client.close()
                 client = None

@@ -68,11 +68,13 @@ class StopPolicy:
         atexit.register(self.stop)
         self._install_sigterm()
 
-    def stop(self) -> dict[str, int | None]:
+    def stop(self, together: bool = False) -> dict[str, int | None]:
         """Stop every node.
 
         SIGTERM to the process groups of the ordinary nodes, up to ``grace_s`` for them to
-        exit, SIGKILL for the survivors; then the same for the ``stop_last`` nodes.
+        exit, SIGKILL for the survivors; then the same for the ``stop_last`` nodes. With
+        ``together`` (the recorder already holds everything: the end-of-run handshake) all
+        nodes are stopped in one batch.
         Idempotent: later calls return the first call's result. Re-entered while stopping
         (from a signal handler or another thread), it makes the running stop hurry and
         returns the exit codes as they are.
@@ -94,7 +96,9 @@ class StopPolicy:
         prev_sigint = self._swap_sigint()
         try:
             spawned = self.group.spawned()
-            for batch in ([n for n in spawned if not n.spec.stop_last], [n for n in spawned if n.spec.stop_last]):
+            batches = [spawned] if together else [[n for n in spawned if not n.spec.stop_last],
+                                                  [n for n in spawned if n.spec.stop_last]]
+            for batch in batches:
                 self._stop_batch(batch)
             self._result = {n.label: n.proc.returncode for n in spawned if n.proc is not None}
         finally:
