@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import itertools
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -97,8 +99,13 @@ class CellRun:
     scenario: str
     tick_period_s: float
     plants: dict[str, RunResult]
-    topics: dict[str, Series]
+    make_topics: Callable[[], dict[str, Series]] = field(repr=False, default=dict)
     wall_seconds: float = 0.0
+
+    @cached_property
+    def topics(self) -> dict[str, Series]:
+        """Every topic the ROS cell records, with the samples of ticks ``0 .. duration - 1`` (built on first use)."""
+        return self.make_topics()
 
     @property
     def only(self) -> RunResult:
@@ -107,7 +114,7 @@ class CellRun:
         return next(iter(self.plants.values()))
 
     def __getattr__(self, name: str) -> Any:
-        if name.startswith("_") or name in ("plants", "topics"):
+        if name.startswith("_") or name in ("plants", "topics", "make_topics"):
             raise AttributeError(name)
         return getattr(self.only, name)
 
@@ -198,8 +205,7 @@ def run_offline(scenario: Scenario) -> CellRun:
         loop.run(total)
     wall = time.perf_counter() - started
     plants = {loop.name: _plant_result(scenario, loop, built, chains, total, wall) for loop in loops}
-    topics = _topics(scenario, loops, built, chains, total)
-    return CellRun(scenario.name, scenario.T_u, plants, topics, wall)
+    return CellRun(scenario.name, scenario.T_u, plants, lambda: _topics(scenario, loops, built, chains, total), wall)
 
 
 class _PlantLoop:
@@ -252,18 +258,22 @@ class _PlantLoop:
         states, inputs, measured, applied = self.states, self.inputs, self.measured, self.applied
         modifies_input = plant.modifies_input
         n = controller.period_ticks
+        # bound once: this loop is the offline engine's cost per tick (bench: a few us)
+        measure, advance, step = plant.measure, plant.advance, controller.step
+        add_states, add_inputs, add_measured, add_log = states.extend, inputs.extend, measured.append, log.append
+        servo = controller.servo
         for k in range(0, total, n):
             while controller.feedforward_end < k + n:
                 chain.next_chunk()
-            y = plant.measure()
-            u = controller.step(k, y)
-            block_states, block_applied = plant.advance(u)
-            states.extend(block_states)
+            y = measure()
+            u = step(k, y)
+            block_states, block_applied = advance(u)
+            add_states(block_states)
             if modifies_input:
                 applied.extend(block_applied)
-            inputs.extend(u)
-            measured.append(y)
-            log.append(controller.last_feedback)
+            add_inputs(u)
+            add_measured(y)
+            add_log(servo.last_feedback)
 
 
 def _plant_result(scenario: Scenario, loop: _PlantLoop, built: dict, chains: dict, total: int,
