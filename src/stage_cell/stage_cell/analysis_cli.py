@@ -235,10 +235,11 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
         description=(
             "A recorder that is killed leaves its bag without metadata.yaml and its MCAP file without\n"
             "an end. The recorder writes whole MCAP chunks every second of simulated time, so what it\n"
-            "had written is still there: this cuts the file after its last complete record, ends it\n"
-            "properly and rebuilds metadata.yaml (with the run description the recorder stored when it\n"
-            "started). `stagecell analyze BAG` then reads what was recorded and says where the run\n"
-            "was cut short. A complete bag is left as it is."
+            "had written is still there: this reads every complete record (a record cut off by the\n"
+            "crash is dropped), writes them again as an indexed MCAP file in time order and rebuilds\n"
+            "metadata.yaml (with the run description the recorder stored when it started). `stagecell\n"
+            "analyze BAG` then reads what was recorded and says where the run was cut short. A complete\n"
+            "bag is left as it is."
         ),
     )
     recover.add_argument("bag", metavar="BAG", type=Path, help="rosbag2 bag directory (holding one .mcap file)")
