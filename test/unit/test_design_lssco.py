@@ -20,6 +20,7 @@ import json
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -89,11 +90,10 @@ def test_observers_share_the_low_frequency_sensitivity(result: dict) -> None:
 
 def test_moving_difference_delay_and_noise(result: dict) -> None:
     md = result["moving_difference"]
-    # regression pin of the reported delay (no seed number): eq. (7.2), (7.5) N/2 samples plus one
-    # input and one output dead time. The measured delay of v_dif behind the true velocity is
-    # N/2 + n_do = 1.5 and 3.0 samples (the input dead time does not delay the measurement), see
-    # ../shared/notes/table-7-2.md; pinned as the design reports it
-    assert md["moving_difference_N1"]["delay_samples"] == 2.5 and md["moving_difference_N4"]["delay_samples"] == 4.0
+    # the delay behind the true velocity (no seed number): eq. (7.2) N/2 samples plus the one output
+    # dead time, N/2 + n_do = 1.5 and 3.0 samples; the input dead time delays the plant, not its
+    # measurement (measured so by the independent check of ../shared/notes/table-7-2.md)
+    assert md["moving_difference_N1"]["delay_samples"] == 1.5 and md["moving_difference_N4"]["delay_samples"] == 3.0
     assert md["moving_difference_N4"]["velocity_3sigma_m_s"] < md["moving_difference_N1"]["velocity_3sigma_m_s"] / 2
 
 
@@ -118,3 +118,23 @@ def test_noise_case_of_fig_7_9_leaves_only_the_lssco_unaffected(result: dict) ->
     response = noise["response_at_noise_frequency"]
     assert response["lssco"]["velocity_per_position_1_s"] < 1e-9 * response["singlerate_minimum_order"][
         "velocity_per_position_1_s"]
+
+
+def test_the_reported_delay_is_the_measured_delay_of_the_moving_difference(result: dict) -> None:
+    """On a ramp in velocity, v_dif[k] = v(t_k - delay T_u) exactly: the delay the design reports is that one.
+
+    The measured position is the true one ``n_do`` samples late (the output dead time); the input dead
+    time shifts the plant's own motion, so it is no part of the estimate's lag behind the true velocity.
+    """
+    from stage_cell.core.observers import moving_difference
+
+    T = 1 / 2000  # 000 Table 7.1
+    n_do = 1  # 000 Table 7.1: one T_u of output dead time
+    a = 0.3  # m/s^2, a constant acceleration: the velocity is a ramp
+    k = np.arange(200)
+    y = 0.5 * a * np.maximum(k - n_do, 0) ** 2 * T**2  # the position measured n_do samples late
+    for name, row in result["moving_difference"].items():
+        N = int(name.rsplit("N", 1)[1])
+        v_dif = moving_difference(y, N, T)[50:]
+        measured_delay = k[50:] - v_dif / (a * T)  # v(t - d T) = a (k - d) T
+        np.testing.assert_allclose(measured_delay, row["delay_samples"], rtol=0, atol=1e-9)

@@ -188,7 +188,9 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:
         table_rows[name] = row
     md_rows = {
         name: {"velocity_3sigma_m_s": _three_sigma((v - v_true)[window]),
-               "delay_samples": 0.5 * int(name.rsplit("N", 1)[1]) + s.n_do + n_di}
+               # behind the true velocity: N/2 samples of the difference (eq. (7.2)) plus the output dead time;
+               # the input dead time delays the plant itself, not its measurement (../shared/notes/table-7-2.md)
+               "delay_samples": 0.5 * int(name.rsplit("N", 1)[1]) + s.n_do}
         for name, v in differences.items()
     }
     noise_rows = {}
