@@ -392,10 +392,53 @@ def single_mass_stage(M_kg: float, B_N_s_per_m: float) -> PlantModel:
     return PlantModel(system, tfs, ("X",))
 
 
+def _rigid_stage(gain: float, a: float, input_name: str) -> PlantModel:
+    """``X/u = gain / (s^2 + a s)`` with states ``[X, V]`` (000 eq. (3.21)-(3.22), (3.24)-(3.25))."""
+    system = StateSpace(
+        [[0.0, 1.0], [0.0, -a]], [[0.0], [gain]], np.eye(2), np.zeros((2, 1)),
+        input_names=(input_name,), output_names=("X", "V"), state_names=("X", "V"),
+    )
+    tfs = {
+        ("X", input_name): (np.array([gain]), np.array([1.0, a, 0.0])),
+        ("V", input_name): (np.array([gain, 0.0]), np.array([1.0, a, 0.0])),
+    }
+    return PlantModel(system, tfs, ("X",))
+
+
+def ball_screw_stage(J_motor_kg_m2: float, lead_m: float, M_table_kg: float, C_N_m_s_per_rad: float) -> PlantModel:
+    """A rigid ball-screw stage driven by a motor torque: 000 Ch. 3's master, eq. (3.21).
+
+    The table moves ``X = (lead / 2 pi) theta``; with the inertia seen at the motor
+    ``J = J_motor + M_table (lead / 2 pi)^2`` and the viscosity ``C`` at the motor,
+    ``J theta'' + C theta' = tau``, so ``X/tau = b_pm0 / (s^2 + a_pm1 s)`` with
+    ``b_pm0 = (lead / 2 pi) / J`` and ``a_pm1 = C / J``. Input ``tau_Nm`` [N m]; outputs ``X`` [m],
+    ``V`` [m/s].
+    """
+    if not (J_motor_kg_m2 > 0 and lead_m > 0 and M_table_kg >= 0 and C_N_m_s_per_rad >= 0):
+        raise ValueError("need J_motor > 0, lead > 0, M_table >= 0 and C >= 0")
+    ratio = lead_m / (2 * np.pi)
+    J = J_motor_kg_m2 + M_table_kg * ratio**2
+    return _rigid_stage(ratio / J, C_N_m_s_per_rad / J, "tau_Nm")
+
+
+def linear_motor_stage(M_kg: float, B_N_s_per_m: float, K_t_N_per_A: float) -> PlantModel:
+    """A rigid linear-motor stage driven by a current reference: 000 Ch. 3's slave, eq. (3.22).
+
+    ``M X'' + B X' = K_t i``: ``X/i = b_ps0 / (s^2 + a_ps1 s)`` with ``b_ps0 = K_t / M`` and
+    ``a_ps1 = B / M`` (the Nano-stage's rigid mode, 000 Table 5.1). Input ``i_A`` [A]; outputs ``X``
+    [m], ``V`` [m/s].
+    """
+    if not (M_kg > 0 and B_N_s_per_m >= 0 and K_t_N_per_A > 0):
+        raise ValueError("need M > 0, B >= 0 and K_t > 0")
+    return _rigid_stage(K_t_N_per_A / M_kg, B_N_s_per_m / M_kg, "i_A")
+
+
 MODEL_BUILDERS: dict[str, Callable[..., PlantModel]] = {
     "step_stage": step_stage,
     "two_inertia_stage": two_inertia_stage,
     "xthy_stage": xthy_stage,
     "scan_stage_6dof": scan_stage_6dof,
     "single_mass_stage": single_mass_stage,
+    "ball_screw_stage": ball_screw_stage,
+    "linear_motor_stage": linear_motor_stage,
 }
