@@ -98,10 +98,17 @@ def test_a_start_the_plant_cannot_rest_at_is_rejected_with_the_reason(tmp_path: 
     assert "V2 = 0.1" in info.value.reason
 
 
-def test_a_velocity_observer_away_from_zero_is_refused(tmp_path: Path) -> None:
-    path = _variant(tmp_path, "lssco_nano_stage_fb", {"trajectory.start": 0.001, "trajectory.end": 0.002})
-    with pytest.raises(ConfigError, match="velocity observer starts from rest at 0"):
-        load_scenario(str(path))
+def test_the_lssco_in_the_loop_starts_at_rest_away_from_zero(tmp_path: Path) -> None:
+    """000 Ch. 7's LSSCO in the servo: its history starts at the rest point, so a loop started 1 mm away
+    (10000 encoder counts of 0.1 um: the quantization is the same) moves exactly as it does from 0."""
+    at_zero = run_offline(load_scenario("lssco_nano_stage_fb"))
+    data = yaml.safe_load((SCENARIOS / "lssco_nano_stage_fb.yaml").read_text())
+    start = data["trajectory"]["start"]
+    path = _variant(tmp_path, "lssco_nano_stage_fb", {"trajectory.start": start + 0.001,
+                                                      "trajectory.end": data["trajectory"]["end"] + 0.001})
+    shifted = run_offline(load_scenario(str(path)))
+    np.testing.assert_allclose(shifted.error("X"), at_zero.error("X"), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(shifted.signals["feedback"], at_zero.signals["feedback"], rtol=1e-6, atol=1e-9)
 
 
 def test_a_plant_file_initial_position_is_where_every_trajectory_starts(tmp_path: Path) -> None:

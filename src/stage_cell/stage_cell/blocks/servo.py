@@ -50,6 +50,8 @@ class VelocityEstimate:
     velocity_state: int
     input_index: int = 0
     compensate_disturbance: bool = False
+    initial_measurement: float = 0.0  # the plant at rest before tick 0 (its trajectory's start)
+    initial_input: float = 0.0
 
 
 class ServoBlock:
@@ -96,7 +98,8 @@ class ServoBlock:
         self.last_feedback = [0.0] * self.n_inputs
         self.last_disturbance_estimate = 0.0
         if self.velocity_estimate is not None:
-            self.velocity_estimate.estimator.reset()
+            link = self.velocity_estimate
+            link.estimator.reset(link.initial_measurement, link.initial_input)
         self.last_state_estimate: tuple[float, ...] = ()
 
     def step(

@@ -400,11 +400,22 @@ class StateEstimator:
         self._u_length = N + n_do + self.n_di
         self.reset()
 
-    def reset(self) -> None:
-        """Zero history: ``s = 0``, ``y = 0`` and ``u = 0`` before tick 0."""
-        self._s: list[tuple[float, ...]] = [(0.0,) * self._ns] * self.N
-        self._y: list[float] = [0.0] * self.N
-        self._u: list[float] = [0.0] * self._u_length  # u[k - n_di - N - n_do] .. u[k-1]
+    def reset(self, y_initial: float = 0.0, u_initial: float = 0.0) -> None:
+        """History of a plant at rest before tick 0: ``y = y_initial``, ``u = u_initial``.
+
+        ``s`` starts at the fixed point of ``s[j] = F_s s[j-N] + f_y y + F_u u`` for those constant
+        samples, ``(I - F_s)^{-1} (f_y y + F_u u)`` (``F_s`` is stable), so an observer of a plant that
+        rests away from 0 starts without a transient; both 0 (the default) give the zero history.
+        """
+        d = self.design
+        if y_initial == 0.0 and u_initial == 0.0:
+            s0 = np.zeros(self._ns)
+        else:
+            rhs = d.f_y * float(y_initial) + d.F_u @ np.full(self.N, float(u_initial))
+            s0 = np.linalg.solve(np.eye(self._ns) - d.F_s, rhs)
+        self._s: list[tuple[float, ...]] = [tuple(float(v) for v in s0)] * self.N
+        self._y: list[float] = [float(y_initial)] * self.N
+        self._u: list[float] = [float(u_initial)] * self._u_length  # u[k - n_di - N - n_do] .. u[k-1]
         self._slot = 0
         self.x_hat: tuple[float, ...] = (0.0,) * self.n_states
 

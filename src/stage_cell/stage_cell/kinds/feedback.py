@@ -376,9 +376,6 @@ def _velocity_estimate(spec: VelocityObserverSpec, instance: PlantInstance) -> V
     from stage_cell.core import observers as obs
 
     system = instance.config.nominal.system
-    if any(abs(v) > 0 for v in instance.rest_state):
-        raise ValueError(f"the velocity observer starts from rest at 0; the trajectory of {instance.name} starts "
-                         f"elsewhere (start it at 0, or leave the velocity observer out)")
     outputs = system.output_names
     c = system.C[outputs.index(spec.measured_output)]
     c_v = system.C[outputs.index(spec.velocity_output)]
@@ -391,9 +388,11 @@ def _velocity_estimate(spec: VelocityObserverSpec, instance: PlantInstance) -> V
     estimator = obs.observer_estimator(
         model, spec.kind, list(spec.poles_hz), spec.N, 0, instance.truth.input_delay_ticks
     )
+    x0 = np.asarray(instance.rest_state) if instance.rest_state else np.zeros(system.n_states)
+    u0 = instance.rest_input[0] if instance.rest_input else 0.0
     return VelocityEstimate(
         estimator, outputs.index(spec.measured_output), outputs.index(spec.velocity_output),
-        int(units[0]), 0, spec.compensate_disturbance,
+        int(units[0]), 0, spec.compensate_disturbance, float(c @ x0), float(u0),
     )
 
 
