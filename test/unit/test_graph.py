@@ -48,10 +48,30 @@ def test_every_kind_is_a_typed_spec_a_builder_and_a_node() -> None:
         assert kind.role in ("preview", "controller")
         assert kind.node_module.startswith("stage_cell.nodes.")
         assert kind.period_key.endswith("_s")
+        assert kind.recorded_ports and callable(kind.node_parameters)
     with pytest.raises(ValueError, match="registered twice"):
         register(KINDS["feedback"])
     with pytest.raises(KeyError, match="kinds are"):
         kind_of("synchronizer")
+
+
+def test_the_launcher_asks_the_kinds_and_names_none() -> None:
+    """The node list comes from the registry: each block's node, parameters and recorded topics are its kind's
+    (``BlockKind.node_parameters``, ``recorded_ports``); ``cell_nodes`` has no branch per kind."""
+    from stage_cell.engine.ros import CellOptions, cell_nodes, recorded_topics
+
+    scenario = load_scenario("graph_two_rates")
+    nodes = {n.label: n for n in cell_nodes(scenario, Path("/nonexistent/bag"), CellOptions(pin_cpus=False))}
+    assert nodes["xthy.feedback_theta_y"].module == KINDS["feedback"].node_module
+    assert nodes["xthy.feedback_theta_y"].parameters["block"] == "feedback_theta_y"
+    assert nodes["xthy.feedback_theta_y"].parameters["feedforward_channels"] == list(
+        scenario.feedforward_channels("feedforward"))
+    assert nodes["xthy.trajectory_generator"].parameters["programmed"] is True
+    assert nodes["xthy.ptc_feedforward"].parameters["feedforward_subscribers"] == 3  # two feedbacks, the recorder
+    assert recorded_topics(scenario) == [
+        "/xthy/truth", "/xthy/measurement_log", "/xthy/reference", "/xthy/feedforward",
+        "/xthy/feedback_x/feedback_log", "/xthy/feedback_theta_y/feedback_log",
+    ]
 
 
 def test_every_block_of_every_scenario_has_a_typed_spec() -> None:

@@ -104,11 +104,10 @@ def recorded_topics(scenario: Scenario) -> list[str]:
     for plant in scenario.plants:
         topics += [scenario.plant_topic(plant, channels.PORT_TRUTH),
                    scenario.plant_topic(plant, channels.PORT_MEASUREMENT_LOG)]
+    from stage_cell.kinds import kind_of
+
     for name, spec in scenario.blocks.items():
-        if spec.kind == "feedback":
-            topics.append(scenario.block_topic(name, channels.PORT_FEEDBACK_LOG))
-        else:
-            topics.append(scenario.block_topic(name))
+        topics += [scenario.block_topic(name, port) for port in kind_of(spec.kind).recorded_ports]
     return topics
 
 
@@ -191,6 +190,7 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
     plus the recorder.
     """
     from stage_cell.kinds import kind_of
+    from stage_cell.kinds.base import NodeOptions
 
     duration = 0 if options.interactive else scenario.duration_ticks
     common = {"scenario_file": str(scenario.file), "duration_ticks": duration, "use_sim_time": True}
@@ -215,21 +215,10 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
             # the recorder and each trajectory generator of the plant (action feedback) take the truth
             "truth_subscribers": 1 + len(scenario.of_kind("trajectory", plant)), "log_subscribers": 1,
         }, cpus=group_of[plant], namespace=scenario.node_namespace(plant)))
+    node_options = NodeOptions(options.timeout_s, options.interactive, options.commanded, frozenset(commanded))
     for name, spec in scenario.blocks.items():
         kind = kind_of(spec.kind)
-        parameters = {**common, **timeouts, "block": name}
-        if spec.kind == "trajectory":
-            parameters.update({
-                "programmed": not (name in commanded or options.interactive),
-                "autostart": not options.commanded,
-                "reference_subscribers": 1 + sum(1 for f in scenario.of_kind("feedforward") if f.reference == name),
-            })
-        elif spec.kind == "feedforward":
-            parameters.update({"timeout_s": options.timeout_s,
-                               "feedforward_subscribers": 1 + len(scenario.consumers_of(name))})
-        elif spec.kind == "feedback":
-            parameters.update({"timeout_s": options.timeout_s, "log_subscribers": 1,
-                               "feedforward_channels": list(scenario.feedforward_channels(spec.feedforward))})
+        parameters = {**common, **timeouts, "block": name, **kind.node_parameters(spec, scenario, node_options)}
         cpus = group_of[spec.plant] if kind.role == "controller" else others
         nodes.append(NodeSpec(scenario.node_name(name), kind.node_module, parameters, cpus=cpus,
                               namespace=scenario.node_namespace(spec.plant)))

@@ -66,6 +66,20 @@ class ParseContext:
 
 
 @dataclass(frozen=True)
+class NodeOptions:
+    """How the launcher runs the cell, as a kind's :attr:`BlockKind.node_parameters` sees it."""
+
+    timeout_s: float
+    interactive: bool
+    commanded: bool  # moves are sent over ~/move (the generators wait for ~/start)
+    commanded_blocks: frozenset[str]  # the trajectory blocks whose profile is sent as moves
+
+
+def no_parameters(spec: BlockSpec, scenario: Scenario, options: NodeOptions) -> dict[str, Any]:
+    return {}
+
+
+@dataclass(frozen=True)
 class BlockKind:
     """One registered kind: its spec type, parser, builder, role, node and the port it publishes.
 
@@ -73,7 +87,10 @@ class BlockKind:
     kind-specific keys of ``section`` and calls ``section.done()``); ``build(spec, scenario)``
     returns the block object both engines run. ``node_module`` / ``node_name`` say which rclpy
     node runs the block in the ROS engine; ``port`` is the last name component of the topic it
-    publishes (:mod:`stage_cell.channels`); ``period_key`` the YAML key of its period.
+    publishes (:mod:`stage_cell.channels`); ``period_key`` the YAML key of its period;
+    ``recorded_ports`` the ports of its topics the recorder keeps; ``node_parameters(spec,
+    scenario, options)`` the ``ros__parameters`` its node needs beyond the common ones (the
+    launcher asks the kind, it never names one).
     """
 
     name: str
@@ -85,6 +102,8 @@ class BlockKind:
     node_module: str
     node_name: str
     port: str
+    recorded_ports: tuple[str, ...] = ()
+    node_parameters: Callable[[Any, Scenario, NodeOptions], dict[str, Any]] = no_parameters
 
 
 def config_error(file: str, key: str, exc: Exception) -> ConfigError:

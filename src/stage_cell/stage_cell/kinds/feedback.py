@@ -34,7 +34,7 @@ from stage_cell.blocks.servo import FeedbackLoop, ServoBlock, VelocityEstimate
 from stage_cell.config import ConfigError, Section
 from stage_cell.core import feedback as fb
 from stage_cell.core.discretize import zoh
-from stage_cell.kinds.base import BlockKind, BlockSpec, ParseContext
+from stage_cell.kinds.base import BlockKind, BlockSpec, NodeOptions, ParseContext
 
 if TYPE_CHECKING:
     from stage_cell.plants import PlantConfig
@@ -416,7 +416,14 @@ def _src_controller(
     return design.discrete(period_s), [plant.nominal.system.output_names.index(aux)], [nominal_aux]
 
 
+def node_parameters(spec: FeedbackSpec, scenario, options: NodeOptions) -> dict:  # noqa: ANN001 - Scenario
+    """The node gets its feedforward stream's channel layout, so it builds no feedforward design."""
+    return {"timeout_s": options.timeout_s, "log_subscribers": 1,
+            "feedforward_channels": list(scenario.feedforward_channels(spec.feedforward))}
+
+
 KIND = BlockKind(
     name="feedback", spec_type=FeedbackSpec, role="controller", period_key="T_y_s", parse=_parse, build=build,
     node_module="stage_cell.nodes.feedback", node_name="feedback", port=channels.PORT_INPUT,
+    recorded_ports=(channels.PORT_FEEDBACK_LOG,), node_parameters=node_parameters,
 )

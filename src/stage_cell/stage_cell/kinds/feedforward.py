@@ -31,7 +31,7 @@ from stage_cell.config import ConfigError, Section
 from stage_cell.core import feedforward as ffm
 from stage_cell.core.lifting import LiftingError
 from stage_cell.core.models import PlantModel
-from stage_cell.kinds.base import BlockKind, BlockSpec, ParseContext
+from stage_cell.kinds.base import BlockKind, BlockSpec, NodeOptions, ParseContext
 
 if TYPE_CHECKING:
     from stage_cell.scenario import Scenario
@@ -184,7 +184,12 @@ def output_channels(block: FeedforwardBlock) -> tuple[str, ...]:
     return channels.feedforward_channels(block.input_names, block.nominal_names)
 
 
+def node_parameters(spec: FeedforwardSpec, scenario, options: NodeOptions) -> dict:  # noqa: ANN001 - Scenario
+    return {"timeout_s": options.timeout_s, "feedforward_subscribers": 1 + len(scenario.consumers_of(spec.name))}
+
+
 KIND = BlockKind(
     name="feedforward", spec_type=FeedforwardSpec, role="preview", period_key="T_r_s", parse=_parse, build=build,
     node_module="stage_cell.nodes.ptc_feedforward", node_name="ptc_feedforward", port=channels.PORT_FEEDFORWARD,
+    recorded_ports=(channels.PORT_FEEDFORWARD,), node_parameters=node_parameters,
 )

@@ -24,7 +24,7 @@ from stage_cell import channels
 from stage_cell.blocks.trajectory import TrajectoryBlock
 from stage_cell.config import ConfigError, Section
 from stage_cell.core import trajectory as tj
-from stage_cell.kinds.base import BlockKind, BlockSpec, ParseContext, config_error
+from stage_cell.kinds.base import BlockKind, BlockSpec, NodeOptions, ParseContext, config_error
 from stage_cell.plants import PlantConfig
 
 PROFILE_KINDS = ("point_to_point", "accel_cruise_decel", "scan", "sequence", "hold")
@@ -196,8 +196,18 @@ def build(spec: TrajectorySpec, scenario: object) -> TrajectoryBlock:
     return TrajectoryBlock(spec.trajectories, spec.tick_s, spec.period_ticks, spec.max_order)
 
 
+def node_parameters(spec: TrajectorySpec, scenario, options: NodeOptions) -> dict:  # noqa: ANN001 - Scenario
+    """The generator holds until moves come (``programmed`` false) when its profile is commanded or the
+    cell is interactive; it waits for ``~/start`` when the run sends moves."""
+    return {
+        "programmed": not (spec.name in options.commanded_blocks or options.interactive),
+        "autostart": not options.commanded,
+        "reference_subscribers": 1 + sum(1 for f in scenario.of_kind("feedforward") if f.reference == spec.name),
+    }
+
+
 KIND = BlockKind(
     name="trajectory", spec_type=TrajectorySpec, role="preview", period_key="T_r_s", parse=_parse, build=build,
     node_module="stage_cell.nodes.trajectory_generator", node_name="trajectory_generator",
-    port=channels.PORT_REFERENCE,
+    port=channels.PORT_REFERENCE, recorded_ports=(channels.PORT_REFERENCE,), node_parameters=node_parameters,
 )
