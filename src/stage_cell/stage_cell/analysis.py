@@ -312,11 +312,7 @@ def run_data(bag: Path, metadata: dict, series: dict[str, Series]) -> RunData:  
     if not axes:
         raise BagError(f"{bag}: no tracked axis (no metadata tracks or tracked_outputs)")
     reference = Signals(reference_ticks, reference_values, 1)
-    outputs = _merge(output_parts)
-    for track in tracks:
-        qualified = (f"{track['plant']}." if several else "") + track["axis"]
-        if qualified != track["metric"]:  # a metric named differently from its output: expose it under both
-            outputs.values[track["metric"]] = outputs.values[qualified]
+    outputs = _merge(output_parts)  # a track's metric is its output's qualified name (run_metadata)
     tolerances = {str(t["metric"]): float(t["tolerance"]) for t in tracks if t.get("tolerance") is not None}
     return RunData(
         bag=Path(bag),

@@ -76,10 +76,6 @@ def feedback_channels(inputs: Sequence[str]) -> tuple[str, ...]:
     return tuple(FEEDBACK + u for u in inputs)
 
 
-def measurement_channels(outputs: Sequence[str]) -> tuple[str, ...]:
-    return tuple(outputs)
-
-
 def measurement_log_channels(outputs: Sequence[str]) -> tuple[str, ...]:
     return tuple(MEASURED + y for y in outputs)
 

@@ -20,6 +20,40 @@ from stage_cell.config import ConfigError, Section, load_yaml, resolve
 from stage_cell.core.models import MODEL_BUILDERS, PlantModel
 
 
+@dataclass(frozen=True)
+class StepDisturbanceSpec:
+    """``truth.input_disturbances[i]``: a step of ``value`` on ``input`` from ``time_s`` on (000 Sec. 2.5.5)."""
+
+    input: str
+    time_s: float
+    value: float
+    key: str
+
+
+@dataclass(frozen=True)
+class PeriodicDisturbanceSpec:
+    """``truth.periodic_input_disturbances[i]``: ``amplitude sin(2 pi f t + phase)`` on ``input`` (003 Sec. 4.2)."""
+
+    input: str
+    frequency_hz: float
+    amplitude: float
+    phase_deg: float
+    key: str
+
+
+@dataclass(frozen=True)
+class TruthSpec:
+    """The plant file's ``truth`` section, checked; :func:`truth_model` turns it into ticks of a given T_u."""
+
+    file: str
+    input_dead_time_s: Fraction | None = None
+    disturbances: tuple[StepDisturbanceSpec, ...] = ()
+    periodic: tuple[PeriodicDisturbanceSpec, ...] = ()
+    quantization: dict[str, float] = field(default_factory=dict)
+    noise: dict[str, float] = field(default_factory=dict)
+    noise_seed: int = 0
+
+
 @dataclass
 class PlantConfig:
     name: str
@@ -28,7 +62,7 @@ class PlantConfig:
     nominal_parameters: dict[str, float]
     nominal: PlantModel
     truth: PlantModel
-    truth_section: dict
+    truth_spec: TruthSpec
     velocity_outputs: dict[str, str]
     state_references: list[tuple[str, int]]
     travel_limits: dict[str, tuple[float, float]]
@@ -57,17 +91,7 @@ def load_plant(name_or_path: str) -> PlantConfig:
         truth_params[key] = overrides.number(key)
     overrides.done()
     truth_model = _build_model(builder, truth_params, overrides)
-    truth_spec = {
-        "input_dead_time_s": (
-            None if truth.number("input_dead_time_s", 0.0, minimum=0.0) == 0.0 else truth.exact("input_dead_time_s")
-        ),
-        "disturbances": truth.raw("input_disturbances", []),
-        "periodic": truth.raw("periodic_input_disturbances", []),
-        "quantization": truth.number_map("output_quantization", {}),
-        "noise": truth.number_map("output_noise_std", {}),
-        "noise_seed": truth.integer("noise_seed", 0),
-        "file": root.file,
-    }
+    truth_spec = _truth_spec(truth, root.file, nominal.system.input_names, nominal.system.output_names)
     truth.done()
     velocity = root.section("velocity_outputs", required=False)
     velocity_outputs = {key: velocity.string(key) for key in velocity.keys()}
@@ -87,18 +111,24 @@ def load_plant(name_or_path: str) -> PlantConfig:
     travel_limits, motion_limits, actuator_limits = _limits(root, nominal, model)
     position = root.section("initial_position", required=False)
     initial_position = {}
-    for key in position.keys():
-        if key not in nominal.tracked_outputs:
-            raise position.error(key, f"{key!r} is not a tracked output of {model}: {list(nominal.tracked_outputs)}")
+    for key in _named(position, nominal.tracked_outputs, f"a tracked output of {model}"):
         initial_position[key] = position.number(key)
     position.done()
     root.done()
     return PlantConfig(
         name=path.stem, file=root.file, model=model, nominal_parameters=nominal_parameters, nominal=nominal,
-        truth=truth_model, truth_section=truth_spec, velocity_outputs=velocity_outputs,
+        truth=truth_model, truth_spec=truth_spec, velocity_outputs=velocity_outputs,
         state_references=state_references, travel_limits=travel_limits, motion_limits=motion_limits,
         actuator_limits=actuator_limits, initial_position=initial_position,
     )
+
+
+def _named(section: Section, names: tuple[str, ...], what: str) -> list[str]:
+    """The keys of ``section``, each one of ``names`` (else a ConfigError naming the key)."""
+    for key in section.keys():
+        if key not in names:
+            raise section.error(key, f"{key!r} is not {what}: {list(names)}")
+    return section.keys()
 
 
 def _limits(
@@ -115,9 +145,7 @@ def _limits(
     limits_section.done()
     motion_section = root.section("motion_limits", required=False)
     motion_limits = {}
-    for key in motion_section.keys():
-        if key not in nominal.system.output_names:
-            raise motion_section.error(key, f"{key!r} is not an output of {model}: {list(nominal.system.output_names)}")
+    for key in _named(motion_section, nominal.system.output_names, f"an output of {model}"):
         axis_section = motion_section.section(key)
         motion_limits[key] = {
             name: axis_section.number(name, positive=True)
@@ -127,9 +155,7 @@ def _limits(
     motion_section.done()
     actuator_section = root.section("actuator_limits", required=False)
     actuator_limits = {}
-    for key in actuator_section.keys():
-        if key not in nominal.system.input_names:
-            raise actuator_section.error(key, f"{key!r} is not an input of {model}: {list(nominal.system.input_names)}")
+    for key in _named(actuator_section, nominal.system.input_names, f"an input of {model}"):
         actuator_limits[key] = actuator_section.number(key, positive=True)
     actuator_section.done()
     return travel_limits, motion_limits, actuator_limits
@@ -147,49 +173,79 @@ def _build_model(builder: Callable[..., PlantModel], parameters: dict[str, float
     return builder(**parameters)
 
 
+def _listed(section: Section, name: str) -> list[Section]:
+    items = section.raw(name, [])
+    if not isinstance(items, list):
+        raise section.error(name, f"expected a list, got {items!r}")
+    return [Section(item, section.file, section.key(f"{name}[{i}]")) for i, item in enumerate(items)]
+
+
+def _truth_spec(truth: Section, file: str, inputs: tuple[str, ...], outputs: tuple[str, ...]) -> TruthSpec:
+    """The ``truth`` section checked at once (unknown keys, inputs and outputs named with their key)."""
+    dead = truth.number("input_dead_time_s", 0.0, minimum=0.0)
+    disturbances = []
+    for item in _listed(truth, "input_disturbances"):
+        disturbances.append(StepDisturbanceSpec(
+            item.string("input", inputs[0], choices=inputs), item.number("time_s", 0.0, minimum=0.0),
+            item.number("value"), item.path,
+        ))
+        item.done()
+    periodic = []
+    for item in _listed(truth, "periodic_input_disturbances"):
+        periodic.append(PeriodicDisturbanceSpec(
+            item.string("input", inputs[0], choices=inputs), item.number("frequency_hz", positive=True),
+            item.number("amplitude_N"), item.number("phase_deg", 0.0), item.path,
+        ))
+        item.done()
+    quantization = truth.number_map("output_quantization", {})
+    noise = truth.number_map("output_noise_std", {})
+    for key in (*quantization, *noise):
+        if key not in outputs:
+            raise ConfigError(file, "truth", f"output {key!r} does not exist; outputs are {list(outputs)}")
+    return TruthSpec(
+        file=file, input_dead_time_s=None if dead == 0.0 else truth.exact("input_dead_time_s"),
+        disturbances=tuple(disturbances), periodic=tuple(periodic), quantization=quantization, noise=noise,
+        noise_seed=truth.integer("noise_seed", 0),
+    )
+
+
 def truth_model(plant: PlantConfig, tick_s: Fraction, initial_state: tuple[float, ...] = ()) -> TruthModel:
     """The truth section of ``plant`` at T_u = ``tick_s`` (dead time, disturbances, quantization, noise)."""
-    spec = plant.truth_section
-    file = spec["file"]
+    spec = plant.truth_spec
+    file, T_u = spec.file, float(tick_s)
     delay = 0
-    if spec["input_dead_time_s"] is not None:
-        ratio = spec["input_dead_time_s"] / tick_s
+    if spec.input_dead_time_s is not None:
+        ratio = spec.input_dead_time_s / tick_s
         if ratio.denominator != 1 and abs(float(ratio) - round(ratio)) > 1e-9:
             raise ConfigError(
                 file, "truth.input_dead_time_s",
-                f"{float(spec['input_dead_time_s'])} s is not a multiple of T_u = {float(tick_s)} s",
+                f"{float(spec.input_dead_time_s)} s is not a multiple of T_u = {T_u} s",
             )
         delay = round(ratio)
-    disturbances = []
     inputs = plant.truth.system.input_names
-    for i, item in enumerate(spec["disturbances"]):
-        section = Section(item, file, f"truth.input_disturbances[{i}]")
-        input_name = section.string("input", inputs[0], choices=inputs)
-        t = section.number("time_s", 0.0, minimum=0.0)
-        tick = round(t / float(tick_s))
-        if abs(t / float(tick_s) - tick) > 1e-6:
-            raise section.error("time_s", f"{t} s is not a multiple of T_u = {float(tick_s)} s")
-        disturbances.append(StepDisturbance(tick, inputs.index(input_name), section.number("value")))
-        section.done()
+
+    def index(item: StepDisturbanceSpec | PeriodicDisturbanceSpec) -> int:
+        if item.input not in inputs:  # a plant_channel kept other inputs only
+            raise ConfigError(file, f"{item.key}.input", f"{item.input!r} is not an input here: {list(inputs)}")
+        return inputs.index(item.input)
+
+    disturbances = []
+    for item in spec.disturbances:
+        tick = round(item.time_s / T_u)
+        if abs(item.time_s / T_u - tick) > 1e-6:
+            raise ConfigError(file, f"{item.key}.time_s", f"{item.time_s} s is not a multiple of T_u = {T_u} s")
+        disturbances.append(StepDisturbance(tick, index(item), item.value))
     periodic = []
-    for i, item in enumerate(spec.get("periodic", [])):
+    for item in spec.periodic:
         # 003 Sec. 4.2: the repetitive scanning disturbance, amplitude_N sin(2 pi f t + phase), held over T_u.
-        section = Section(item, file, f"truth.periodic_input_disturbances[{i}]")
-        input_name = section.string("input", inputs[0], choices=inputs)
-        frequency = section.number("frequency_hz", positive=True)
-        if frequency * float(tick_s) >= 0.5:
-            raise section.error("frequency_hz", f"{frequency} Hz is not below the Nyquist frequency of T_u")
+        if item.frequency_hz * T_u >= 0.5:
+            raise ConfigError(file, f"{item.key}.frequency_hz",
+                              f"{item.frequency_hz} Hz is not below the Nyquist frequency of T_u")
         periodic.append(PeriodicDisturbance(
-            inputs.index(input_name), section.number("amplitude_N"), 2 * math.pi * frequency * float(tick_s),
-            math.radians(section.number("phase_deg", 0.0)),
+            index(item), item.amplitude, 2 * math.pi * item.frequency_hz * T_u, math.radians(item.phase_deg),
         ))
-        section.done()
-    outputs = plant.truth.system.output_names
-    for key in (*spec["quantization"], *spec["noise"]):
-        if key not in outputs:
-            raise ConfigError(file, "truth", f"output {key!r} does not exist; outputs are {list(outputs)}")
     return TruthModel(
         system=plant.truth.system, input_delay_ticks=delay, disturbances=tuple(disturbances),
-        quantization=tuple(spec["quantization"].items()), noise_std=tuple(spec["noise"].items()),
-        noise_seed=spec["noise_seed"], periodic=tuple(periodic), initial_state=tuple(initial_state),
+        quantization=tuple(spec.quantization.items()), noise_std=tuple(spec.noise.items()),
+        noise_seed=spec.noise_seed, periodic=tuple(periodic), initial_state=tuple(initial_state),
     )

@@ -50,9 +50,8 @@ class InputAssembler:
             raise ValueError(f"inputs {undriven} of {plant} are driven by no controller")
         self.step_ticks = math.gcd(*(d.period_ticks for d in self.drivers))
         n = len(self.input_names)
-        self._single = len(self.drivers) == 1 and self.drivers[0].inputs == tuple(range(n))
         #: one controller driving every input in order: its blocks are the plant's input rows as they are
-        self.passthrough = self._single
+        self.passthrough = len(self.drivers) == 1 and self.drivers[0].inputs == tuple(range(n))
         self._blocks: list[tuple[int, list]] = [(-1, []) for _ in self.drivers]
 
     def due(self, tick: int) -> list[int]:
@@ -68,7 +67,7 @@ class InputAssembler:
 
     def rows(self, tick: int) -> list[tuple[float, ...]]:
         """The plant's input rows for ticks ``tick .. tick + step_ticks - 1``."""
-        if self._single:
+        if self.passthrough:
             first, rows = self._blocks[0]
             if first == tick and len(rows) == self.step_ticks:
                 return rows if isinstance(rows[0], tuple) else [tuple(r) for r in rows]

@@ -120,10 +120,10 @@ def observer_plant(plant_name: str, tick_s: float, file: str) -> tuple[obs.Augme
 def simulate(spec: Spec, plant_cfg: PlantConfig, file: str) -> dict[str, np.ndarray]:
     """Open-loop run of 000 Sec. 7.5.1 through the plant block; encoder readings with and without noise."""
     T = float(spec.T_u)
-    dead = plant_cfg.truth_section["input_dead_time_s"]
+    dead = plant_cfg.truth_spec.input_dead_time_s
     n_di = 0 if dead is None else _ticks(Section({}, file), "plant input_dead_time_s", dead, spec.T_u)
     axis = plant_cfg.nominal.tracked_outputs[0]
-    resolution = plant_cfg.truth_section["quantization"].get(axis, 0.0)
+    resolution = plant_cfg.truth_spec.quantization.get(axis, 0.0)
     # the plant sees b_cp (u - d) (000 eq. (7.6)): an input disturbance of -d from tick 0
     truth = TruthModel(plant_cfg.truth.system, n_di, (StepDisturbance(0, 0, -spec.disturbance),))
     block = PlantBlock(truth, T)

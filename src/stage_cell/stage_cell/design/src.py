@@ -61,7 +61,7 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:
         if plant.model != model:
             raise plant_section.error("file", f"{plant_file} is a {plant.model} plant, not {model}")
         nominal = dict(plant.nominal_parameters)
-        dead = plant.truth_section["input_dead_time_s"]
+        dead = plant.truth_spec.input_dead_time_s
         dead_time = 0.0 if dead is None else float(dead)
     else:
         params = plant_section.section("parameters")

@@ -265,11 +265,8 @@ class CellClient:
     def _call(self, client: Client, request: object, name: str, timeout_s: float) -> Any:
         self._wait_service(client, name, timeout_s)
         future = client.call_async(request)
-        deadline = time.monotonic() + timeout_s
-        while not future.done():
-            if time.monotonic() > deadline:
-                raise RunError(f"service {name}: no response within {timeout_s:g} s")
-            time.sleep(0.005)
+        if not _wait_until(future.done, timeout_s):
+            raise RunError(f"service {name}: no response within {timeout_s:g} s")
         if future.exception() is not None:
             raise RunError(f"service {name}: {future.exception()}")
         return future.result()
@@ -293,11 +290,8 @@ class CellClient:
 
         topic = f"{generator}/move_goal"
         publisher = self.node.create_publisher(MoveGoal, topic, 10)
-        deadline = time.monotonic() + timeout_s
-        while publisher.get_subscription_count() < 1:
-            if time.monotonic() > deadline:
-                raise RunError(f"nobody subscribes to {topic} within {timeout_s:g} s (is the cell running?)")
-            time.sleep(0.01)
+        if not _wait_until(lambda: publisher.get_subscription_count() >= 1, timeout_s):
+            raise RunError(f"nobody subscribes to {topic} within {timeout_s:g} s (is the cell running?)")
         msg = MoveGoal()
         _fill_move(msg, request)
         publisher.publish(msg)
@@ -382,11 +376,8 @@ def _wait_matched(subscription: Subscription, timeout_s: float) -> None:
 
 
 def _wait_future(future: Future, timeout_s: float, what: str) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while not future.done():
-        if time.monotonic() > deadline:
-            raise RunError(f"{what}: nothing within {timeout_s:g} s")
-        time.sleep(0.01)
+    if not _wait_until(future.done, timeout_s):
+        raise RunError(f"{what}: nothing within {timeout_s:g} s")
     return future.result()
 
 

@@ -165,10 +165,6 @@ class TrajectoryGenerator:
         self.last_truth_wall = time.monotonic()
         self._update_goals()
 
-    def errors_between(self, first: int, last: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """Reference minus true output of every axis over ticks ``first .. last`` (what the window holds)."""
-        return self.evaluator.errors_between(first, last)
-
     # ---- action -------------------------------------------------------------------------------
     #
     # ROS conventions: a goal is checked and scheduled in the goal callback, and an invalid one is
