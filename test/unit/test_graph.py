@@ -152,6 +152,8 @@ BAD_GRAPHS = {
     "frame_mismatch": (lambda d: _set_block(d, "feedforward", "T_r_s", 0.0008), "blocks.feedforward.T_r_s",
                        "differs from the frame"),
     "unknown_top_level_key": (lambda d: {**d, "controllers": {}}, "controllers", "unknown key"),
+    "bad_namespace": (lambda d: {**d, "plants": {"xthy": {"plant": "xthy_stage", "namespace": "a b"}}},
+                      "plants.xthy.namespace", "not a ROS namespace"),
     "unknown_initial_state": (lambda d: {**d, "plants": {"xthy": {"plant": "xthy_stage", "initial_state":
                                                                   {"z": 1.0}}}},
                               "plants.xthy.initial_state.z", "not a state"),

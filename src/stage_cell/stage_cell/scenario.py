@@ -398,7 +398,7 @@ def _load_graph(root: Section, path: Path) -> Scenario:
             item, "plant", name, item.string("plant"), tick,
             item.string("truth", "modelled", choices=("nominal", "modelled")),
             item.section("plant_channel", required=False), item.section("initial_state", required=False),
-            item.string("namespace", name),
+            _namespace(item, name),
         )
         item.done()
     if not plants:
@@ -446,6 +446,16 @@ def _rest_at_start(scenario: Scenario, root: Section) -> None:
         scenario.plants[name] = dataclasses.replace(
             instance, truth=truth, rest_state=tuple(float(v) for v in x0), rest_input=tuple(float(v) for v in u0),
         )
+
+
+def _namespace(item: Section, default: str) -> str:
+    """``plants.<name>.namespace``: a ROS namespace, ``a`` or ``a/b`` (default: the instance's name)."""
+    namespace = item.string("namespace", default)
+    parts = namespace.strip("/").split("/")
+    if not all(p and p.replace("_", "a").isalnum() and p[0].isalpha() and p.isascii() for p in parts):
+        raise item.error("namespace", f"{namespace!r} is not a ROS namespace: names of letters, digits and '_' "
+                                      f"starting with a letter, separated by '/'")
+    return namespace.strip("/")
 
 
 def _check_name(section: Section, name: str) -> None:

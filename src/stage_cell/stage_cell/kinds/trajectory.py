@@ -17,6 +17,7 @@ back with dwells) and ``hold``. Every trajectory is checked against the plant's 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -74,8 +75,9 @@ class TrajectorySpec(BlockSpec):
     def channels(self) -> tuple[str, ...]:
         return channels.reference_channels(self.axes, self.max_order)
 
-    @property
+    @cached_property
     def end_of_motion_tick(self) -> int:
+        """The tick the motion ends (the last segment starts): once per spec, not per use."""
         return TrajectoryBlock(self.trajectories, self.tick_s, self.period_ticks, self.max_order).end_of_motion_tick
 
 
