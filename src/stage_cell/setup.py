@@ -28,6 +28,7 @@ setup(
             "feedback = stage_cell.nodes.feedback:main",
             "synchronizer = stage_cell.nodes.synchronizer:main",
             "attitude_controller = stage_cell.nodes.attitude_controller:main",
+            "coordinate_servo = stage_cell.nodes.coordinate_servo:main",
             "bag_recorder = stage_cell.nodes.bag_recorder:main",
         ],
     },

@@ -526,6 +526,25 @@ def error_spectrum(error: np.ndarray, tick_period_s: float) -> tuple[np.ndarray,
     return np.fft.rfftfreq(n, d=tick_period_s), amplitude
 
 
+def error_lines(run: RunData, above_hz: float = 1.0) -> dict[str, dict[str, float]]:
+    """The strongest line of each axis's error spectrum above ``above_hz``: ``{axis: {frequency_hz, amplitude}}``.
+
+    A periodic disturbance shows here (000 Sec. 9.5: the linear motors' 5 Hz ripple in the x error);
+    below ``above_hz`` the spectrum of a move's own error dominates. Amplitudes as :func:`error_spectrum`.
+    """
+    lines = {}
+    for axis in run.axes:
+        _, error = run.error(axis)
+        if error.size < 2:
+            continue
+        frequencies, amplitude = error_spectrum(error, run.tick_period_s)
+        band = np.flatnonzero(frequencies > above_hz)
+        if band.size:
+            best = band[int(np.argmax(amplitude[band]))]
+            lines[axis] = {"frequency_hz": float(frequencies[best]), "amplitude": float(amplitude[best])}
+    return lines
+
+
 # --------------------------------------------------------------------------------------------
 # formatting
 

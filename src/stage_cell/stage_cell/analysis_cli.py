@@ -78,10 +78,16 @@ def _load(paths: list[Path]) -> list[RunData]:
     return [load_run(path) for path in paths]
 
 
+def _line_text(lines: dict[str, dict[str, float]], above_hz: float) -> list[str]:
+    return [f"error line {axis}: {found['frequency_hz']:.4g} Hz, amplitude {found['amplitude']:.4g} "
+            f"(strongest above {above_hz:g} Hz)" for axis, found in lines.items()]
+
+
 def _cmd_analyze(args: argparse.Namespace) -> int:
     from stage_cell.analysis import (
         SYNC_NAME,
         BagError,
+        error_lines,
         input_lines,
         input_summary,
         run_metrics,
@@ -99,8 +105,9 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         return 2
     _warn(run)
     peaks, warnings = input_summary(run, metrics)
+    lines = error_lines(run, args.lines_above_hz)
     summary: dict = {"bag": str(args.bag), "scenario": run.scenario, "metrics": metrics, "inputs": peaks,
-                     "warnings": warnings, "problems": run.problems}
+                     "error_lines": lines, "warnings": warnings, "problems": run.problems}
     if sync is not None:
         summary["sync"] = sync
     try:
@@ -118,7 +125,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     print(_describe(run))
     for line in metric_table({**metrics, **({SYNC_NAME: sync} if sync is not None else {})}):
         print(line)
-    for line in input_lines(peaks, warnings):
+    for line in [*input_lines(peaks, warnings), *_line_text(lines, args.lines_above_hz)]:
         print(line)
     if run.problems:
         print(f"{len(run.problems)} problem(s) in the bag, see the warnings")
@@ -221,6 +228,9 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
                               'infinities as "inf", missing values as null')
     analyze.add_argument("--plots", metavar="DIR",
                          help="write PNG plots to DIR: tracking, error (with tolerance band), inputs, error spectrum")
+    analyze.add_argument("--lines-above-hz", metavar="HZ", type=float, default=1.0,
+                         help="report each axis's strongest error-spectrum line above HZ (default 1 Hz; a periodic "
+                              "disturbance such as a motor's force ripple shows there)")
     analyze.add_argument("--report", metavar="FILE.html",
                          help="write a self-contained HTML report (metric table, run metadata, embedded plots)")
     analyze.set_defaults(func=_cmd_analyze)

@@ -153,6 +153,44 @@ def load_plant(name_or_path: str) -> PlantConfig:
     )
 
 
+def load_coordinates(name_or_path: str, plant: PlantConfig) -> PlantModel:
+    """The design model of ``plant`` in the axes of a coordinates file (``config/coordinates/<name>.yaml``).
+
+    The file names a controller-side transform (:data:`TRANSFORMS`) and its lever arms; the model's
+    system is the nominal plant seen through it (:func:`~stage_cell.core.transforms.coordinate_system`),
+    its transfer functions and diagonal models are the plant model's generalized paths, which are
+    the same when the lever arms are the stage's (a test checks they are for the Nano-stage II).
+    """
+    from stage_cell.core import transforms
+
+    path = resolve("coordinates", name_or_path)
+    root = load_yaml(path)
+    root.raw("description", "")
+    name = root.string("transform", choices=tuple(TRANSFORMS))
+    section = root.section("parameters")
+    builder = getattr(transforms, TRANSFORMS[name])
+    values = {key: section.numbers(key) if isinstance(section.raw(key), list) else section.number(key)
+              for key in section.keys()}
+    try:
+        transform = builder(**values)
+        system = transforms.coordinate_system(plant.nominal.system, transform)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(root.file, "parameters", str(exc)) from None
+    section.done()
+    root.done()
+    nominal = plant.nominal
+    missing = [o for o in transform.output_names if o not in nominal.tracked_outputs]
+    if missing:
+        raise ConfigError(root.file, "transform", f"axes {missing} are not tracked outputs of {plant.name}: "
+                                                  f"{list(nominal.tracked_outputs)}")
+    return PlantModel(system, dict(nominal.transfer_functions), tuple(transform.output_names),
+                      dict(nominal.diagonal_models), transform)
+
+
+#: coordinate transforms a coordinates file may name: ``transform`` -> builder in :mod:`stage_cell.core.transforms`
+TRANSFORMS = {"nano_stage2": "nano_stage2_transform"}
+
+
 def _surface_shapes(section: Section, outputs: tuple[str, ...]) -> tuple[SurfaceShape, ...]:
     """``surface_shape``: ``position_output`` and, per output, ``waves`` and an optional ``asperity``."""
     if not section.data:

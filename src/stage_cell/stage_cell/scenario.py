@@ -38,20 +38,22 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from stage_cell import channels
 from stage_cell.blocks.lockstep import Driver, InputAssembler
 from stage_cell.blocks.plant import PlantBlock, TruthModel
 from stage_cell.config import ConfigError, Section, load_yaml, resolve, ticks_of
 from stage_cell.core import trajectory as tj
 from stage_cell.core.lti import rest_state
-from stage_cell.core.models import siso_channel
+from stage_cell.core.models import PlantModel, siso_channel
 from stage_cell.kinds import KINDS, kind_of
 from stage_cell.kinds.base import BlockSpec, ParseContext
 from stage_cell.kinds.feedback import FeedbackSpec, parse_law
 from stage_cell.kinds.feedforward import FeedforwardSpec, parse_method
 from stage_cell.kinds.synchronizer import SynchronizerSpec
 from stage_cell.kinds.trajectory import TrajectorySpec, make_spec, parse_profile, parse_tolerances
-from stage_cell.plants import PlantConfig, load_plant, truth_additions, truth_model
+from stage_cell.plants import PlantConfig, load_coordinates, load_plant, truth_additions, truth_model
 
 __all__ = [
     "Periods", "PlantConfig", "PlantInstance", "Scenario", "build_blocks", "build_feedforward", "build_servo",
@@ -97,6 +99,24 @@ class PlantInstance:
     rest_state: tuple[float, ...] = ()
     rest_input: tuple[float, ...] = ()
     explicit_initial_state: bool = False
+    #: the controllers' design model in their own axes (a ``coordinates`` file, 000 eq. (9.2)-(9.3));
+    #: None: they work in the plant's inputs and outputs
+    coordinates: PlantModel | None = None
+
+    @property
+    def design(self) -> PlantModel:
+        """The model the controllers of this plant design on: the coordinates' model, else the nominal one."""
+        return self.coordinates if self.coordinates is not None else self.config.nominal
+
+    @property
+    def design_rest_input(self) -> tuple[float, ...]:
+        """``rest_input`` in the design model's inputs (through the transform's pseudo-inverse)."""
+        if self.coordinates is None or not self.rest_input:
+            return self.rest_input
+        transform = self.coordinates.transform
+        columns = [self.config.nominal.system.input_names.index(n) for n in transform.actuator_names]
+        u0 = np.asarray(self.rest_input)[columns]
+        return tuple(float(v) for v in np.linalg.lstsq(transform.input_matrix, u0, rcond=None)[0])
 
 
 @dataclass(frozen=True)
@@ -389,7 +409,7 @@ def _rounded(duration_ticks: int, blocks: dict[str, BlockSpec]) -> int:
 
 def _plant_instance(root: Section, key: str, name: str, plant_name: str, tick: Fraction, truth_choice: str,
                     channel: Section | None, initial: Section | None, namespace: str,
-                    additions: Section | None = None) -> PlantInstance:
+                    additions: Section | None = None, coordinates: str = "") -> PlantInstance:
     try:
         plant = load_plant(plant_name)
     except ConfigError as exc:
@@ -424,7 +444,8 @@ def _plant_instance(root: Section, key: str, name: str, plant_name: str, tick: F
         truth = TruthModel(system=plant.nominal.system, initial_state=state)
     else:
         truth = truth_model(plant, tick, state, extra)
-    return PlantInstance(name, plant, truth, tick, namespace, explicit_initial_state=bool(state))
+    design = load_coordinates(coordinates, plant) if coordinates else None
+    return PlantInstance(name, plant, truth, tick, namespace, explicit_initial_state=bool(state), coordinates=design)
 
 
 def _load_short_form(root: Section, path: Path) -> Scenario:
@@ -474,7 +495,7 @@ def _load_graph(root: Section, path: Path) -> Scenario:
             item, "plant", name, item.string("plant"), tick,
             item.string("truth", "modelled", choices=("nominal", "modelled")),
             item.section("plant_channel", required=False), item.section("initial_state", required=False),
-            _namespace(item, name), item.section("truth_additions", required=False),
+            _namespace(item, name), item.section("truth_additions", required=False), item.string("coordinates", ""),
         )
         item.done()
     if not plants:

@@ -184,9 +184,13 @@ def _pppi_cascade(cp: StateSpace, cv: StateSpace) -> StateSpace:
 
 
 def pid_pole_placement(
-    mass: float, viscosity: float, bandwidth_hz: float, tau_d_s: float | None = None
+    mass: float, viscosity: float, bandwidth_hz: float, tau_d_s: float | None = None, stiffness: float = 0.0,
 ) -> tuple[float, float, float, float]:
     """PID gains of 000 eq. (8.3) by pole placement on ``P_rigid(s) = 1 / (M s^2 + C s)`` (eq. 8.4).
+
+    With ``stiffness`` K the plant is ``1 / (M s^2 + C s + K)`` (000 eq. (9.4)-(9.6): the Nano-stage
+    II's table axes on their springs); K adds to the ``s^2`` and ``s`` coefficients below, so ``K_P``
+    and ``K_D`` are lowered by what the spring already gives.
 
     000 Sec. 8.4.1 states only that ``C_PID(s) = K_P + K_I/s + K_D s/(tau_D s + 1)`` is "designed
     for the rigid model ... based on pole placement design" and gives no gain formula. The
@@ -195,7 +199,7 @@ def pid_pole_placement(
     multiple poles"), so this places the closed-loop poles at ``s = -w``, ``w = 2 pi bandwidth_hz``.
     With ``D_c(s) = s (tau_D s + 1)`` the closed-loop characteristic polynomial is
 
-    ``M tau_D s^4 + (M + C tau_D) s^3 + (C + K_P tau_D + K_D) s^2 + (K_P + K_I tau_D) s + K_I``.
+    ``M tau_D s^4 + (M + C tau_D) s^3 + (C + K tau_D + K_P tau_D + K_D) s^2 + (K + K_P + K_I tau_D) s + K_I``.
 
     * ``tau_d_s=None`` (default): all four poles at ``-w``. The ``s^3`` coefficient fixes the
       derivative filter, ``1/tau_D = 4 w - C/M``; this is exactly the PID-type solution of
@@ -225,13 +229,13 @@ def pid_pole_placement(
         ``(K_P, K_I, K_D, tau_D)`` in N/m, N/(m s), N s/m and s.
     """
     _check_positive(mass=mass, bandwidth_hz=bandwidth_hz)
-    _check_finite(viscosity=viscosity)
+    _check_finite(viscosity=viscosity, stiffness=stiffness)
     if viscosity < 0:
         raise ValueError(f"viscosity must be >= 0, got {viscosity}")
     w = _TWO_PI * bandwidth_hz
-    M, C = float(mass), float(viscosity)
+    M, C, K = float(mass), float(viscosity), float(stiffness)
     if tau_d_s is not None and tau_d_s == 0:
-        return 3 * M * w**2, M * w**3, 3 * M * w - C, 0.0
+        return 3 * M * w**2 - K, M * w**3, 3 * M * w - C, 0.0
     if tau_d_s is None:
         if not 4 * w > C / M:
             raise ValueError(
@@ -253,8 +257,8 @@ def pid_pole_placement(
     c1 = w**3 + 3 * w**2 * p
     c0 = w**3 * p
     ki = M * tau * c0
-    kp = M * tau * c1 - ki * tau
-    kd = M * tau * c2 - C - kp * tau
+    kp = M * tau * c1 - ki * tau - K
+    kd = M * tau * c2 - C - K * tau - kp * tau
     return kp, ki, kd, tau
 
 

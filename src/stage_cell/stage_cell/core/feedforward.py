@@ -503,6 +503,37 @@ def decoupling_precompensator(
     return _mimo_from_siso_blocks(blocks, inputs)
 
 
+def decoupling_term(
+    coupling: tuple[Sequence[float], Sequence[float]], plant: tuple[Sequence[float], Sequence[float]],
+    period_s: float,
+) -> StateSpace:
+    """000 Sec. 9.4.2, Fig. 9.6: the decoupling term ``P^-1 G`` by Tustin at ``period_s``.
+
+    ``coupling`` is ``G = theta_y / u_x``, ``plant`` is ``P = theta_y / u_theta_y``, each
+    ``(numerator, denominator)`` in descending powers of ``s``. Added to ``u_theta_y`` with a
+    minus sign, ``-P^-1 G u_x``, it cancels the coupling: ``G u_x + P (-P^-1 G u_x) = 0``. It
+    is proper when ``G``'s relative degree is at least ``P``'s (000: both 2, so it is biproper)
+    and stable when ``P`` is minimum phase and ``G`` stable; otherwise ValueError. A common
+    denominator (both paths of one mechanical system) cancels exactly.
+    """
+    num_g, den_g = (trim_leading_zeros(np.asarray(c, dtype=float)) for c in coupling)
+    num_p, den_p = (trim_leading_zeros(np.asarray(c, dtype=float)) for c in plant)
+    if den_g.size == den_p.size and np.allclose(den_g / den_g[0], den_p / den_p[0], rtol=1e-12, atol=0.0):
+        num, den = num_g * den_p[0], num_p * den_g[0]  # P^-1 G = (num_g / den_g) (den_p / num_p)
+    else:
+        num, den = np.polymul(num_g, den_p), np.polymul(num_p, den_g)
+    num, den = trim_leading_zeros(num), trim_leading_zeros(den)
+    if num.size > den.size:
+        raise ValueError(f"P^-1 G is improper: G has relative degree {den_g.size - num_g.size}, below P's "
+                         f"{den_p.size - num_p.size}")
+    poles = np.roots(den)
+    if poles.size and np.max(poles.real) >= 0:
+        raise ValueError(f"P^-1 G is unstable (poles {np.round(poles, 6).tolist()}): P needs minimum phase and G "
+                         "stable poles")
+    A, B, C, D = _tf_to_ss(num, den)
+    return tustin(StateSpace(A, B, C, D, input_names=("u_from",), output_names=("u_to",)), period_s)
+
+
 def _solve(lu_and_pivots: tuple[np.ndarray, np.ndarray], rhs: np.ndarray) -> np.ndarray:
     """``B^-1 rhs`` from the LU factors (LAPACK getrs directly: backward stable, no wrapper overhead)."""
     from scipy.linalg.lapack import dgetrs

@@ -17,6 +17,8 @@ seeds print, so that tests can check one against the other.
 - :func:`aflv_scan_stage`: the scan stage of 000 Ch. 4, a rigid scan axis x and three AF/LV attitude
   axes (pitch, roll, height), each ``P_LV P_AF`` (eq. (4.1)-(4.4)), disturbed at the output through
   ``G_d(s)`` by the scan thrust (Fig. 4.2).
+- :func:`nano_stage2`: the 4-DOF Nano-stage II of 000 Sec. 9.3 at actuator and sensor level: x and
+  theta_y coupled by 002's equations of motion, z and theta_x, twin linear motors and four VCMs.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -47,6 +50,9 @@ class PlantModel:
     #: Low-order SISO design models per (output, input) that ignore the coupling
     #: (002's "G_2", used by its conventional methods 1 and 2).
     diagonal_models: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    #: a design model in a controller's axes: the :class:`~stage_cell.core.transforms.CoordinateTransform`
+    #: from them to the plant's actuators and sensors (None: the plant's own inputs and outputs)
+    transform: Any = None
 
 
 def step_stage(
@@ -512,6 +518,149 @@ def aflv_scan_stage(m_x_kg: float, c_x_N_s_per_m: float, **axis_parameters: floa
     return PlantModel(system, tfs, ("x_m", *output_names[2:]))
 
 
+#: the actuator inputs of the Nano-stage II (000 Sec. 9.3.1): twin linear motors, four VCMs [A]
+NANO_STAGE2_INPUTS = ("u_x1_A", "u_x2_A", "u_z1_A", "u_z2_A", "u_z3_A", "u_z4_A")
+#: its six 1 nm linear encoders [m]: both sides of the table in x, the four VCMs in z
+NANO_STAGE2_ENCODERS = ("x1", "x2", "z1", "z2", "z3", "z4")
+#: the table pose [m, m, rad, rad]: what the table sensors of 000 Sec. 9.3.1 evaluate; no controller reads it
+NANO_STAGE2_POSE = ("x", "z", "theta_x", "theta_y")
+#: the generalized inputs the seed's models are written in (000 eq. (9.1), (9.4)-(9.6)): the motor
+#: current sum and the VCM currents' sum and moments about the table centre (A, A, A m, A m)
+NANO_STAGE2_GENERALIZED = ("u_x", "u_z", "u_theta_x", "u_theta_y")
+
+
+def corner_positions(length_x_m: float, length_y_m: float) -> np.ndarray:
+    """``(x, y)`` of the four corners 1..4 of 000 Fig. 9.2 for spans ``length_x`` x ``length_y``.
+
+    The order the signs of eq. (9.2)-(9.3) give: 1 at (+, +), 2 at (-, +), 3 at (+, -), 4 at (-, -)
+    (``theta_x`` lifts the +y edge, ``theta_y`` the +x edge).
+    """
+    sx, sy = 0.5 * length_x_m, 0.5 * length_y_m
+    return np.array([[sx, sy], [-sx, sy], [sx, -sy], [-sx, -sy]])
+
+
+def nano_stage2(
+    M_x1_kg: float, C_x1_N_s_per_m: float, M_x2_kg: float, J_theta_y_kg_m2: float,
+    C_theta_y_N_m_s_per_rad: float, K_theta_y_N_m_per_rad: float, L_m_m: float, L_g2_m: float, L_fx_m: float,
+    M_z_kg: float, C_z_N_s_per_m: float, K_z_N_per_m: float,
+    J_theta_x_kg_m2: float, C_theta_x_N_m_s_per_rad: float, K_theta_x_N_m_per_rad: float,
+    K_f_N_per_A: float, K_v_N_per_A: float,
+    vcm_span_x_m: float, vcm_span_y_m: float, encoder_span_x_m: float, encoder_span_y_m: float,
+    current_loop_hz: float = 0.0, table_mode_hz: float = 0.0, table_mode_zeta: float = 0.02,
+    table_mode_mass_kg: float = 1.0, table_mode_sensor_shape: float = 0.8,
+) -> PlantModel:
+    """The 4-DOF Nano-stage II of 000 Sec. 9.3 at actuator and sensor level.
+
+    Translation x and pitching theta_y follow 002's equations of motion (17)-(18) (Table 1's
+    pitching spring and centre-of-gravity offsets, :func:`xthy_stage`) with the air guide of
+    000 Sec. 9.3.1: no x spring, so ``x / u_x`` has the form of eq. (9.1). z and theta_x are
+    mass-spring-dampers, eq. (9.4)-(9.5). Each twin linear motor gives ``K_f`` N per A on x
+    (``current_loop_hz > 0``: behind a first-order current loop of that band, 000 Sec. 9.3.2,
+    one state for the current sum: the loops are equal); each VCM ``K_v`` N per A on z at its
+    corner (:func:`corner_positions` of ``vcm_span_*``), hence torques on theta_x and theta_y.
+    The x encoders on both sides see the measured position ``x_m`` of 002 eq. (19) (no yaw is
+    modelled); the VCM encoders at the corners of ``encoder_span_*`` see
+    ``z_i = z + y_i theta_x + x_i theta_y``. ``table_mode_hz > 0`` adds the table mode of
+    Fig. 9.4(a) (314 Hz): the corners move together against the centre, driven by the VCM forces
+    and seen by the VCM encoders with shape ``table_mode_sensor_shape`` (the encoders sit inside
+    the VCMs), not by the pose.
+
+    The transforms between these and the axes (eq. (9.2)-(9.3)) are the controllers'
+    (:mod:`stage_cell.core.transforms`). ``transfer_functions`` holds the generalized paths,
+    from :data:`NANO_STAGE2_GENERALIZED` to the pose, exact for this model: (x, u_x), (theta_y, u_x)
+    (the coupling G of eq. (9.7)), (x, u_theta_y), (theta_y, u_theta_y), (z, u_z), (theta_x, u_theta_x).
+    ``diagonal_models`` holds the decoupled second-order models of eq. (9.1), (9.4)-(9.6).
+
+    States ``[x_m, v_x, theta_y, omega_y, z, v_z, theta_x, omega_x]`` (+ ``i_x`` with the current
+    loop, + ``q, q'`` with the table mode); inputs :data:`NANO_STAGE2_INPUTS`; outputs
+    :data:`NANO_STAGE2_ENCODERS` then :data:`NANO_STAGE2_POSE`.
+    """
+    pitch = xthy_stage(M_x1_kg, C_x1_N_s_per_m, 0.0, M_x2_kg, J_theta_y_kg_m2, C_theta_y_N_m_s_per_rad,
+                       K_theta_y_N_m_per_rad, L_m_m, L_g2_m, L_fx_m)
+    vcm = corner_positions(vcm_span_x_m, vcm_span_y_m)
+    encoder = corner_positions(encoder_span_x_m, encoder_span_y_m)
+    current = current_loop_hz > 0
+    mode = table_mode_hz > 0
+    n = 8 + int(current) + 2 * int(mode)
+    A = np.zeros((n, n))
+    B = np.zeros((n, 6))
+    A[:4, :4] = pitch.system.A
+    force, torque = pitch.system.B[:, 0], pitch.system.B[:, 1]  # per N of f_x, per N m of tau_y
+    for axis, (m, c, k) in ((4, (M_z_kg, C_z_N_s_per_m, K_z_N_per_m)),
+                            (6, (J_theta_x_kg_m2, C_theta_x_N_m_s_per_rad, K_theta_x_N_m_per_rad))):
+        A[axis, axis + 1] = 1.0
+        A[axis + 1, axis:axis + 2] = (-k / m, -c / m)
+    if current:
+        # i_x' = w_c (u_x1 + u_x2 - i_x): the two equal current loops as one state for their sum
+        w_c = 2 * math.pi * current_loop_hz
+        A[:4, 8] = K_f_N_per_A * force
+        A[8, 8] = -w_c
+        B[8, :2] = w_c
+    else:
+        B[:4, 0] = B[:4, 1] = K_f_N_per_A * force
+    for i, (xa, ya) in enumerate(vcm):
+        column = 2 + i
+        B[:4, column] = K_v_N_per_A * xa * torque
+        B[5, column] = K_v_N_per_A / M_z_kg
+        B[7, column] = K_v_N_per_A * ya / J_theta_x_kg_m2
+    C = np.zeros((10, n))
+    C[0, 0] = C[1, 0] = 1.0
+    for i, (xs, ys) in enumerate(encoder):
+        C[2 + i, [4, 6, 2]] = (1.0, ys, xs)
+    C[6, 0], C[7, 4], C[8, 6], C[9, 2] = 1.0, 1.0, 1.0, 1.0
+    states = ["x_m", "v_x", "theta_y", "omega_y", "z", "v_z", "theta_x", "omega_x"]
+    if current:
+        states.append("i_x")
+    if mode:
+        # q'' + 2 zeta w q' + w^2 q = (K_v / m_q) sum_i u_zi; the corner encoders read shape * q
+        q = n - 2
+        w = 2 * math.pi * table_mode_hz
+        A[q, q + 1] = 1.0
+        A[q + 1, q:q + 2] = (-w * w, -2 * table_mode_zeta * w)
+        B[q + 1, 2:] = K_v_N_per_A / table_mode_mass_kg
+        C[2:6, q] = table_mode_sensor_shape
+        states += ["table_mode", "table_mode_rate"]
+    system = StateSpace(A, B, C, np.zeros((10, 6)), input_names=NANO_STAGE2_INPUTS,
+                        output_names=NANO_STAGE2_ENCODERS + NANO_STAGE2_POSE, state_names=tuple(states))
+    lag = np.array([1.0, 2 * math.pi * current_loop_hz]) if current else np.array([1.0])
+    lag_gain = 2 * math.pi * current_loop_hz if current else 1.0
+    tf = pitch.transfer_functions
+
+    def scaled(path: tuple[np.ndarray, np.ndarray], gain: float, through_current: bool = False
+               ) -> tuple[np.ndarray, np.ndarray]:
+        num, den = path
+        num, den = _cancel_origin(np.asarray(num, float) * gain, np.asarray(den, float))
+        return (num * lag_gain, np.polymul(den, lag)) if through_current else (num, den)
+
+    second = {
+        "z": (M_z_kg, C_z_N_s_per_m, K_z_N_per_m, K_v_N_per_A),
+        "theta_x": (J_theta_x_kg_m2, C_theta_x_N_m_s_per_rad, K_theta_x_N_m_per_rad, K_v_N_per_A),
+    }
+    tfs = {
+        ("x", "u_x"): scaled(tf[("x_m", "f_x_N")], K_f_N_per_A, True),
+        ("theta_y", "u_x"): scaled(tf[("theta_y", "f_x_N")], K_f_N_per_A, True),
+        ("x", "u_theta_y"): scaled(tf[("x_m", "tau_y_Nm")], K_v_N_per_A),
+        ("theta_y", "u_theta_y"): scaled(tf[("theta_y", "tau_y_Nm")], K_v_N_per_A),
+        **{(axis, f"u_{axis}"): (np.array([b / m]), np.array([1.0, c / m, k / m]))
+           for axis, (m, c, k, b) in second.items()},
+    }
+    diagonal = {
+        ("x", "u_x"): scaled(pitch.diagonal_models[("x_m", "f_x_N")], K_f_N_per_A),
+        ("theta_y", "u_theta_y"): scaled(pitch.diagonal_models[("theta_y", "tau_y_Nm")], K_v_N_per_A),
+        ("z", "u_z"): tfs[("z", "u_z")],
+        ("theta_x", "u_theta_x"): tfs[("theta_x", "u_theta_x")],
+    }
+    return PlantModel(system, tfs, NANO_STAGE2_POSE, diagonal)
+
+
+def _cancel_origin(num: np.ndarray, den: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``num / den`` without the poles at ``s = 0`` it shares with zeros there (exact: trailing zeros)."""
+    num, den = np.trim_zeros(num, "f"), np.trim_zeros(den, "f")
+    while num.size > 1 and den.size > 1 and num[-1] == 0.0 and den[-1] == 0.0:
+        num, den = num[:-1], den[:-1]
+    return num, den
+
+
 MODEL_BUILDERS: dict[str, Callable[..., PlantModel]] = {
     "step_stage": step_stage,
     "two_inertia_stage": two_inertia_stage,
@@ -521,4 +670,5 @@ MODEL_BUILDERS: dict[str, Callable[..., PlantModel]] = {
     "ball_screw_stage": ball_screw_stage,
     "linear_motor_stage": linear_motor_stage,
     "aflv_scan_stage": aflv_scan_stage,
+    "nano_stage2": nano_stage2,
 }

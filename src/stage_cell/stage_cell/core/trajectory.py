@@ -416,6 +416,29 @@ def accel_cruise_decel(
     return PiecewisePolynomial(segments)
 
 
+def back_and_forth(
+    start: float, distance: float, t_acc: float, t_con: float, t_dec: float, dwell_s: float, strokes: int = 2,
+    t_start: float = 0.0,
+) -> PiecewisePolynomial:
+    """``strokes`` :func:`accel_cruise_decel` moves of ``distance``, alternately out and back, ``dwell_s`` apart.
+
+    000 Fig. 9.7 (Sec. 9.5): with ``t_acc = t_con = t_dec = 0.5`` s and a 0.5 s dwell the
+    acceleration regions are 0-0.5, 1-1.5, 2-2.5 and 3-3.5 s and the velocity is constant in
+    0.5-1 and 2.5-3 s. The velocity of each acceleration is the 5th-order polynomial
+    ``10 s^3 - 15 s^4 + 6 s^5`` (its position the 6th-order integral).
+    """
+    strokes = int(strokes)
+    if strokes < 1:
+        raise ValueError(f"strokes must be >= 1, got {strokes}")
+    dwell_s = _non_negative("dwell_s", dwell_s)
+    result = accel_cruise_decel(start, distance, t_acc, t_con, t_dec, t_start)
+    for i in range(1, strokes):
+        t = result.t_end_of_motion + dwell_s
+        sign = -1.0 if i % 2 else 1.0
+        result = result.concatenate(accel_cruise_decel(result.end_value, sign * distance, t_acc, t_con, t_dec, t))
+    return result
+
+
 def point_to_point(
     start: float, end: float, duration_s: float, order: int, t_start: float = 0.0
 ) -> PiecewisePolynomial:

@@ -14,12 +14,14 @@ feedback      controller  ``feedback.FeedbackSpec``              ``feedback.Feed
 synchronizer  stream      ``synchronizer.SynchronizerSpec``      ``synchronizer.SynchronizerBlock``
 attitude_     controller  ``attitude.AttitudeSpec``              ``attitude.AttitudeBlock``
 controller
+coordinate_   controller  ``coordinate_servo.                    ``feedback.FeedbackBlock`` around
+servo                     CoordinateServoSpec``                  ``coordinate_servo.CoordinateServo``
 ============  ==========  =====================================  ======================================
 """
 
 from __future__ import annotations
 
-from stage_cell.kinds import attitude, feedback, feedforward, synchronizer, trajectory
+from stage_cell.kinds import attitude, coordinate_servo, feedback, feedforward, synchronizer, trajectory
 from stage_cell.kinds.base import BlockKind, BlockSpec, ParseContext
 
 KINDS: dict[str, BlockKind] = {}
@@ -44,5 +46,6 @@ register(feedforward.KIND)
 register(feedback.KIND)
 register(synchronizer.KIND)
 register(attitude.KIND)
+register(coordinate_servo.KIND)
 
 __all__ = ["KINDS", "BlockKind", "BlockSpec", "ParseContext", "kind_of", "register"]

@@ -17,7 +17,8 @@ YAML (graph form, under ``blocks.<name>``)::
 The short form's ``feedback`` section is the same with the law under ``kind``. Laws:
 ``none`` (feedforward only), ``pppi`` (000 Sec. 2.5.1: P + LPF position loop around a PI + lead
 velocity loop), ``pid`` (pole placement on a mass, 000 eq. (8.3)-(8.4); ``mass_kg`` and ``viscosity`` default to the
-rigid-body model of the plant's nominal transfer function), ``observer_regulator``
+rigid-body model of the plant's nominal transfer function), ``i_pd`` (000 Sec. 9.4.1: the same
+pole placement on a mass on a spring, ``1 / (M s^2 + C s + K)`` from the transfer function), ``observer_regulator``
 (000 Sec. 2.5.2), ``pid_notch`` and ``src_simo`` (000 Sec. 8.4: self resonance cancellation).
 Options: ``disturbance_observer`` (000 Sec. 2.5.5, eq. (2.18)-(2.20)), ``series_filter`` (003
 eq. (1): a peak filter after the controller), ``velocity_observer`` (000 Ch. 7: minimum-order,
@@ -44,7 +45,7 @@ if TYPE_CHECKING:
     from stage_cell.plants import PlantConfig
     from stage_cell.scenario import PlantInstance, Scenario
 
-LAWS = ("none", "pppi", "pid", "observer_regulator", "pid_notch", "src_simo")
+LAWS = ("none", "pppi", "pid", "i_pd", "observer_regulator", "pid_notch", "src_simo")
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,23 @@ class PIDSpec:
     bandwidth_hz: float
     mass_kg: float
     viscosity: float
+
+
+@dataclass(frozen=True)
+class IPDSpec:
+    """000 Sec. 9.4.1: I-PD by pole placement on ``1 / (M s^2 + C s + K)`` (eq. (9.4)-(9.6)).
+
+    In the two-degree-of-freedom structure (000 Fig. 2.1) the reference response is the
+    feedforward's and the loop sees only ``e = y_o - y``; I-PD and PID then differ in nothing but
+    the reference path, so the three terms act on ``e`` and the loop is the I-PD's. With the table
+    axes held at 0 (000 Sec. 9.5) ``y_o = 0`` and it is the I-PD itself.
+    """
+
+    output: str
+    bandwidth_hz: float
+    mass_kg: float
+    viscosity: float
+    stiffness: float
 
 
 @dataclass(frozen=True)
@@ -137,7 +155,7 @@ class VelocityObserverSpec:
     compensate_disturbance: bool
 
 
-Law = PPPISpec | PIDSpec | ObserverRegulatorSpec | PIDNotchSpec | SRCSimoSpec | None
+Law = PPPISpec | PIDSpec | IPDSpec | ObserverRegulatorSpec | PIDNotchSpec | SRCSimoSpec | None
 
 
 @dataclass(frozen=True)
@@ -207,6 +225,12 @@ def parse_law(
             controller = PIDSpec(output, section.number("bandwidth_hz", positive=True),
                                  section.number("mass_kg", ... if mass is None else mass, positive=True),
                                  section.number("viscosity", viscosity, minimum=0.0))
+        elif law == "i_pd":
+            mass, viscosity, stiffness = _second_order(plant, output, drives[0] if len(drives) == 1 else inputs[0])
+            controller = IPDSpec(output, section.number("bandwidth_hz", positive=True),
+                                 section.number("mass_kg", ... if mass is None else mass, positive=True),
+                                 section.number("viscosity", viscosity, minimum=0.0),
+                                 section.number("stiffness", stiffness))
         elif law == "observer_regulator":
             controller = ObserverRegulatorSpec(output, section.number("observer_pole_hz", positive=True),
                                                section.number("regulator_pole_hz", positive=True))
@@ -264,6 +288,18 @@ def _rigid_body(plant: PlantConfig, output: str, input_name: str) -> tuple[float
     except (IndexError, ZeroDivisionError):
         return None, 0.0
     return (float(mass), float(viscosity)) if mass > 0 and viscosity >= 0 else (None, 0.0)
+
+
+def _second_order(plant: PlantConfig, output: str, input_name: str) -> tuple[float | None, float, float]:
+    """The default ``(mass, viscosity, stiffness)`` of an I-PD: ``output / input = b0 / (a2 s^2 + a1 s + a0)``."""
+    path = plant.nominal.transfer_functions.get((output, input_name))
+    if path is None:
+        return None, 0.0, 0.0
+    num, den = (np.trim_zeros(np.asarray(c, dtype=float), "f") for c in path)
+    if num.size != 1 or den.size != 3 or num[0] == 0.0:
+        return None, 0.0, 0.0
+    mass, viscosity, stiffness = den / num[0]
+    return (float(mass), float(viscosity), float(stiffness)) if mass > 0 and viscosity >= 0 else (None, 0.0, 0.0)
 
 
 def _velocity_observer_spec(section: Section, plant: PlantConfig, period_ticks: int) -> VelocityObserverSpec:
@@ -352,9 +388,14 @@ def build(
     )
 
 
-def build_servo(spec: FeedbackSpec, scenario: Scenario, nominal_names: tuple[str, ...]) -> ServoBlock:
-    """The servo of ``spec`` at its T_y: loops on ``nominal - measured`` (000 Fig. 2.1 / 2.12)."""
-    instance = scenario.plants[spec.plant]
+def build_servo(spec: FeedbackSpec, scenario: Scenario, nominal_names: tuple[str, ...],
+                instance: PlantInstance | None = None) -> ServoBlock:
+    """The servo of ``spec`` at its T_y: loops on ``nominal - measured`` (000 Fig. 2.1 / 2.12).
+
+    ``instance``: the plant as the servo sees it (default: the scenario's instance; a coordinate
+    servo passes its plant in axis coordinates).
+    """
+    instance = instance or scenario.plants[spec.plant]
     plant = instance.config
     system = plant.nominal.system
     outputs = system.output_names
@@ -377,6 +418,9 @@ def build_servo(spec: FeedbackSpec, scenario: Scenario, nominal_names: tuple[str
                                             T_y)
         elif isinstance(c, PIDSpec):
             controller = fb.pid_controller(*fb.pid_pole_placement(c.mass_kg, c.viscosity, c.bandwidth_hz), T_y)
+        elif isinstance(c, IPDSpec):
+            gains = fb.pid_pole_placement(c.mass_kg, c.viscosity, c.bandwidth_hz, None, c.stiffness)
+            controller = fb.pid_controller(*gains, T_y)
         elif isinstance(c, PIDNotchSpec | SRCSimoSpec):
             controller, extra_measured, extra_nominal = _src_controller(c, plant, nominal_names, T_y)
             measured += extra_measured

@@ -14,7 +14,11 @@ YAML (graph form, under ``blocks.<name>``)::
 Methods: ``none``, ``conventional`` (000 Sec. 2.8: rigid-body acceleration and velocity
 feedforward, ``h2``/``h1`` optional), ``singlerate_vsptc`` and ``multirate_vsptc`` (000
 Sec. 2.4), ``mimo_ptc`` (002 Sec. 2.2: generalized controllability ``indices``),
-``independent_siso_ptc`` and ``precompensated_ptc`` (002 Sec. 4.2's comparisons). The block
+``independent_siso_ptc`` and ``precompensated_ptc`` (002 Sec. 4.2's comparisons). A SISO method
+inverts the plant's path, or with ``model: diagonal`` its decoupled model (000 eq. (9.1): x of the
+Nano-stage II without the pitching); ``mimo_ptc`` may name a decoupled part of the plant with
+``inputs`` and ``axes`` (the Nano-stage II's (x, theta_y) with indices (2, 2)). On a plant instance
+with ``coordinates`` every method works in the controllers' axes (000 eq. (9.2)-(9.3)). The block
 produces ``u_o`` for every input of its plant and the nominal signals (``y_o``, ``omega_o``, ...)
 that feedback blocks compare with the measurement.
 """
@@ -32,6 +36,7 @@ from stage_cell.blocks.feedforward import FeedforwardBlock, RestOffset
 from stage_cell.config import ConfigError, Section
 from stage_cell.core import feedforward as ffm
 from stage_cell.core.lifting import LiftingError
+from stage_cell.core.lti import StateSpace
 from stage_cell.core.models import PlantModel
 from stage_cell.kinds.base import BlockKind, BlockSpec, NodeOptions, ParseContext
 
@@ -61,6 +66,11 @@ class FeedforwardSpec(BlockSpec):
     #: SISO methods on a plant with several inputs or tracked outputs: the path they invert
     axis: str = ""
     input: str = ""
+    #: mimo_ptc on a decoupled part of the plant: its inputs and tracked axes (default: all)
+    inputs: tuple[str, ...] = ()
+    axes: tuple[str, ...] = ()
+    #: SISO methods: invert the plant's path (``plant``) or its decoupled model (``diagonal``, 000 eq. (9.1))
+    model: str = "plant"
 
 
 def parse_method(
@@ -71,6 +81,8 @@ def parse_method(
     virtual_position = "exact"
     indices: tuple[int, ...] = ()
     h2 = h1 = None
+    mimo_inputs: tuple[str, ...] = ()
+    mimo_axes: tuple[str, ...] = ()
     if method == "multirate_vsptc":
         virtual_position = section.string("virtual_position", "exact", choices=("exact", "tustin"))
     if method == "mimo_ptc":
@@ -79,16 +91,21 @@ def parse_method(
                                                       and v >= 0 for v in raw)):
             raise section.error("indices", f"expected a list of non-negative integers (sigma_1, ...), got {raw!r}")
         indices = tuple(raw)
+        mimo_inputs = tuple(section.strings("inputs", []))
+        mimo_axes = tuple(section.strings("axes", []))
     if method == "conventional":
         h2 = section.number("h2", None) if section.has("h2") else None
         h1 = section.number("h1", None) if section.has("h1") else None
     axis = input_name = ""
+    model = "plant"
     if method in SISO_METHODS:
         axis, input_name = section.string("axis", ""), section.string("input", "")
+        model = section.string("model", "plant", choices=("plant", "diagonal"))
     return FeedforwardSpec(
         name=name, kind="feedforward", plant=plant, period_ticks=period_ticks, reference=reference, method=method,
         virtual_position=virtual_position, indices=indices, h2=h2, h1=h1, file=str(section.file),
-        key=key if key is not None else section.path, axis=axis, input=input_name,
+        key=key if key is not None else section.path, axis=axis, input=input_name, inputs=mimo_inputs,
+        axes=mimo_axes, model=model,
     )
 
 
@@ -117,11 +134,13 @@ def _siso_path(spec: FeedforwardSpec, inputs: Sequence[str], axes: Sequence[str]
     return spec.axis or axes[0], spec.input or inputs[0]
 
 
-def _path(model: PlantModel, output: str, input_name: str) -> ffm.SisoPath:
+def _path(model: PlantModel, output: str, input_name: str, which: str = "plant") -> ffm.SisoPath:
+    paths = model.diagonal_models if which == "diagonal" else model.transfer_functions
     try:
-        num, den = model.transfer_functions[(output, input_name)]
+        num, den = paths[(output, input_name)]
     except KeyError:
-        raise ValueError(f"the plant model has no transfer function {output}/{input_name}") from None
+        what = "decoupled (diagonal) model" if which == "diagonal" else "transfer function"
+        raise ValueError(f"the plant model has no {what} {output}/{input_name}") from None
     return ffm.SisoPath(output, input_name, num, den)
 
 
@@ -145,20 +164,20 @@ def _build(spec: FeedforwardSpec, scenario: Scenario) -> FeedforwardBlock:
     instance = scenario.plants[spec.plant]
     trajectory = scenario.blocks[spec.reference]  # a trajectory or a synchronizer: axes, max_order
     streamed = trajectory.kind == "synchronizer"
-    nominal = instance.config.nominal
+    nominal = instance.design  # the plant's model, or the controllers' axes of it (000 eq. (9.2)-(9.3))
     system = nominal.system
     T_u = float(scenario.tick_s)
     n_r = spec.period_ticks
     degree = trajectory.max_order
-    velocity = instance.config.velocity_outputs
+    velocity = instance.config.velocity_outputs if instance.coordinates is None else {}
     axes = trajectory.axes
     method = spec.method
     _check_streamed(streamed, method)
     if method in SISO_METHODS:
         axis, input_name = _siso_path(spec, system.input_names, axes)
-        tracked = _path(nominal, axis, input_name)
+        tracked = _path(nominal, axis, input_name, spec.model)
         vel = velocity.get(axis)
-        extras = [_path(nominal, vel, input_name)] if vel else []
+        extras = [_path(nominal, vel, input_name, spec.model)] if vel else []
         # nominal signals a feedback block asks for (src_simo: the carriage X_1, 000 Sec. 8.4.2)
         wanted = [name for block in scenario.consumers_of(spec.name) for name in block.nominal_outputs]
         extras += [_path(nominal, name, input_name)
@@ -183,7 +202,7 @@ def _build(spec: FeedforwardSpec, scenario: Scenario) -> FeedforwardBlock:
     elif method == "mimo_ptc":
         if not instance.config.state_references:
             raise ValueError(f"mimo_ptc needs state_references in the plant file {instance.config.file}")
-        ff = ffm.MimoPTC(system, list(spec.indices), T_u, instance.config.state_references, list(axes))
+        ff = _mimo_ptc(spec, system, instance.config.state_references, axes, T_u)
     else:
         paths = [
             ffm.SisoPath(out, inp, num, den) for (out, inp), (num, den) in nominal.diagonal_models.items()
@@ -206,12 +225,40 @@ def _build(spec: FeedforwardSpec, scenario: Scenario) -> FeedforwardBlock:
     return FeedforwardBlock(ff, n_r, rest_offset(instance, starts, ff.input_names, ff.nominal_names))
 
 
+def _mimo_ptc(spec: FeedforwardSpec, system: StateSpace, references: Sequence[tuple[str, int]],
+              axes: Sequence[str], T_u: float) -> ffm.MimoPTC:
+    """002's MIMO PTC on the plant, or on the part of it that ``inputs`` and ``axes`` name.
+
+    The part must be decoupled from the rest (its states driven by no other state), so the other
+    inputs may do what they like: the Nano-stage II's (x, theta_y) with indices (2, 2) beside z, theta_x.
+    """
+    if not spec.inputs and not spec.axes:
+        return ffm.MimoPTC(system, list(spec.indices), T_u, references, list(axes))
+    tracked = list(spec.axes or axes)
+    for key, names, known in (("inputs", spec.inputs, system.input_names), ("axes", tracked, axes)):
+        unknown = [n for n in names if n not in known]
+        if unknown:
+            raise ConfigError(spec.file, f"{spec.key}.{key}", f"{unknown} are not among {list(known)}")
+    states = [i for i, (axis, _order) in enumerate(references) if axis in tracked]
+    others = [i for i in range(system.n_states) if i not in states]
+    if np.any(system.A[np.ix_(states, others)]):
+        raise ConfigError(spec.file, f"{spec.key}.axes", f"the states of {tracked} are driven by other states: "
+                                                         "mimo_ptc needs a decoupled part of the plant")
+    inputs = [system.input_names.index(n) for n in (spec.inputs or system.input_names)]
+    rows = [system.output_index(a) for a in tracked]
+    part = StateSpace(system.A[np.ix_(states, states)], system.B[np.ix_(states, inputs)],
+                      system.C[np.ix_(rows, states)], system.D[np.ix_(rows, inputs)], system.dt,
+                      tuple(system.input_names[i] for i in inputs), tuple(tracked),
+                      tuple(system.state_names[i] for i in states))
+    return ffm.MimoPTC(part, list(spec.indices), T_u, [references[i] for i in states], tracked)
+
+
 def rest_offset(instance, starts: Mapping[str, float], input_names: Sequence[str],  # noqa: ANN001
                 nominal_names: Sequence[str]) -> RestOffset:
     """The rest point the block's reference starts from, in the method's inputs and nominal signals."""
-    system = instance.config.nominal.system
+    system = instance.design.system
     x0 = np.asarray(instance.rest_state if instance.rest_state else np.zeros(system.n_states))
-    u0 = instance.rest_input if instance.rest_input else (0.0,) * system.n_inputs
+    u0 = instance.design_rest_input if instance.rest_input else (0.0,) * system.n_inputs
     return RestOffset(
         {axis: float(value) for axis, value in starts.items()},
         tuple(float(u0[system.input_names.index(name)]) for name in input_names),

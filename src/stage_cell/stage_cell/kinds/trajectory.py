@@ -10,7 +10,8 @@ YAML (graph form, under ``blocks.<name>``)::
 
 The short form's ``trajectory`` and ``metrics.tolerance`` sections are the same two
 sections. Profiles: ``point_to_point`` (000 eq. (2.41): order 5-7 polynomial),
-``accel_cruise_decel`` (000 Sec. 2.7), ``scan`` (000 Sec. 2.8), ``sequence`` (moves back to
+``accel_cruise_decel`` (000 Sec. 2.7), ``back_and_forth`` (000 Fig. 9.7: such moves out and back,
+``strokes`` of them ``dwell_s`` apart), ``scan`` (000 Sec. 2.8), ``sequence`` (moves back to
 back with dwells) and ``hold``. Every trajectory is checked against the plant's travel.
 """
 
@@ -28,7 +29,7 @@ from stage_cell.core import trajectory as tj
 from stage_cell.kinds.base import BlockKind, BlockSpec, NodeOptions, ParseContext, config_error
 from stage_cell.plants import PlantConfig
 
-PROFILE_KINDS = ("point_to_point", "accel_cruise_decel", "scan", "sequence", "hold")
+PROFILE_KINDS = ("point_to_point", "accel_cruise_decel", "back_and_forth", "scan", "sequence", "hold")
 
 
 @dataclass(frozen=True)
@@ -119,6 +120,11 @@ def parse_profile(  # noqa: C901 - one branch per profile kind
                 main = tj.accel_cruise_decel(section.number("start", rest.get(axis, 0.0)), section.number("distance"),
                                              section.number("t_acc_s"), section.number("t_con_s"),
                                              section.number("t_dec_s"), t0)
+            elif kind == "back_and_forth":
+                main = tj.back_and_forth(section.number("start", rest.get(axis, 0.0)), section.number("distance"),
+                                         section.number("t_acc_s"), section.number("t_con_s"),
+                                         section.number("t_dec_s"), section.number("dwell_s", 0.0),
+                                         section.integer("strokes", 2, minimum=1), t0)
             elif kind == "scan":
                 main = tj.scan(section.number("v_const"), section.number("t_acc_s"),
                                section.number("start", rest.get(axis, 0.0)), t0)
