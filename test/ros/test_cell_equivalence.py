@@ -45,6 +45,12 @@ MASTER_SLAVE_OFFLINE = ("master_slave_ver1", "master_slave_ver2", "master_slave_
 AFLV_ROS = ("aflv_vsptc",)
 #: The same graph with other attitude feedback and no preview; offline: test/unit/test_aflv_cell.py.
 AFLV_OFFLINE = ("aflv_pi", "aflv_multirate_fb", "aflv_singlerate_fb")
+#: 000 Ch. 9 through ROS: the proposed system on the 4-DOF Nano-stage II, one coordinate_servo process with
+#: the four loops, the transforms (9.2)/(9.3) and the decoupling term, driving the six actuators.
+NANO2_ROS = ("nano2_ptc_decoupling",)
+#: The same graph without the decoupling, with other feedforward or the ripple; offline:
+#: test/unit/test_nano_stage2_cell.py.
+NANO2_OFFLINE = ("nano2_fb", "nano2_ptc", "nano2_mimo_ptc", "nano2_ptc_ripple")
 METRICS = ("max_error_at_frames", "max_error", "rms_error")
 
 
@@ -96,10 +102,10 @@ def _assert_metrics(got: dict, want: dict, what: str) -> None:
 
 def test_the_suite_covers_every_shipped_scenario() -> None:
     assert sorted(scenario_names()) == sorted([*BEFORE_GRAPH, *GRAPHS, *MASTER_SLAVE_ROS, *MASTER_SLAVE_OFFLINE,
-                                               *AFLV_ROS, *AFLV_OFFLINE])
+                                               *AFLV_ROS, *AFLV_OFFLINE, *NANO2_ROS, *NANO2_OFFLINE])
 
 
-@pytest.mark.parametrize("scenario", [*GRAPHS, *MASTER_SLAVE_ROS, *AFLV_ROS, *sorted(BEFORE_GRAPH)])
+@pytest.mark.parametrize("scenario", [*GRAPHS, *MASTER_SLAVE_ROS, *AFLV_ROS, *NANO2_ROS, *sorted(BEFORE_GRAPH)])
 def test_ros_engine_equals_offline_engine(repo: Path, ros_env: dict[str, str], tmp_path: Path, scenario: str) -> None:
     """Every sample of every recorded topic equals the offline engine's within 1e-12 relative; same metrics.
 
@@ -126,6 +132,8 @@ def test_ros_engine_equals_offline_engine(repo: Path, ros_env: dict[str, str], t
         _assert_synchronizer_process(bag.parent, cell)
     if cell.of_kind("attitude_controller"):
         _assert_attitude_process(bag, cell)
+    if cell.of_kind("coordinate_servo"):
+        _assert_coordinate_servo_process(bag, cell)
     peaks, warnings = input_summary(offline_run.run_data(cell))
     assert summary["warnings"] == warnings
     assert set(summary["inputs"]) == set(peaks)
@@ -166,6 +174,19 @@ def _assert_attitude_process(bag: Path, cell: object) -> None:
     series = read_series(bag, ["/stage/attitude/feedback_log", "/stage/scan_feedback/feedback_log"])
     assert series["/stage/attitude/feedback_log"].period_ticks == 16
     assert series["/stage/scan_feedback/feedback_log"].period_ticks == 1
+
+
+def _assert_coordinate_servo_process(bag: Path, cell: object) -> None:
+    """One coordinate_servo process runs the four loops and drives the six actuators every tick."""
+    run_dir = bag.parent
+    params = {p.stem: yaml.safe_load(p.read_text()) for p in (run_dir / "params").glob("*.yaml")}
+    assert set(params) == {"bag_recorder", "stage.plant_simulator", "stage.trajectory_generator",
+                           "stage.ptc_feedforward", "stage.coordinate_servo"}, sorted(params)
+    log = (run_dir / "logs" / "stage.coordinate_servo.log").read_text()
+    assert f"DONE coordinate_servo block=servo ticks={cell.duration_ticks}" in log
+    log_series = read_series(bag, ["/stage/feedback_log"])["/stage/feedback_log"]
+    assert log_series.channels == tuple(f"u_fb.{name}" for name in cell.blocks["servo"].drives)
+    assert log_series.period_ticks == 1
 
 
 def test_the_graphs_name_their_processes_and_outputs(repo: Path, ros_env: dict[str, str], tmp_path: Path) -> None:

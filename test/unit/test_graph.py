@@ -41,7 +41,8 @@ def _load_error(tmp_path: Path, data: dict) -> ConfigError:
 
 
 def test_every_kind_is_a_typed_spec_a_builder_and_a_node() -> None:
-    assert set(KINDS) == {"trajectory", "feedforward", "feedback", "synchronizer", "attitude_controller"}
+    assert set(KINDS) == {"trajectory", "feedforward", "feedback", "synchronizer", "attitude_controller",
+                          "coordinate_servo"}
     for name, kind in KINDS.items():
         assert kind.name == name
         assert dataclasses.is_dataclass(kind.spec_type) and issubclass(kind.spec_type, BlockSpec)
