@@ -88,6 +88,15 @@ def test_mimo_ptc_tracks_x_and_theta_y_at_frames_to_1e_12_on_the_nominal_plant(
     assert theta_y["nano2_mimo_ptc"] < 0.2 * theta_y["nano2_ptc"], theta_y
 
 
+def test_compare_plots_the_four_axes_side_by_side(runs: dict[str, CellRun], tmp_path: Path) -> None:
+    from stage_cell.analysis import compare
+
+    names = ("nano2_fb", "nano2_ptc", "nano2_ptc_decoupling")
+    result = compare([runs[n].run_data(load_scenario(n)) for n in names], tmp_path)
+    assert {p.name for p in result.plots} == {"compare_errors.png", *(f"compare_error_{a}.png" for a in AXES)}
+    assert [(row["run"], row["axis"]) for row in result.rows] == [(i, a) for i in (1, 2, 3) for a in AXES]
+
+
 def test_the_ripple_shows_a_5_hz_line_in_the_x_error(runs: dict[str, CellRun]) -> None:
     scenario = load_scenario("nano2_ptc_ripple")
     lines = error_lines(run_offline(scenario).run_data(scenario))
@@ -153,6 +162,13 @@ def test_bad_coordinate_servo_configurations_name_the_key(tmp_path: Path) -> Non
 
     with pytest.raises(ConfigError, match=r"x_feedforward\.axes.*driven by other states"):
         load_scenario(str(_variant(tmp_path, "nano2_mimo_ptc", coupled_mimo_part)))
+
+    def plain_feedback(data: dict) -> None:
+        data["blocks"]["servo"] = {"kind": "feedback", "plant": "stage", "T_y_s": 0.0002,
+                                   "feedforward": "x_feedforward", "controller": "none"}
+
+    with pytest.raises(ConfigError, match=r"blocks\.servo: plant stage is controlled in its axes"):
+        load_scenario(str(_variant(tmp_path, "nano2_fb", plain_feedback)))
 
     def no_coordinates_file(data: dict) -> None:
         data["plants"]["stage"]["coordinates"] = "no_such_stage"

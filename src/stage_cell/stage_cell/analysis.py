@@ -705,6 +705,8 @@ class Comparison:
 def compare(runs: list[RunData], directory: Path | None) -> Comparison:
     """Metric rows of several runs side by side; with ``directory``, one overlaid error plot per axis.
 
+    With several axes also ``compare_errors.png``: all of them, one panel each, the runs overlaid.
+
     Runs of master-slave pairs also get a row ``y_m - y_s`` each and one figure with every run's
     ``y_m - y_s`` (``compare_sync.png``: 000 Fig. 3.6 (b)-(d), one curve per constitution).
     """
@@ -738,7 +740,25 @@ def compare(runs: list[RunData], directory: Path | None) -> Comparison:
             panel.grid(True, alpha=0.3)
             figure.suptitle(f"tracking error of {axis}, {len(runs)} runs")
             plots.append(plotting.save(figure, Path(directory) / f"compare_error_{_safe_name(axis)}.png"))
+        if len(axes) > 1:
+            plots.append(_all_axes_plot(runs, axes, Path(directory) / "compare_errors.png"))
     return Comparison(rows, plots)
+
+
+def _all_axes_plot(runs: list[RunData], axes: list[str], path: Path) -> Path:
+    """Every axis's error in a panel of its own, the runs overlaid (000 Fig. 9.8: x, z, theta_x, theta_y)."""
+    figure, panels = plotting.figure(len(axes))
+    for panel, axis in zip(panels, axes, strict=True):
+        for number, run in enumerate(runs, start=1):
+            if axis in run.axes:
+                ticks, error = run.error(axis)
+                panel.plot(ticks * run.tick_period_s, error, linewidth=0.8, label=f"[{number}] {run.label}")
+        panel.set_ylabel(f"error {axis} [SI]")
+        panel.grid(True, alpha=0.3)
+    panels[0].legend(loc="best", fontsize="small")
+    panels[-1].set_xlabel("time [s]")
+    figure.suptitle(f"tracking errors, {len(runs)} runs")
+    return plotting.save(figure, path)
 
 
 def _img(path: Path) -> str:

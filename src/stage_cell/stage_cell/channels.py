@@ -67,6 +67,13 @@ def feedforward_channels(inputs: Sequence[str], nominal: Sequence[str]) -> tuple
     return tuple([FEEDFORWARD_INPUT + u for u in inputs] + [FEEDFORWARD_NOMINAL + s for s in nominal])
 
 
+def feedforward_signals(channel_names: Sequence[str]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The inverse of :func:`feedforward_channels`: ``(inputs, nominal signals)`` of a stream's layout."""
+    inputs = tuple(c[len(FEEDFORWARD_INPUT):] for c in channel_names if c.startswith(FEEDFORWARD_INPUT))
+    nominal = tuple(c[len(FEEDFORWARD_NOMINAL):] for c in channel_names if c.startswith(FEEDFORWARD_NOMINAL))
+    return inputs, nominal
+
+
 def input_channels(inputs: Sequence[str]) -> tuple[str, ...]:
     """The plant inputs a controller drives, as they are named on its ``input`` topic."""
     return tuple(inputs)

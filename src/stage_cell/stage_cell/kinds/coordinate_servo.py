@@ -34,7 +34,7 @@ from stage_cell.blocks.servo import ServoBlock
 from stage_cell.config import ConfigError, Section
 from stage_cell.core.feedforward import decoupling_term
 from stage_cell.core.models import PlantModel
-from stage_cell.kinds.base import BlockKind, BlockSpec, ParseContext
+from stage_cell.kinds.base import BlockKind, BlockSpec, ParseContext, config_error
 from stage_cell.kinds.feedback import FeedbackSpec, build_servo, parse_law
 from stage_cell.kinds.feedback import node_parameters as feedback_node_parameters
 
@@ -134,9 +134,7 @@ def build(spec: CoordinateServoSpec, scenario: Scenario,
     try:
         return _build(spec, scenario, feedforward_channels)
     except ValueError as exc:
-        if isinstance(exc, ConfigError):
-            raise
-        raise ConfigError(spec.file, spec.key, str(exc)) from None
+        raise config_error(spec.file, spec.key, exc) from None
 
 
 def _build(spec: CoordinateServoSpec, scenario: Scenario,
@@ -148,10 +146,8 @@ def _build(spec: CoordinateServoSpec, scenario: Scenario,
     system = design.system
     if feedforward_channels is None:
         feedforward_channels = scenario.feedforward_channels(spec.feedforward)
-    u_o_names = [c[len(channels.FEEDFORWARD_INPUT):] for c in feedforward_channels
-                 if c.startswith(channels.FEEDFORWARD_INPUT)]
-    nominal_names = tuple(c[len(channels.FEEDFORWARD_NOMINAL):] for c in feedforward_channels
-                          if c.startswith(channels.FEEDFORWARD_NOMINAL))
+    u_o_list, nominal_names = channels.feedforward_signals(feedforward_channels)
+    u_o_names = list(u_o_list)
     axes = system.output_names
     holds = _hold_values(spec, scenario, [a for a in axes if a not in nominal_names])
     loops = []

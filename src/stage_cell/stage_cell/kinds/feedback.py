@@ -357,12 +357,14 @@ def build(
     Without it, the feedforward block is built to learn its channel names (the offline
     engine); a node is given the layout by the launcher instead.
     """
+    if scenario.plants[spec.plant].coordinates is not None:
+        raise ConfigError(spec.file, spec.key, f"plant {spec.plant} is controlled in its axes (its coordinates "
+                                               "transform): use a coordinate_servo block, which maps them onto the "
+                                               "actuators")
     if feedforward_channels is None:
         feedforward_channels = scenario.feedforward_channels(spec.feedforward) if spec.feedforward else ()
-    u_o_names = [c[len(channels.FEEDFORWARD_INPUT):] for c in feedforward_channels
-                 if c.startswith(channels.FEEDFORWARD_INPUT)]
-    nominal_names = tuple(c[len(channels.FEEDFORWARD_NOMINAL):] for c in feedforward_channels
-                          if c.startswith(channels.FEEDFORWARD_NOMINAL))
+    u_o_list, nominal_names = channels.feedforward_signals(feedforward_channels)
+    u_o_names = list(u_o_list)
     target_columns: tuple[int, ...] = ()
     if spec.reference:
         # the synchronizer's stream (position of the slave's output) replaces that nominal signal
