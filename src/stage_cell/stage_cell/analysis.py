@@ -761,7 +761,7 @@ def _all_axes_plot(runs: list[RunData], axes: list[str], path: Path) -> Path:
     return plotting.save(figure, path)
 
 
-def _img(path: Path) -> str:
+def embedded_image(path: Path) -> str:
     data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
     return f'<img src="data:image/png;base64,{data}" alt="{html.escape(Path(path).stem)}">'
 
@@ -770,7 +770,7 @@ def _metadata_value(value: object) -> str:
     return value if isinstance(value, str) else json.dumps(value, sort_keys=True)
 
 
-_STYLE = """
+REPORT_STYLE = """
 body { font-family: sans-serif; margin: 2em; color: #222; }
 table { border-collapse: collapse; margin: 1em 0; }
 th, td { border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; font-size: 0.9em; }
@@ -799,7 +799,7 @@ def write_report(runs: list[RunData], path: Path, plots_dir: Path | None = None)
         titles = ", ".join(dict.fromkeys(run.scenario or run.label for run in runs))
         parts = [
             "<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-            f"<title>{e('stage cell report: ' + titles)}</title><style>{_STYLE}</style></head><body>",
+            f"<title>{e('stage cell report: ' + titles)}</title><style>{REPORT_STYLE}</style></head><body>",
             f"<h1>{e('Stage cell report: ' + titles)}</h1>",
             "<p>Errors are reference minus true output in SI units (m or rad); settling time in seconds "
             "from the end of the motion until the error stays inside the tolerance band.</p>",
@@ -815,7 +815,7 @@ def write_report(runs: list[RunData], path: Path, plots_dir: Path | None = None)
         parts.append("</table>")
         if comparison.plots:
             parts.append("<h2>Comparison</h2>")
-            parts.extend(_img(plot) for plot in comparison.plots)
+            parts.extend(embedded_image(plot) for plot in comparison.plots)
         for number, run in enumerate(runs, start=1):
             parts.append(f"<h2>[{number}] {e(run.label)}</h2><p>bag: <code>{e(str(run.bag))}</code></p>")
             if run.problems:
@@ -827,7 +827,7 @@ def write_report(runs: list[RunData], path: Path, plots_dir: Path | None = None)
             )
             parts.append("</table>")
             run_dir = base / f"{number:02d}-{_safe_name(run.label)}" if len(runs) > 1 else base
-            parts.extend(_img(plot) for plot in write_plots(run, run_dir))
+            parts.extend(embedded_image(plot) for plot in write_plots(run, run_dir))
         parts.append("</body></html>")
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text("\n".join(parts), encoding="utf-8")

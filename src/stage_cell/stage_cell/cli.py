@@ -7,8 +7,13 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from stage_cell.json_values import jsonable
+
+if TYPE_CHECKING:
+    from stage_cell.engine.offline import CellRun
+    from stage_cell.scenario import Scenario
 
 BENCH_SCENARIO = "gantry_multirate_vsptc"
 
@@ -47,7 +52,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _run_one(args: argparse.Namespace) -> int:
     from stage_cell.config import ConfigError
-    from stage_cell.engine.offline import run_offline
     from stage_cell.scenario import load_scenario
 
     if args.engine == "ros":
@@ -59,29 +63,10 @@ def _run_one(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    started = time.perf_counter()
-    result = run_offline(scenario)
-    wall = time.perf_counter() - started
-    keys = RUN_METRIC_KEYS
-    metrics = {
-        axis: {k: jsonable(m.as_dict()[k]) for k in keys} for axis, m in result.metrics().items()
-    }
-    from stage_cell.analysis import input_lines, input_summary, sync_metrics
+    summary, result = run_summary(scenario)
+    metrics, peaks, warnings, wall = summary["metrics"], summary["inputs"], summary["warnings"], summary["wall_seconds"]
+    from stage_cell.analysis import input_lines
 
-    data = result.run_data(scenario)
-    peaks, warnings = input_summary(data)
-    summary = {
-        "scenario": scenario.name,
-        "engine": "offline",
-        "sim_seconds": result.sim_seconds,
-        "wall_seconds": wall,
-        "metrics": metrics,
-        "inputs": jsonable(peaks),
-        "warnings": warnings,
-    }
-    sync = sync_metrics(data)
-    if sync is not None:
-        summary["sync"] = {k: jsonable(sync[k]) for k in keys}
     if args.out:
         out = Path(args.out)
         path = result.save_npz(out / f"{scenario.name}.npz")
@@ -99,6 +84,38 @@ def _run_one(args: argparse.Namespace) -> int:
         if args.out:
             print(f"series saved to {summary['series']}")
     return 0
+
+
+def run_summary(scenario: Scenario) -> tuple[dict, CellRun]:
+    """``stagecell run --json``'s object for ``scenario`` through the offline engine, and the run.
+
+    A sweep's worker (:mod:`stage_cell.sweep.runner`) collects its figures from this object.
+    """
+    from stage_cell.analysis import input_summary, sync_metrics
+    from stage_cell.engine.offline import run_offline
+
+    started = time.perf_counter()
+    result = run_offline(scenario)
+    wall = time.perf_counter() - started
+    keys = RUN_METRIC_KEYS
+    metrics = {
+        axis: {k: jsonable(m.as_dict()[k]) for k in keys} for axis, m in result.metrics().items()
+    }
+    data = result.run_data(scenario)
+    peaks, warnings = input_summary(data)
+    summary = {
+        "scenario": scenario.name,
+        "engine": "offline",
+        "sim_seconds": result.sim_seconds,
+        "wall_seconds": wall,
+        "metrics": metrics,
+        "inputs": jsonable(peaks),
+        "warnings": warnings,
+    }
+    sync = sync_metrics(data)
+    if sync is not None:
+        summary["sync"] = {k: jsonable(sync[k]) for k in keys}
+    return summary, result
 
 
 #: The metrics ``stagecell run`` reports per tracked output (both engines): errors are reference
@@ -243,11 +260,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.set_defaults(func=_cmd_bench)
 
-    from stage_cell import analysis_cli, design_cli, ros_cli
+    from stage_cell import analysis_cli, design_cli, ros_cli, sweep_cli
 
     ros_cli.add_subcommands(sub, _scenario_list())
     analysis_cli.add_subcommands(sub)
     design_cli.add_subcommands(sub)
+    sweep_cli.add_subcommands(sub)
     return parser
 
 

@@ -1,0 +1,264 @@
+"""A sweep's results: the table (Parquet), the plots and the HTML report.
+
+The table has one row per point: ``index``, ``key``, ``base``, the axis values, the figures,
+``status``, ``reason``, ``wall_s``. Plots: a heat map per figure for two grid axes (points that are
+not ``ok`` or where the stability figure with the figure's prefix, e.g. ``siso_stable`` for
+``siso_gain_margin_db``, is false are marked), a line per base for one grid axis,
+histograms per base and a scatter against each drawn axis for Monte Carlo axes.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stage_cell import plotting
+from stage_cell.sweep.runner import SweepRun, ordered_records
+
+
+def _number(value: Any) -> float | None:
+    if isinstance(value, bool) or value is None:
+        return None
+    if isinstance(value, int | float):
+        return float(value)
+    if value in ("inf", "-inf", "nan"):
+        return float(value)
+    return None
+
+
+def columns(run: SweepRun) -> dict[str, list[Any]]:
+    """The table's columns, in point order (figures of a point that is not ``ok`` are None)."""
+    spec = run.spec
+    table: dict[str, list[Any]] = {"index": [], "key": [], "base": []}
+    for axis in spec.axes:
+        table[axis.name] = []
+    for name in spec.figures:
+        table[name] = []
+    table.update({"status": [], "reason": [], "wall_s": []})
+    for point, record in ordered_records(run):
+        table["index"].append(point.index)
+        table["key"].append(point.key)
+        table["base"].append(point.base)
+        for axis in spec.axes:
+            table[axis.name].append(point.values[axis.name])
+        for name in spec.figures:
+            table[name].append(record.get("figures", {}).get(name))
+        table["status"].append(record["status"])
+        table["reason"].append(record.get("reason", ""))
+        table["wall_s"].append(float(record.get("wall_s", 0.0)))
+    return table
+
+
+def _typed(values: list[Any]) -> tuple[str, list[Any]]:
+    """One Arrow type per column: bool, float64 (``"inf"`` as inf) or string."""
+    present = [v for v in values if v is not None]
+    if present and all(isinstance(v, bool) for v in present):
+        return "bool", values
+    numbers = [_number(v) for v in values]
+    if all(n is not None or v is None for n, v in zip(numbers, values, strict=True)):
+        return "float64", numbers
+    return "string", [None if v is None else str(v) for v in values]
+
+
+def write_table(run: SweepRun, path: Path) -> Path:
+    """The results as Parquet (pyarrow): one row per point."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    arrays, names = [], []
+    for name, values in columns(run).items():
+        if name in ("index",):
+            arrays.append(pa.array(values, type=pa.int64()))
+        elif name in ("key", "base", "status", "reason"):
+            arrays.append(pa.array(values, type=pa.string()))
+        else:
+            kind, typed = _typed(values)
+            arrays.append(pa.array(typed, type={"bool": pa.bool_(), "float64": pa.float64(),
+                                                "string": pa.string()}[kind]))
+        names.append(name)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(pa.table(arrays, names=names), path)
+    return path
+
+
+def _label(run: SweepRun, base: str) -> str:
+    return run.spec.labels.get(base, base)
+
+
+def _stability_of(run: SweepRun, name: str) -> tuple[str, ...]:
+    """The stability figures that qualify ``name``: those with its prefix (``siso_`` for ``siso_gain_margin_db``)."""
+    prefix = name.split("_", 1)[0]
+    own = tuple(s for s in run.spec.stability if s.split("_", 1)[0] == prefix)
+    return own or run.spec.stability
+
+
+def _unstable(run: SweepRun, table: dict[str, list[Any]], i: int, name: str) -> bool:
+    return table["status"][i] != "ok" or any(table[s][i] is False for s in _stability_of(run, name))
+
+
+def plot(run: SweepRun, directory: Path) -> list[Path]:
+    """The sweep's plots in ``directory`` (see the module docstring)."""
+    spec = run.spec
+    table = columns(run)
+    numeric = [name for name in spec.figures
+               if any(_number(v) is not None for v in table[name]) and name not in spec.stability]
+    grid, draws = spec.grid, spec.draws
+    paths: list[Path] = []
+    if len(grid) == 2 and not draws:
+        for base in spec.bases:
+            for name in [*spec.stability, *numeric]:
+                paths.append(_heat_map(run, table, base, name, directory))
+    elif len(grid) == 1 and not draws:
+        for name in numeric:
+            paths.append(_lines(run, table, name, directory))
+    if draws:
+        for name in numeric:
+            paths.append(_histogram(run, table, name, directory))
+            paths.append(_scatter(run, table, name, directory))
+    return paths
+
+
+def _heat_map(run: SweepRun, table: dict[str, list[Any]], base: str, name: str, directory: Path) -> Path:
+    x_axis, y_axis = run.spec.grid
+    xs, ys = list(x_axis.values), list(y_axis.values)
+    values = np.full((len(ys), len(xs)), np.nan)
+    marked = np.zeros((len(ys), len(xs)), dtype=bool)
+    for i, b in enumerate(table["base"]):
+        if b != base:
+            continue
+        col, row = xs.index(table[x_axis.name][i]), ys.index(table[y_axis.name][i])
+        value = table[name][i]
+        number = float(value) if isinstance(value, bool) else _number(value)
+        values[row, col] = np.nan if number is None else number
+        marked[row, col] = _unstable(run, table, i, name)
+    figure, (panel,) = plotting.figure(1, 5.0, width=8.0)
+    finite = np.where(np.isfinite(values), values, np.nan)
+    mesh = panel.pcolormesh(_edges(xs), _edges(ys), finite, shading="flat", cmap="viridis")
+    figure.colorbar(mesh, ax=panel, label=name)
+    rows, cols = np.nonzero(marked)
+    if rows.size:
+        panel.scatter([xs[c] for c in cols], [ys[r] for r in rows], marker="x", color="red", s=30,
+                      label="unstable or failed")
+        panel.legend(loc="upper right", fontsize="small")
+    panel.set_xlabel(x_axis.name)
+    panel.set_ylabel(y_axis.name)
+    figure.suptitle(f"{_label(run, base)}: {name}")
+    return plotting.save(figure, directory / f"map_{base}_{name}.png")
+
+
+def _edges(values: Sequence[float]) -> np.ndarray:
+    v = np.asarray(values, dtype=float)
+    if v.size == 1:
+        return np.array([v[0] - 0.5, v[0] + 0.5])
+    mids = (v[1:] + v[:-1]) / 2
+    return np.concatenate([[v[0] - (mids[0] - v[0])], mids, [v[-1] + (v[-1] - mids[-1])]])
+
+
+def _by_base(run: SweepRun, table: dict[str, list[Any]], name: str, x: str | None = None
+             ) -> dict[str, tuple[list[float], list[float]]]:
+    series: dict[str, tuple[list[float], list[float]]] = {}
+    for i, base in enumerate(table["base"]):
+        value = _number(table[name][i])
+        if table["status"][i] != "ok" or value is None or not math.isfinite(value):
+            continue
+        xs, ys = series.setdefault(base, ([], []))
+        xs.append(float(table[x][i]) if x else float(i))
+        ys.append(value)
+    return series
+
+
+def _lines(run: SweepRun, table: dict[str, list[Any]], name: str, directory: Path) -> Path:
+    (axis,) = run.spec.grid
+    figure, (panel,) = plotting.figure(1, 3.5)
+    for base, (xs, ys) in _by_base(run, table, name, axis.name).items():
+        panel.plot(xs, ys, marker="o", linewidth=0.8, label=_label(run, base))
+    panel.set_xlabel(axis.name)
+    panel.set_ylabel(name)
+    panel.legend(loc="best", fontsize="small")
+    panel.grid(True, alpha=0.3)
+    return plotting.save(figure, directory / f"line_{name}.png")
+
+
+def _histogram(run: SweepRun, table: dict[str, list[Any]], name: str, directory: Path) -> Path:
+    figure, (panel,) = plotting.figure(1, 3.5)
+    series = _by_base(run, table, name)
+    every = [v for _, ys in series.values() for v in ys]
+    bins = np.histogram_bin_edges(every, bins=30) if every else 10
+    for base in run.spec.bases:
+        ys = series.get(base, ([], []))[1]
+        ok = sum(1 for b, s in zip(table["base"], table["status"], strict=True) if b == base and s == "ok")
+        missing = f", {ok - len(ys)} without a value" if ok > len(ys) else ""
+        panel.hist(ys, bins=bins, alpha=0.55, label=f"{_label(run, base)} (n = {len(ys)}{missing})")
+    failed = sum(1 for s in table["status"] if s != "ok")
+    panel.set_xlabel(name + (f"  ({failed} points not ok, not shown)" if failed else ""))
+    panel.set_ylabel("points")
+    panel.legend(loc="best", fontsize="small")
+    panel.grid(True, alpha=0.3)
+    return plotting.save(figure, directory / f"hist_{name}.png")
+
+
+def _scatter(run: SweepRun, table: dict[str, list[Any]], name: str, directory: Path) -> Path:
+    draws = run.spec.draws
+    figure, panels = plotting.figure(len(draws), 2.6)
+    for panel, axis in zip(panels, draws, strict=True):
+        for base, (xs, ys) in _by_base(run, table, name, axis.name).items():
+            panel.scatter(xs, ys, s=8, alpha=0.7, label=_label(run, base))
+        panel.set_xlabel(axis.name)
+        panel.set_ylabel(name)
+        panel.grid(True, alpha=0.3)
+    panels[0].legend(loc="best", fontsize="small")
+    return plotting.save(figure, directory / f"scatter_{name}.png")
+
+
+def summary(run: SweepRun) -> dict[str, Any]:
+    """``stagecell sweep --json``'s object."""
+    table = columns(run)
+    counts = {status: table["status"].count(status) for status in dict.fromkeys(table["status"])}
+    points = [{k: table[k][i] for k in table if k != "reason" or table["status"][i] != "ok"}
+              for i in range(len(table["index"]))]
+    return {
+        "sweep": run.spec.name, "target": run.spec.target, "bases": list(run.spec.bases),
+        "points": points, "total": len(run.points), "ran": len(run.ran),
+        "skipped": len(run.points) - len(run.ran), "statuses": counts, "failures": len(run.failures),
+        "workers": run.workers, "wall_seconds": run.wall_s, "cluster_seconds": run.compute_s,
+        "points_per_second": run.points_per_second, "out": str(run.out) if run.out else None,
+    }
+
+
+def write_report(run: SweepRun, path: Path, plots: list[Path]) -> Path:
+    """A self-contained HTML report: the summary, the plots (embedded) and the points that are not ok."""
+    from stage_cell.analysis import REPORT_STYLE, embedded_image  # analyze --report's style
+
+    e = html.escape
+    info = summary(run)
+    spec = run.spec
+    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+             f"<title>{e('stage cell sweep: ' + spec.name)}</title><style>{REPORT_STYLE}</style></head><body>",
+             f"<h1>{e('Sweep ' + spec.name)}</h1>", f"<p>{e(spec.description)}</p>",
+             '<table class="metadata">']
+    rows = [("spec", spec.file), (spec.target, ", ".join(spec.bases)),
+            ("axes", "; ".join(f"{a.name} = {a.key}" for a in spec.axes)),
+            ("points", f"{info['total']} ({info['ran']} run now, {info['skipped']} from before)"),
+            ("statuses", ", ".join(f"{k}: {v}" for k, v in info["statuses"].items())),
+            ("workers", str(info["workers"])), ("wall time", f"{info['wall_seconds']:.1f} s"),
+            ("points per second", f"{info['points_per_second']:.2f} (on the cluster)")]
+    parts += [f'<tr><th>{e(k)}</th><td class="text">{e(v)}</td></tr>' for k, v in rows]
+    parts.append("</table>")
+    parts.extend(embedded_image(p) for p in plots)
+    bad = [(p, r) for p, r in ordered_records(run) if r["status"] != "ok"]
+    if bad:
+        parts.append(f"<h2>Points not ok ({len(bad)})</h2><table class=\"metrics\"><tr><th>base</th><th>values</th>"
+                     "<th>status</th><th>reason</th></tr>")
+        parts += [f'<tr><td class="text">{e(p.base)}</td><td class="text">{e(str(p.values))}</td>'
+                  f'<td class="text">{e(r["status"])}</td><td class="text">{e(r.get("reason", ""))}</td></tr>'
+                  for p, r in bad[:200]]
+        parts.append("</table>")
+    parts.append("</body></html>")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(parts), encoding="utf-8")
+    return path
