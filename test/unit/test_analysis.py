@@ -225,11 +225,11 @@ def test_compare_rows_overlays_and_report(recorded: dict[str, Recorded], tmp_pat
     assert [(row["run"], row["axis"]) for row in comparison.rows] == [(1, "X2"), (2, "x_m"), (2, "theta_y")]
     assert comparison.rows[0]["max_error"] == recorded["gantry_multirate_vsptc"].result.metrics()["X2"].max_error
     assert [p.name for p in comparison.plots] == [
-        "compare_error_X2.png", "compare_error_x_m.png", "compare_error_theta_y.png"]
+        "compare_error_X2.png", "compare_error_x_m.png", "compare_error_theta_y.png", "compare_errors.png"]
     assert all(_is_png(p) for p in comparison.plots)
     assert compare(runs, None).plots == []
     text = write_report(runs, tmp_path / "both.html").read_text()
-    assert text.count("<img ") == 3 + 4 + 4
+    assert text.count("<img ") == 4 + 4 + 4  # the comparison (3 axes and all of them), each run's 4
     for row in comparison.rows:
         assert "".join(f"<td>{c}</td>" for c in metric_cells(row)) in text
 

@@ -132,7 +132,8 @@ def run_point(task: PointTask) -> dict:
         except Exception as exc:  # noqa: BLE001 - every failure of a point is its record, not the sweep's end
             record["figures"] = {}
             record["status"] = _status_of(exc)
-            record["reason"] = f"{type(exc).__name__}: {exc}".replace(str(folder), "<point>")
+            text = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)  # KeyError's str quotes
+            record["reason"] = f"{type(exc).__name__}: {text}".replace(str(folder), "<point>")
     record["finished"] = time.time()
     record["wall_s"] = record["finished"] - started
     return jsonable(record)
@@ -196,11 +197,27 @@ def _check_first(spec: SweepSpec, record: dict, point: Point) -> None:
     if record["status"] == "rejected":
         raise ConfigError(spec.file, spec.target, f"point {point.values} of {point.base} does not load: "
                                                   f"{record['reason']}")
-    missing = [n for n in spec.figures if record["status"] == "ok" and n not in record["figures"]]
-    if record["status"] == "failed" and "has no" in record["reason"] and "KeyError" in record["reason"]:
+    if _lacks_figure(record):
         raise ConfigError(spec.file, "figures", record["reason"].removeprefix("KeyError: "))
-    if missing:
-        raise ConfigError(spec.file, "figures", f"{missing} are not in the result of {point.base}")
+
+
+def _lacks_figure(record: dict) -> bool:
+    """The point ran, but a figure's path is not in its result (:func:`~stage_cell.sweep.points.figure`)."""
+    return record["status"] == "failed" and record["reason"].startswith("KeyError: ") and " has no " in record["reason"]
+
+
+def _check_loads(spec: SweepSpec, point: Point) -> None:
+    """The point's scenario loads and builds from its documents alone; else ConfigError naming the sweep."""
+    from stage_cell.scenario import load_scenario
+
+    with tempfile.TemporaryDirectory(prefix="stagecell-check-") as tmp:
+        path = materialize(point.document, "scenarios", point.base, Path(tmp))
+        try:
+            load_scenario(str(path))
+        except ConfigError as exc:
+            reason = str(exc).replace(tmp, "<point>")
+            raise ConfigError(spec.file, spec.target, f"point {point.values} of {point.base} does not load: "
+                                                      f"{reason}") from None
 
 
 def run_sweep(
@@ -235,34 +252,53 @@ def run_sweep(
             progress(done, total, failed, elapsed / done * (total - done) if done else float("nan"))
 
     for point in _first_of_each_base(todo):
-        record = run_point(tasks[point.key])
-        _check_first(spec, record, point)
-        note(record)
+        if spec.target == "design":  # a design has no cheaper check than itself: run it here
+            record = run_point(tasks[point.key])
+            _check_first(spec, record, point)
+            note(record)
+        else:  # a scenario is loaded and built here (no run), so a bad document stops the sweep now
+            _check_loads(spec, point)
     rest = [p for p in todo if p.key not in records]
     if rest:
-        from distributed import Client, LocalCluster, as_completed
-
-        cluster = None
-        if scheduler:
-            client = Client(scheduler)
-        else:
-            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=40)
-            client = Client(cluster)
-        try:
-            run.workers = len(client.scheduler_info()["workers"])
-            cluster_start = time.perf_counter()
-            futures = [client.submit(run_point, tasks[p.key], key=f"point-{p.key}", pure=False) for p in rest]
-            for future in as_completed(futures):
-                note(future.result())
-            run.compute_s = time.perf_counter() - cluster_start
-            run.cluster_points = len(rest)
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+        checked = {r["base"] for r in records.values() if r["status"] == "ok"}
+        run.workers, run.compute_s = _on_cluster(spec, rest, tasks, workers, scheduler, note, checked)
+        run.cluster_points = len(rest)
     run.wall_s = time.perf_counter() - started
     return run
+
+
+def _on_cluster(spec: SweepSpec, rest: list[Point], tasks: dict[str, PointTask], workers: int | None,
+                scheduler: str | None, note: Callable[[dict], None], checked: set[str]) -> tuple[int, float]:
+    """``rest`` as Dask tasks; each record to ``note`` as it arrives. Returns (workers, seconds from submit to last)."""
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=40)
+        client = Client(cluster)
+    try:
+        count = len(client.scheduler_info()["workers"])
+        started = time.perf_counter()
+        futures = [client.submit(run_point, tasks[p.key], key=f"point-{p.key}", pure=False) for p in rest]
+        by_key = {p.key: p for p in rest}
+        for future in as_completed(futures):
+            record = future.result()
+            if record["base"] not in checked and (record["status"] == "ok" or _lacks_figure(record)):
+                checked.add(record["base"])
+                try:  # the first result of a base shows whether the figures are in it
+                    _check_first(spec, record, by_key[record["key"]])
+                except ConfigError:
+                    client.cancel(futures)
+                    raise
+            note(record)
+        return count, time.perf_counter() - started
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def ordered_records(run: SweepRun) -> Sequence[tuple[Point, dict]]:
