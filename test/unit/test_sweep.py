@@ -148,3 +148,33 @@ def test_a_failing_point_is_recorded_and_the_sweep_goes_on(tmp_path: Path) -> No
 def test_worker_domains_differ_and_stay_in_range() -> None:
     assert worker_domain(0, 0) != worker_domain(0, 1)
     assert all(1 <= worker_domain(b, w) <= 101 for b in (0, 42, 100) for w in (0, 1, "tcp://10.0.0.5:4000"))
+
+
+def test_the_command_writes_table_plots_and_report_and_a_running_scheduler_can_be_named(tmp_path: Path) -> None:
+    import json
+    import subprocess
+
+    from distributed import LocalCluster
+
+    spec_file = _spec(tmp_path, **{**SMALL, "run": "gantry_multirate_vsptc", "axes": [
+        {"key": "feedback.kp_pos", "values": [12.0, 18.0]}, {"key": "feedback.kv", "values": [800.0, 1000.0]}]})
+    out = tmp_path / "out"
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        proc = subprocess.run(
+            [str(ROOT / ".venv/bin/stagecell"), "sweep", str(spec_file), "--scheduler", cluster.scheduler_address,
+             "--out", str(out), "--json"], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    info = json.loads(proc.stdout)
+    assert info["total"] == 4 and info["ran"] == 4 and info["failures"] == 0 and info["workers"] == 2
+    assert info["points_per_second"] > 0 and info["wall_seconds"] > 0
+    assert [(p["kp_pos"], p["kv"]) for p in info["points"]] == [(12.0, 800.0), (12.0, 1000.0), (18.0, 800.0),
+                                                                (18.0, 1000.0)]
+    names = sorted(Path(p).name for p in info["plots"])
+    assert names == ["map_gantry_multirate_vsptc_max_error_m.png", "map_gantry_multirate_vsptc_settling_time_s.png"]
+    html = (out / "report.html").read_text()
+    assert html.count('src="data:image/png;base64,') == 2 and "Sweep sweep" in html
+    assert pq.read_table(out / "results.parquet").num_rows == 4
+    # unknown spec: exit code 2 and the reason, nothing run
+    bad = subprocess.run([str(ROOT / ".venv/bin/stagecell"), "sweep", "no_such_sweep"], capture_output=True,
+                         text=True, timeout=60, cwd=ROOT)
+    assert bad.returncode == 2 and "no sweep named 'no_such_sweep'" in bad.stderr
