@@ -98,8 +98,11 @@ class PlantBlock:
             raise ValueError("the truth model must be strictly proper (D = 0) to be measured before the input")
         n, m = discrete.n_states, discrete.n_inputs
         self._C = discrete.C
-        # x[k+1] = [A_s B_s] [x[k]; u[k]] and y[k] = C x[k], as straight-line code (see straightline).
-        self._advance = compile_matrix(np.hstack([discrete.A, discrete.B]), "plant_advance")
+        # x[k+1] = [A_s B_s] [x[k]; u[k]] and y[k] = C x[k], as straight-line code (see straightline);
+        # the offline engine's fused loop (engine.fused_loop) writes out the same two products.
+        self.step_matrix = np.hstack([discrete.A, discrete.B])
+        self.output_matrix = discrete.C
+        self._advance = compile_matrix(self.step_matrix, "plant_advance")
         self._output = compile_matrix(discrete.C, "plant_output")
         self.n_states, self.n_inputs, self.n_outputs = n, m, discrete.n_outputs
         self.output_names = discrete.output_names

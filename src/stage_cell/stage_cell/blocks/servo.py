@@ -54,6 +54,17 @@ class VelocityEstimate:
     initial_input: float = 0.0
 
 
+def loop_matrix(loop: FeedbackLoop) -> np.ndarray:
+    """``[[C, D], [A, B]]``: one product gives the loop's output and next state, ``[u; x[k+1]] = M [x[k]; e[k]]``."""
+    c = loop.controller
+    return np.vstack([np.hstack([c.C, c.D]), np.hstack([c.A, c.B])])
+
+
+def loop_errors(loop: FeedbackLoop) -> list[tuple[int, int]]:
+    """``(nominal index, measured index)`` of each error ``e_j = y_o[i] - y[k]`` the loop reads (000 Fig. 2.1)."""
+    return list(zip(loop.nominal_index, loop.measured_index, strict=True))
+
+
 class ServoBlock:
     """Computes the input block for ticks ``k .. k + n_y - 1`` from the measurement at ``k``."""
 
@@ -84,14 +95,10 @@ class ServoBlock:
         self._fused = []
         for loop in self.loops:
             c = loop.controller
-            matrix = np.vstack([np.hstack([c.C, c.D]), np.hstack([c.A, c.B])])
-            # e_j = y_o[nominal_index[j]] - y[measured_index[j]], formed inline (000 Fig. 2.1).
-            prelude = [
-                f"e{j} = nominal[{i}] - measured[{k}]"
-                for j, (i, k) in enumerate(zip(loop.nominal_index, loop.measured_index, strict=True))
-            ]
+            prelude = [f"e{j} = nominal[{i}] - measured[{k}]" for j, (i, k) in enumerate(loop_errors(loop))]
             operands = [f"x[{j}]" for j in range(c.n_states)] + [f"e{j}" for j in range(c.n_inputs)]
-            step = compile_linear_function(matrix, operands, "x, nominal, measured", "controller_step", prelude)
+            step = compile_linear_function(loop_matrix(loop), operands, "x, nominal, measured", "controller_step",
+                                           prelude)
             self._fused.append([step, (0.0,) * c.n_states, loop.input_index])
         if self.observer is not None:
             self.observer.reset(self._observer_initial)

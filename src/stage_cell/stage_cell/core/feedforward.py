@@ -35,6 +35,7 @@ import numpy as np
 from stage_cell.core.discretize import tustin, zoh
 from stage_cell.core.lifting import LiftedSystem, lift
 from stage_cell.core.lti import StateSpace
+from stage_cell.core.straightline import compile_linear_function
 from stage_cell.core.virtual_position import VirtualPositionGenerator, trim_leading_zeros
 
 Reference = Mapping[str, np.ndarray]
@@ -255,6 +256,10 @@ class MultirateVSPTC:
             np.empty(n + self.lifted.lifted_input_matrix.shape[1]),
         )
         self._output_map = np.hstack([self.lifted.lifted_output_matrix, self.lifted.lifted_feedthrough_matrix])
+        m = g.filter_order
+        self._filter_step = compile_linear_function(
+            np.hstack([g.frame_transition[:, :m], np.eye(m)]), [f"w[{j}]" for j in range(m)] +
+            [f"d[{j}]" for j in range(m)], "w, d", "virtual_position_filter_step") if m else None
         self.reset()
 
     def _compose_frame_map(self) -> np.ndarray:
@@ -297,9 +302,14 @@ class MultirateVSPTC:
         W[0] = g.w
         if m:
             drive = g.frame_transition[:, m:].dot(r[: count * N].reshape(count, N * g.trajectory_states).T)
-            F_w = g.frame_transition[:, :m]
-            for i in range(count):
-                W[i + 1] = F_w.dot(W[i]) + drive[:, i]
+            # w[i+1] = F_w w[i] + drive[i], frame by frame: the one sequential part, as straight-line code
+            # (a numpy product per frame costs ten times its arithmetic here)
+            step, w = self._filter_step, tuple(W[0].tolist())
+            rows = [w]
+            for column in drive.T.tolist():
+                w = step(w, column)
+                rows.append(w)
+            W = np.array(rows)
         g.w = W[count].copy()
         X_now = O_w.dot(W[:count].T) + O_Y.dot(r[0:count * N:N].T)
         rhs = O_w.dot(W[1:].T) + O_Y.dot(r[N:count * N + 1:N].T)  # x_d[i+1] for each frame

@@ -6,9 +6,10 @@ microsecond of call overhead, far more than the arithmetic; the same product
 written out as ``c0*v[0] + c1*v[1] + ...`` with the coefficients as literals
 costs a fraction of that. :func:`compile_matrix` generates such a function once
 per block. The coefficients are embedded with ``repr`` (exact round trip), zero
-coefficients are left out (adding ``0*v`` changes nothing for finite ``v``), and
-each row is summed left to right, so the result is a correctly rounded
-evaluation of the same sum, deterministic from run to run and engine to engine.
+coefficients are left out (adding ``0*v`` changes nothing for finite ``v``), unit
+coefficients are not multiplied, and each row is summed left to right, so the result
+is a correctly rounded evaluation of the same sum, deterministic from run to run and
+engine to engine.
 """
 
 from __future__ import annotations
@@ -20,8 +21,12 @@ import numpy as np
 MatrixFunction = Callable[[Sequence[float]], tuple[float, ...]]
 
 
-def _row_expression(row: np.ndarray, operands: Sequence[str]) -> str:
-    terms = [f"{float(c)!r} * {operands[j]}" for j, c in enumerate(row) if c != 0.0]
+def row_expression(row: np.ndarray, operands: Sequence[str]) -> str:
+    """``row @ operands`` as one Python expression: literal coefficients, zeros left out, summed left to right.
+
+    A coefficient 1.0 is left out too (``1.0 * v`` is ``v`` exactly, NaN and signed zero included).
+    """
+    terms = [operands[j] if c == 1.0 else f"{float(c)!r} * {operands[j]}" for j, c in enumerate(row) if c != 0.0]
     return " + ".join(terms) if terms else "0.0"
 
 
@@ -57,7 +62,7 @@ def compile_linear_function(
         raise ValueError(f"{name!r} is not a valid function name")
     if len(operands) != matrix.shape[1]:
         raise ValueError(f"{name}: {len(operands)} operands for {matrix.shape[1]} columns")
-    rows = ", ".join(_row_expression(row, operands) for row in matrix)
+    rows = ", ".join(row_expression(row, operands) for row in matrix)
     body = "".join(f"    {line}\n" for line in prelude)
     source = f"def {name}({parameters}):\n{body}    return ({rows},)\n"
     namespace: dict[str, object] = {}

@@ -29,6 +29,7 @@ from stage_cell import channels
 from stage_cell.bag import Series
 from stage_cell.blocks.feedforward import StreamedFeedforward
 from stage_cell.blocks.trajectory import TrajectoryBlock
+from stage_cell.engine.fused_loop import fusable, run_fused
 from stage_cell.kinds.feedforward import output_channels
 from stage_cell.metrics import TrackingMetrics, tracking_metrics
 from stage_cell.scenario import Scenario
@@ -360,6 +361,9 @@ class _PlantLoop:
         """One controller driving every input: its input blocks go to the plant as they are."""
         plant, controller, chain, log = self.plant, self.controllers[0], self.chains[0], self.feedback[0]
         states, inputs, measured, applied = self.states, self.inputs, self.measured, self.applied
+        if fusable(plant, controller):
+            run_fused(plant, controller, chain, total, states, inputs, measured, log)
+            return
         modifies_input = plant.modifies_input
         n = controller.period_ticks
         # bound once: this loop is the offline engine's cost per tick (bench: a few us)
@@ -380,6 +384,20 @@ class _PlantLoop:
             add_log(servo.last_feedback)
 
 
+def _reference_positions(trajectory: TrajectoryBlock, chains: dict, total: int) -> np.ndarray:
+    """The positions of ``trajectory``'s axes at ticks ``0 .. total - 1``, shape ``(total, axes)``.
+
+    From the chunks it published when a feedforward read all of them (the samples the cell
+    ran on, not evaluated again); else evaluated.
+    """
+    for chain in chains.values():
+        if (isinstance(chain, _PreviewChain) and chain.trajectory is trajectory
+                and len(chain.reference_chunks) * chain.chunk_ticks >= total):
+            rows = np.vstack([c[:chain.chunk_ticks] for c in chain.reference_chunks])
+            return rows[:total, ::trajectory.max_order + 1]
+    return trajectory.positions(0, total)
+
+
 def _plant_result(scenario: Scenario, loop: _PlantLoop, built: dict, chains: dict, total: int,
                   wall: float) -> RunResult:
     plant = loop.plant
@@ -387,8 +405,8 @@ def _plant_result(scenario: Scenario, loop: _PlantLoop, built: dict, chains: dic
     inputs = _to_array(loop.inputs, plant.n_inputs)
     trajectories = scenario.of_kind("trajectory", loop.name)
     axes = tuple(axis for spec in trajectories for axis in spec.axes)
-    reference = (np.hstack([built[spec.name].positions(0, total) for spec in trajectories]) if trajectories
-                 else np.zeros((total, 0)))
+    reference = (np.hstack([_reference_positions(built[spec.name], chains, total) for spec in trajectories])
+                 if trajectories else np.zeros((total, 0)))
     # u_o of each input from the feedforward its driver reads; nominal signals of every feedforward block
     ff_inputs = np.zeros((total, plant.n_inputs))
     nominal_names: list[str] = []
