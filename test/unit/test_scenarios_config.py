@@ -233,3 +233,11 @@ def test_cli_bench_json() -> None:
     assert summary["repeat"] == 1
     assert summary["real_time_factor_best"] > 0
     assert summary["real_time_factor_best"] == pytest.approx(summary["sim_seconds"] / summary["wall_seconds_best"])
+    assert "fused_over_block_path_median_ratio" not in summary
+
+
+def test_cli_bench_block_path_prints_both_engines_and_their_ratio() -> None:
+    done = _cli("bench", "--repeat", "2", "--block-path", "--json")
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout)
+    assert summary["block_path_real_time_factor_median"] > 0 and summary["fused_over_block_path_median_ratio"] > 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -153,14 +154,20 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     run_offline(scenario)  # warm-up: imports, caches
-    walls = []
+    walls: list[float] = []
+    block_walls: list[float] = []
     sim = 0.0
     for _ in range(args.repeat):
+        # with --block-path, the two engines alternate run by run: a busy machine slows both alike
         started = time.perf_counter()
         result = run_offline(scenario)
         walls.append(time.perf_counter() - started)
         sim = result.sim_seconds
-    best, median = min(walls), sorted(walls)[len(walls) // 2]
+        if args.block_path:
+            started = time.perf_counter()
+            run_offline(scenario, fuse=False)
+            block_walls.append(time.perf_counter() - started)
+    best, median = min(walls), statistics.median(walls)
     summary = {
         "scenario": scenario.name,
         "engine": "offline",
@@ -171,11 +178,15 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         "real_time_factor_best": sim / best,
         "real_time_factor_median": sim / median,
     }
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        print(f"{scenario.name} (offline engine): {sim:.4g} s simulated; best of {args.repeat}: {best * 1e3:.1f} ms "
-              f"= {sim / best:.1f} simulated s per wall s (median {sim / median:.1f})")
+    line = (f"{scenario.name} (offline engine): {sim:.4g} s simulated; best of {args.repeat}: {best * 1e3:.1f} ms "
+            f"= {sim / best:.1f} simulated s per wall s (median {sim / median:.1f})")
+    if args.block_path:
+        ratio = statistics.median(b / w for b, w in zip(block_walls, walls, strict=True))
+        summary["block_path_real_time_factor_median"] = sim / statistics.median(block_walls)
+        summary["fused_over_block_path_median_ratio"] = ratio
+        line += (f"\nblock path (every block stepped by itself): median {sim / statistics.median(block_walls):.1f} "
+                 f"simulated s per wall s; this engine is {ratio:.2f} x faster (median of the paired runs)")
+    print(json.dumps(summary) if args.json else line)
     return 0
 
 
@@ -256,7 +267,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--round-trips", type=int, default=3000, help="ros: ping-pong round trips per mode")
     bench.add_argument("--out", metavar="DIR", help="ros: root of the run folder (default: a temporary folder)")
     bench.add_argument("--scenario", default=BENCH_SCENARIO, help=f"scenario to time (default {BENCH_SCENARIO})")
-    bench.add_argument("--repeat", type=int, default=5, help="timed runs (default 5)")
+    bench.add_argument("--repeat", type=int, default=15, help="timed runs (default 15)")
+    bench.add_argument("--block-path", action="store_true",
+                       help="offline: also time the engine with every block stepped by itself (no fused "
+                            "plant-servo loop), alternating run by run, and print the ratio")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.set_defaults(func=_cmd_bench)
 

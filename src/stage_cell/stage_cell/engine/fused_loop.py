@@ -25,7 +25,7 @@ from typing import Any
 from stage_cell.blocks.feedback import FeedbackBlock
 from stage_cell.blocks.plant import PlantBlock
 from stage_cell.blocks.servo import ServoBlock, loop_errors, loop_matrix
-from stage_cell.core.straightline import row_expression
+from stage_cell.core.straightline import define, row_expression
 
 _ROUNDER = 1.5 * 2.0**52
 _ROUNDABLE = 2.0**51
@@ -61,10 +61,14 @@ def _source(plant: PlantBlock, controller: FeedbackBlock) -> str:
         controller_states.append(names)
         if names:
             lines.append(f"    {', '.join(names)}, = c[{index}]")
+    if n == 1:  # the feedforward rows of each tick alongside the ticks
+        lines += ["    a, b = start - first, stop - first",
+                  "    for k, nominal, row in zip(range(start, stop), ff_nominal[a:b], ff_inputs[a:b]):"]
+    else:
+        lines += [f"    for k in range(start, stop, {n}):",
+                  "        i = k - first",
+                  "        nominal = ff_nominal[i]"]
     lines += [
-        f"    for k in range(start, stop, {n}):",
-        "        i = k - first",
-        "        nominal = ff_nominal[i]",
         # PlantBlock.measure: C x, then the noise, then the quantization, in that order
         f"        y = [{', '.join(row_expression(row, x) for row in plant.output_matrix)}]",
     ]
@@ -99,7 +103,6 @@ def _source(plant: PlantBlock, controller: FeedbackBlock) -> str:
             f"inputs_append(({', '.join(u)},))",
             f"{', '.join(x)}, = ({', '.join(row_expression(row, x + u) for row in plant.step_matrix)},)"]
     if n == 1:
-        lines.append("        row = ff_inputs[i]")
         lines += [f"        {line}" for line in body]
     else:
         lines.append(f"        for row in ff_inputs[i:i + {n}]:")
@@ -126,10 +129,7 @@ def compile_servo_loop(plant: PlantBlock, controller: FeedbackBlock) -> Callable
     """
     if not fusable(plant, controller):
         raise ValueError("compile_servo_loop: this plant and controller need the block path")
-    source = _source(plant, controller)
-    namespace: dict[str, object] = {}
-    exec(compile(source, "<fused_servo_loop>", "exec"), namespace)  # noqa: S102 - generated from floats only
-    return namespace["fused_servo_loop"]  # type: ignore[return-value]
+    return define(_source(plant, controller), "fused_servo_loop", "<fused_servo_loop>")
 
 
 def run_fused(plant: PlantBlock, controller: FeedbackBlock, chain: Any, total: int, states: list, inputs: list,

@@ -243,8 +243,13 @@ class _Synchronization:
                                 float(rows[0, self.y_column]) if own else 0.0))
 
 
-def run_offline(scenario: Scenario) -> CellRun:
-    """Run ``scenario`` through its blocks; returns every signal at T_u and every topic."""
+def run_offline(scenario: Scenario, fuse: bool = True) -> CellRun:
+    """Run ``scenario`` through its blocks; returns every signal at T_u and every topic.
+
+    ``fuse``: run a plant driven by one plain servo as one generated loop
+    (:mod:`stage_cell.engine.fused_loop`, bit for bit the same samples); ``False`` steps every
+    block by itself (``stagecell bench --block-path`` times both).
+    """
     started = time.perf_counter()
     total = scenario.duration_ticks
     built = {name: scenario.build(name) for name in scenario.blocks}
@@ -270,7 +275,7 @@ def run_offline(scenario: Scenario) -> CellRun:
     if not syncs:
         # Plants not coupled by streams: each runs its lockstep to the end in turn.
         for loop in loops.values():
-            loop.run(total)
+            loop.run(total, fuse)
     else:
         for sync in syncs:
             sync.deliver(sync.block.initial_samples())
@@ -330,10 +335,10 @@ class _PlantLoop:
         self.feedback: list[list[list[float]]] = [[] for _ in controllers]
         self._pairs = list(zip(self.controllers, self.chains, self.feedback, strict=True))
 
-    def run(self, total: int) -> None:
+    def run(self, total: int, fuse: bool = True) -> None:
         only = self.controllers[0]
         if self.assembler.passthrough and only.has_feedforward and not (only.lead_ticks or only.has_target):
-            self._run_single(total)
+            self._run_single(total, fuse)
             return
         for k in range(0, total, self.assembler.step_ticks):
             self.step_at(k)
@@ -357,11 +362,11 @@ class _PlantLoop:
             self.applied.extend(block_applied)
         self.inputs.extend(u)
 
-    def _run_single(self, total: int) -> None:
+    def _run_single(self, total: int, fuse: bool = True) -> None:
         """One controller driving every input: its input blocks go to the plant as they are."""
         plant, controller, chain, log = self.plant, self.controllers[0], self.chains[0], self.feedback[0]
         states, inputs, measured, applied = self.states, self.inputs, self.measured, self.applied
-        if fusable(plant, controller):
+        if fuse and fusable(plant, controller):
             run_fused(plant, controller, chain, total, states, inputs, measured, log)
             return
         modifies_input = plant.modifies_input
