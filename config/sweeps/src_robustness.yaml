@@ -26,3 +26,7 @@ figures:
   simo_gain_margin_db: cases.sweep.simo.gain_margin_db
   simo_phase_margin_deg: cases.sweep.simo.phase_margin_deg
 stability: [siso_stable, simo_stable]
+marks:                           # 000 Table 8.2's two robustness cases, and the nominal design
+  - {label: "Table 8.2: k x 0.5", values: {k_theta_scale: 0.5, J_scale: 1.0}}
+  - {label: "Table 8.2: J x 5", values: {k_theta_scale: 1.0, J_scale: 5.0}}
+  - {label: nominal, values: {k_theta_scale: 1.0, J_scale: 1.0}}

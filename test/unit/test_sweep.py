@@ -5,6 +5,7 @@ The ROS sweep (two cells at once on different domains) is test/ros/test_sweep_ro
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -47,6 +48,9 @@ def test_spec_checks_name_the_file_and_key(tmp_path: Path) -> None:
          r"samples: Monte Carlo axes need samples >= 1"),
         ({"figures": {}}, r"figures: name at least one figure"),
         ({"stability": ["stable"]}, r"stability: \['stable'\] are not figures"),
+        ({"marks": [{"label": "a", "values": {"kp_pos": 12.0}}]}, r"marks\[0\]\.values: a mark gives one value"),
+        ({"marks": [{"label": "a", "values": {"kp_pos": 13.0, "m_kg": 39.0}}]},
+         r"marks\[0\]\.values\.kp_pos: 13\.0 is not on the grid"),
     ]
     for change, message in cases:
         with pytest.raises(ConfigError, match=message):
@@ -111,6 +115,28 @@ def test_src_robustness_grid_holds_the_points_of_table_8_2() -> None:
     values = [(p.values["k_theta_scale"], p.values["J_scale"]) for p in points(spec)]
     assert len(values) >= 144 and len({v[0] for v in values}) >= 12 and len({v[1] for v in values}) >= 12
     assert (0.5, 1.0) in values and (1.0, 5.0) in values
+    marked = {m.label: (m.values["k_theta_scale"], m.values["J_scale"]) for m in spec.marks}
+    assert marked["Table 8.2: k x 0.5"] == (0.5, 1.0) and marked["Table 8.2: J x 5"] == (1.0, 5.0)
+
+
+def test_table_8_2_points_of_the_src_map(tmp_path: Path) -> None:
+    """000 Table 8.2 through the sweep (predicted, not fitted): at k x 0.5 and at J x 5 SISO is unstable.
+
+    The SIMO loop keeps 17.8 dB / 35.7 deg there.
+    """
+    spec = load_sweep("src_robustness")
+    k_axis, j_axis = spec.grid
+    spec = dataclasses.replace(spec, grid=(dataclasses.replace(k_axis, values=(0.5, 1.0)),
+                                           dataclasses.replace(j_axis, values=(1.0, 5.0))))
+    run = run_sweep(spec, tmp_path / "out", workers=1)
+    got = {(p.values["k_theta_scale"], p.values["J_scale"]): run.records[p.key]["figures"] for p in run.points}
+    for point in [(0.5, 1.0), (1.0, 5.0)]:
+        figures = got[point]
+        assert figures["siso_stable"] is False, point
+        assert figures["simo_stable"] is True, point
+        assert figures["simo_gain_margin_db"] == pytest.approx(17.8, abs=0.05), point
+        assert figures["simo_phase_margin_deg"] == pytest.approx(35.7, abs=0.05), point
+    assert got[(1.0, 1.0)]["siso_stable"] is True and got[(1.0, 1.0)]["simo_stable"] is True
 
 
 def test_a_local_cluster_gives_the_results_of_the_points_run_one_by_one_and_resume_reruns_nothing(
@@ -157,7 +183,8 @@ def test_the_command_writes_table_plots_and_report_and_a_running_scheduler_can_b
     from distributed import LocalCluster
 
     spec_file = _spec(tmp_path, **{**SMALL, "run": "gantry_multirate_vsptc", "axes": [
-        {"key": "feedback.kp_pos", "values": [12.0, 18.0]}, {"key": "feedback.kv", "values": [800.0, 1000.0]}]})
+        {"key": "feedback.kp_pos", "values": [12.0, 18.0]}, {"key": "feedback.kv", "values": [800.0, 1000.0]}],
+        "marks": [{"label": "the shipped gains", "values": {"kp_pos": 18.0, "kv": 1000.0}}]})
     out = tmp_path / "out"
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         proc = subprocess.run(
@@ -173,6 +200,11 @@ def test_the_command_writes_table_plots_and_report_and_a_running_scheduler_can_b
     assert names == ["map_gantry_multirate_vsptc_max_error_m.png", "map_gantry_multirate_vsptc_settling_time_s.png"]
     html = (out / "report.html").read_text()
     assert html.count('src="data:image/png;base64,') == 2 and "Sweep sweep" in html
+    # the marked point: in the summary with its figures, and in the report's table
+    (mark,) = info["marks"]
+    assert mark["label"] == "the shipped gains" and (mark["kp_pos"], mark["kv"]) == (18.0, 1000.0)
+    assert mark["max_error_m"] == info["points"][3]["max_error_m"]
+    assert "Marked points" in html and "the shipped gains" in html
     assert pq.read_table(out / "results.parquet").num_rows == 4
     # unknown spec: exit code 2 and the reason, nothing run
     bad = subprocess.run([str(ROOT / ".venv/bin/stagecell"), "sweep", "no_such_sweep"], capture_output=True,

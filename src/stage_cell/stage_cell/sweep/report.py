@@ -145,6 +145,12 @@ def _heat_map(run: SweepRun, table: dict[str, list[Any]], base: str, name: str, 
         panel.scatter([xs[c] for c in cols], [ys[r] for r in rows], marker="x", color="red", s=30,
                       label="unstable or failed")
         panel.legend(loc="upper right", fontsize="small")
+    for mark in run.spec.marks:
+        x, y = mark.values[x_axis.name], mark.values[y_axis.name]
+        panel.scatter([x], [y], marker="o", s=260, facecolors="none", edgecolors="white", linewidths=3.0)
+        panel.scatter([x], [y], marker="o", s=260, facecolors="none", edgecolors="black", linewidths=1.2)
+        panel.annotate(mark.label, (x, y), xytext=(10, 10), textcoords="offset points", fontsize="small",
+                       bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "alpha": 0.85, "linewidth": 0})
     panel.set_xlabel(x_axis.name)
     panel.set_ylabel(y_axis.name)
     figure.suptitle(f"{_label(run, base)}: {name}")
@@ -215,6 +221,15 @@ def _scatter(run: SweepRun, table: dict[str, list[Any]], name: str, directory: P
     return plotting.save(figure, directory / f"scatter_{name}.png")
 
 
+def marked_points(run: SweepRun, points: list[dict[str, Any]] | None = None) -> list[dict[str, Any]]:
+    """Each of the spec's marks with its point of every base (axis values, figures, status)."""
+    if points is None:
+        table = columns(run)
+        points = [{k: table[k][i] for k in table} for i in range(len(table["index"]))]
+    return [{"label": mark.label, **point} for mark in run.spec.marks for point in points
+            if all(point[name] == value for name, value in mark.values.items())]
+
+
 def summary(run: SweepRun) -> dict[str, Any]:
     """``stagecell sweep --json``'s object."""
     table = columns(run)
@@ -223,11 +238,16 @@ def summary(run: SweepRun) -> dict[str, Any]:
               for i in range(len(table["index"]))]
     return {
         "sweep": run.spec.name, "target": run.spec.target, "bases": list(run.spec.bases),
-        "points": points, "total": len(run.points), "ran": len(run.ran),
+        "marks": marked_points(run, points), "points": points, "total": len(run.points), "ran": len(run.ran),
         "skipped": len(run.points) - len(run.ran), "statuses": counts, "failures": len(run.failures),
         "workers": run.workers, "wall_seconds": run.wall_s, "cluster_seconds": run.compute_s,
         "points_per_second": run.points_per_second, "out": str(run.out) if run.out else None,
     }
+
+
+def _cell(value: Any) -> str:
+    number = _number(value)
+    return f"{number:.4g}" if number is not None and not isinstance(value, bool) else str(value)
 
 
 def write_report(run: SweepRun, path: Path, plots: list[Path]) -> Path:
@@ -249,6 +269,16 @@ def write_report(run: SweepRun, path: Path, plots: list[Path]) -> Path:
             ("points per second", f"{info['points_per_second']:.2f} (on the cluster)")]
     parts += [f'<tr><th>{e(k)}</th><td class="text">{e(v)}</td></tr>' for k, v in rows]
     parts.append("</table>")
+    marked = info["marks"]
+    if marked:
+        names = [a.name for a in spec.grid] + list(spec.figures)
+        parts.append('<h2>Marked points</h2><table class="metrics"><tr><th>mark</th><th>base</th>'
+                     + "".join(f"<th>{e(n)}</th>" for n in names) + "<th>status</th></tr>")
+        for m in marked:
+            cells = "".join(f"<td>{e(_cell(m[n]))}</td>" for n in names)
+            parts.append(f'<tr><td class="text">{e(m["label"])}</td><td class="text">{e(_label(run, m["base"]))}</td>'
+                         f'{cells}<td class="text">{e(m["status"])}</td></tr>')
+        parts.append("</table>")
     parts.extend(embedded_image(p) for p in plots)
     bad = [(p, r) for p, r in ordered_records(run) if r["status"] != "ok"]
     if bad:

@@ -56,6 +56,14 @@ class Axis:
 
 
 @dataclass(frozen=True)
+class Mark:
+    """A grid point the spec points out: ``values`` has one value of every grid axis, by axis name."""
+
+    label: str
+    values: dict[str, Any]
+
+
+@dataclass(frozen=True)
 class SweepSpec:
     """A checked sweep spec; :func:`stage_cell.sweep.points.points` expands it."""
 
@@ -74,6 +82,8 @@ class SweepSpec:
     stability: tuple[str, ...] = ()
     #: per base: a label for the plots and tables (default: the base's name)
     labels: dict[str, str] = field(default_factory=dict)
+    #: grid points to point out (a seed's table entries): ringed on the maps, listed in the report
+    marks: tuple[Mark, ...] = ()
 
     @property
     def axes(self) -> tuple[Axis, ...]:
@@ -196,9 +206,32 @@ def load_sweep(name_or_path: str) -> SweepSpec:
         if key not in bases:
             raise labels_section.error(key, f"not a base of the sweep: {list(bases)}")
     labels_section.done()
+    marks = _marks(root, grid)
     root.done()
     return SweepSpec(path.stem, str(root.file), description, target, bases, tuple(grid), tuple(draws), samples,
-                     seed, figures, fixed, stability, labels)
+                     seed, figures, fixed, stability, labels, marks)
+
+
+def _marks(section: Section, grid: list[Axis]) -> tuple[Mark, ...]:
+    raw = section.raw("marks", [])
+    if not isinstance(raw, list):
+        raise section.error("marks", f"expected a list of {{label, values}}, got {raw!r}")
+    marks = []
+    for i, entry in enumerate(raw):
+        item = Section(entry, section.file, section.key(f"marks[{i}]"))
+        label = item.string("label")
+        values_section = item.section("values")
+        values = {name: values_section.raw(name) for name in values_section.keys()}
+        names = [a.name for a in grid]
+        if sorted(values) != sorted(names):
+            raise item.error("values", f"a mark gives one value of every grid axis {names}, got {sorted(values)}")
+        for axis in grid:
+            if values[axis.name] not in axis.values:
+                raise values_section.error(axis.name, f"{values[axis.name]!r} is not on the grid: {list(axis.values)}")
+        values_section.done()
+        item.done()
+        marks.append(Mark(label, values))
+    return tuple(marks)
 
 
 def sweep_path(name_or_path: str) -> Path:
