@@ -11,7 +11,7 @@ import yaml
 
 import stage_cell.engine.offline as offline
 from stage_cell.blocks.servo import ServoBlock
-from stage_cell.engine.fused_loop import compile_servo_loop, fusable
+from stage_cell.engine.fused_loop import compile_servo_loop, fusable, rounded_expression
 from stage_cell.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -100,3 +100,14 @@ def test_plants_the_loop_does_not_cover_are_refused() -> None:
     assert not fusable(step_plant, step_servo)  # its servo has a disturbance observer
     with pytest.raises(ValueError, match="block path"):
         compile_servo_loop(step_plant, step_servo)
+
+
+def test_the_rounding_expression_is_round_half_to_even() -> None:
+    rounded = eval(f"lambda v: {rounded_expression('v')}")
+    ties = [k + 0.5 for k in range(-6, 6)]
+    near = [2.0**51 - 0.5, 2.0**51 - 1.5, -(2.0**51) + 0.5, 2.0**51, 2.0**52 + 2.0, -(2.0**53), 1e300]
+    for v in [*ties, 0.49999999999999994, -0.49999999999999994, -0.0, 0.0, 1e-300, 12345.678, -9876.5, *near]:
+        assert rounded(v) == round(v) and rounded(v) * 5e-10 == round(v) * 5e-10, v
+    assert math.copysign(1.0, rounded(-0.3) * 5e-10) == math.copysign(1.0, round(-0.3) * 5e-10)
+    with pytest.raises(ValueError):
+        rounded(math.nan)

@@ -3,18 +3,21 @@
 Most cells are one plant driven by one feedback block at T_y that reads a streamed
 feedforward (000 Fig. 2.1: ``u = u_o + C_2[z] (y_o - y)``). Stepped block by block, a
 tick of such a loop costs four Python calls (``measure``, ``step``, the servo's law,
-``advance``) with their argument passing and list building, about three times the
-arithmetic itself. :func:`compile_servo_loop` writes the whole tick as one
-straight-line loop body instead: the plant's ``C`` and ``[A_s B_s]`` and each
-loop's ``[[C, D], [A, B]]`` (:func:`stage_cell.blocks.servo.loop_matrix`) as literal
-coefficients over local variables, between the chunks of the feedforward.
+``advance``) with their argument passing and list building, which cost more than the
+arithmetic (``stagecell bench --block-path`` measures the difference).
+:func:`compile_servo_loop` writes the whole tick as one straight-line loop body instead:
+the plant's ``C`` and ``[A_s B_s]`` and each loop's ``[[C, D], [A, B]]``
+(:func:`stage_cell.blocks.servo.loop_matrix`) as literal coefficients over local
+variables, between the chunks of the feedforward.
 
 Bit for bit the same run: every expression is the one
 :func:`stage_cell.core.straightline.row_expression` generates for the blocks, in the same
 order (output, noise then quantization, errors, the law, ``u_o + feedback``, the ZOH step),
-so the samples equal those of :meth:`_PlantLoop.step_at`; the engine-equivalence tests
-compare both paths. A cell the loop does not cover (dead time, disturbances, friction, a
-surface, an observer in the servo, a lead or a target stream) keeps the block path.
+so the samples equal those of :meth:`_PlantLoop.step_at` (``test_fused_loop`` compares both
+paths; the ROS cell, which steps the blocks, gives the same samples). The loop reads and
+writes the blocks' state directly, as their second implementation. A cell the loop does not
+cover (dead time, disturbances, friction, a surface, an observer in the servo, a lead or a
+target stream) keeps the block path.
 """
 
 from __future__ import annotations
@@ -29,6 +32,16 @@ from stage_cell.core.straightline import define, row_expression
 
 _ROUNDER = 1.5 * 2.0**52
 _ROUNDABLE = 2.0**51
+
+
+def rounded_expression(name: str) -> str:
+    """``round(name)`` as a float expression: half to even, as :meth:`PlantBlock.measure` rounds.
+
+    Without making an int: adding and subtracting 1.5 * 2**52 rounds any ``|v| < 2**51`` to an
+    integer exactly, ties to even (the sum lies where the spacing of doubles is 1, and the
+    constant is even); larger values and NaN go to ``round`` itself.
+    """
+    return f"(({name} + {_ROUNDER!r}) - {_ROUNDER!r} if {-_ROUNDABLE!r} < {name} < {_ROUNDABLE!r} else round({name}))"
 
 
 def fusable(plant: Any, controller: Any) -> bool:
@@ -53,7 +66,7 @@ def _source(plant: PlantBlock, controller: FeedbackBlock) -> str:
     lines = [
         "def fused_servo_loop(start, stop, x, c, first, ff_inputs, ff_nominal, states_append, inputs_append,",
         "                     measured_append, log_append, rng_normal):",
-        f"    {', '.join(x)}, = x",
+        f"    {', '.join(x)}, = state = x",
     ]
     controller_states = []
     for index, loop in enumerate(servo.loops):
@@ -75,11 +88,7 @@ def _source(plant: PlantBlock, controller: FeedbackBlock) -> str:
     for output, std in plant._noise:
         lines.append(f"        y[{output}] += {std!r} * float(rng_normal())")
     for output, step in plant._quantization:
-        # round half to even as PlantBlock.measure's round(), without making an int: adding and
-        # subtracting 1.5 * 2**52 rounds any |v| < 2**51 to an integer (ties to even) exactly
-        lines += [f"        v = y[{output}] / {step!r}",
-                  f"        y[{output}] = ((v + {_ROUNDER!r}) - {_ROUNDER!r} if {-_ROUNDABLE!r} < v < {_ROUNDABLE!r} "
-                  f"else round(v)) * {step!r}"]
+        lines += [f"        v = y[{output}] / {step!r}", f"        y[{output}] = {rounded_expression('v')} * {step!r}"]
     lines.append("        measured_append(y)")
     # ServoBlock.step: each loop's [u; x[k+1]] from [x[k]; e[k]], summed into the feedback from 0.0
     summed: set[int] = set()
@@ -99,9 +108,10 @@ def _source(plant: PlantBlock, controller: FeedbackBlock) -> str:
     lines.append(f"        log_append([{', '.join(f)}])")
     # u = u_o + feedback over the block, then PlantBlock.advance: x[k+1] = [A_s B_s] [x[k]; u[k]]
     body = [*(f"{u[j]} = row[{j}] + {f[j]}" for j in range(n_u)),
-            f"states_append(({', '.join(x)},))",
+            "states_append(state)",
             f"inputs_append(({', '.join(u)},))",
-            f"{', '.join(x)}, = ({', '.join(row_expression(row, x + u) for row in plant.step_matrix)},)"]
+            # one tuple per tick: the next state, recorded at the next tick
+            f"{', '.join(x)}, = state = ({', '.join(row_expression(row, x + u) for row in plant.step_matrix)},)"]
     if n == 1:
         lines += [f"        {line}" for line in body]
     else:
@@ -113,7 +123,7 @@ def _source(plant: PlantBlock, controller: FeedbackBlock) -> str:
         f"        total = {' + '.join(x)}",
         "        if total - total != 0.0:",
         "            return k, None, None, None",
-        f"    return k + {n}, ({', '.join(x)},), [{states_out}], [{', '.join(f)}]",
+        f"    return k + {n}, state, [{states_out}], [{', '.join(f)}]",
     ]
     return "\n".join(lines) + "\n"
 
