@@ -90,11 +90,12 @@ def _compare_with_offline(bag: Path, scenario_name: str) -> None:
             _assert_close(f"{topic} {channel}", got.data[keep, j], want.data[:, j])
 
 
-def _assert_metrics(got: dict, want: dict, what: str) -> None:
+def _assert_metrics(got: dict, want: dict, what: str, rounding_floor: float = 1e-300) -> None:
+    """Metrics equal within 1e-9 relative, or within ``rounding_floor`` absolute (errors at rounding level)."""
     assert set(got) == set(want), f"{what}: outputs {sorted(got)} vs {sorted(want)}"
     for axis, metrics in want.items():
         for key in METRICS:
-            assert got[axis][key] == pytest.approx(metrics[key], rel=1e-9, abs=1e-300), f"{what} {axis} {key}"
+            assert got[axis][key] == pytest.approx(metrics[key], rel=1e-9, abs=rounding_floor), f"{what} {axis} {key}"
         assert (got[axis]["settling_time"] is None) == (metrics["settling_time"] is None), f"{what} {axis}"
         if metrics["settling_time"] is not None:
             assert got[axis]["settling_time"] == pytest.approx(metrics["settling_time"], rel=1e-9)
@@ -141,7 +142,14 @@ def test_ros_engine_equals_offline_engine(repo: Path, ros_env: dict[str, str], t
         assert summary["inputs"][name]["limit"] == peak["limit"], name
         assert summary["inputs"][name]["max_abs"] == pytest.approx(peak["max_abs"], rel=1e-12, abs=1e-300), name
     if scenario in BEFORE_GRAPH:
-        _assert_metrics(summary["metrics"], BEFORE_GRAPH[scenario], "ROS vs before the graph")
+        # Perfect tracking leaves errors of 1e-19 m on a 0.1 mm move: rounding, whose digits follow the CPU's
+        # BLAS kernels (the pins were taken on another CPU). Below 1e-12 of the cell's largest motion an error
+        # is compared absolutely; every physical error of these runs is far above that floor.
+        run = offline_run.only
+        tracked = [run.names["outputs"].index(axis) for axis in run.names["reference"]]
+        motion = max(float(np.max(np.abs(run.signals["reference"]))),
+                     float(np.max(np.abs(run.signals["outputs"][:, tracked]))))
+        _assert_metrics(summary["metrics"], BEFORE_GRAPH[scenario], "ROS vs before the graph", 1e-12 * motion)
     params = sorted(p.name for p in (bag.parent / "params").glob("*.yaml"))
     assert len(params) == len(load_scenario(scenario).blocks) + len(load_scenario(scenario).plants) + 1, params
 

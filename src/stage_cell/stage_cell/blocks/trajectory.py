@@ -37,9 +37,9 @@ class TickBlockSampler:
         starts = self.starts
         first = int(starts.searchsorted(first_tick, side="right")) - 1
         last = int(starts.searchsorted(first_tick + count - 1, side="right")) - 1
-        if first == last and first >= 0:  # the whole block in one segment: one product
+        if first == last and first >= 0:  # the whole block in one segment
             tau = np.arange(first_tick - starts[first], first_tick - starts[first] + count) * self.tick_period_s
-            return (tau[:, None] ** self._exponents[first]).dot(self._matrices[first])
+            return self._evaluate(first, tau)
         ticks = np.arange(first_tick, first_tick + count)
         index = starts.searchsorted(ticks, side="right") - 1
         out = np.zeros((count, self.max_order + 1))
@@ -49,7 +49,21 @@ class TickBlockSampler:
                 out[mask, 0] = self.trajectory.start_value
                 continue
             tau = (ticks[mask] - starts[i]) * self.tick_period_s
-            out[mask] = (tau[:, None] ** self._exponents[i]).dot(self._matrices[i])
+            out[mask] = self._evaluate(i, tau)
+        return out
+
+    def _evaluate(self, segment: int, tau: np.ndarray) -> np.ndarray:
+        """``[y, ..., y^(d)]`` at the times ``tau`` into ``segment``: every row the same sum whatever the block.
+
+        Not one BLAS product: its rounding depends on where a row falls in the kernel's tiling, and a
+        chunk's last tick is the next chunk's first, which must be published with the same bits
+        (DESIGN.md: a published sample never changes).
+        """
+        powers = tau[:, None] ** self._exponents[segment]
+        matrix = self._matrices[segment]
+        out = powers[:, :1] * matrix[0]
+        for j in range(1, matrix.shape[0]):
+            out += powers[:, j:j + 1] * matrix[j]
         return out
 
 
