@@ -18,15 +18,13 @@ class TickBlockSampler:
         self.max_order = max_order
         self.starts = np.array(boundary_ticks(trajectory, tick_period_s, name), dtype=np.int64)
         self._matrices = []
-        self._exponents = []
         for segment in trajectory.segments:
             degree = max(segment.degree, max_order)
             matrix = np.zeros((max_order + 1, degree + 1))  # row k: coefficients of y^(k) in tau
             for k in range(max_order + 1):
                 c = segment.derivative_coefficients(k)
                 matrix[k, : len(c)] = c
-            self._matrices.append(matrix.T.copy())  # (degree + 1, orders): powers @ matrix
-            self._exponents.append(np.arange(degree + 1))
+            self._matrices.append(matrix.T.copy())  # (degree + 1, orders): row j, the coefficients of tau**j
 
     @property
     def end_of_motion_tick(self) -> int:
@@ -53,17 +51,18 @@ class TickBlockSampler:
         return out
 
     def _evaluate(self, segment: int, tau: np.ndarray) -> np.ndarray:
-        """``[y, ..., y^(d)]`` at the times ``tau`` into ``segment``: every row the same sum whatever the block.
+        """``[y, ..., y^(d)]`` at the times ``tau`` into ``segment``, row by row whatever the block.
 
         Not one BLAS product: its rounding depends on where a row falls in the kernel's tiling, and a
         chunk's last tick is the next chunk's first, which must be published with the same bits
         (DESIGN.md: a published sample never changes).
         """
-        powers = tau[:, None] ** self._exponents[segment]
-        matrix = self._matrices[segment]
-        out = powers[:, :1] * matrix[0]
-        for j in range(1, matrix.shape[0]):
-            out += powers[:, j:j + 1] * matrix[j]
+        matrix = self._matrices[segment]  # row j: the coefficients of tau**j
+        t = tau[:, None]
+        out = np.repeat(matrix[-1:], tau.size, axis=0)
+        for j in range(matrix.shape[0] - 2, -1, -1):  # Horner: no powers, backward stable
+            out *= t
+            out += matrix[j]
         return out
 
 
