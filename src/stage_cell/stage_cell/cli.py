@@ -4,9 +4,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
+
+# One BLAS thread per process, set before numpy loads (the user's own setting wins): the cell's matrices
+# are small (a few dozen rows), where OpenBLAS's thread pool costs more than it brings (about 10 % of
+# the offline engine's time), and the cell already runs one process per node and a sweep one per core.
+# The nodes, the sweep's workers and the design tools inherit it.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from pathlib import Path
 from typing import TYPE_CHECKING
 
