@@ -9,6 +9,7 @@ find_package(builtin_interfaces REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SampleBlock.msg"
   "msg/MoveGoal.msg"
+  "msg/MoveRecord.msg"
   "srv/Move.srv"
   "action/Move.action"
   DEPENDENCIES std_msgs builtin_interfaces

@@ -230,11 +230,20 @@ def test_bag_is_mcap_with_stored_definitions(repo: Path, ros_env: dict[str, str]
     with AnyReader([bag]) as reader:  # no typestore given: definitions come from the bag
         types = {c.topic: c.msgtype for c in reader.connections}
         assert types[TOPIC_TRUTH] == "stage_interfaces/msg/SampleBlock"
+        assert types["/stage/move_log"] == "stage_interfaces/msg/MoveRecord"  # its moves are commanded
         count = 0
+        moves = []
         for connection, _, raw in reader.messages():
             msg = reader.deserialize(raw, connection.msgtype)
-            assert msg.num_samples * len(msg.channel_names) == len(msg.data)
+            if connection.msgtype == "stage_interfaces/msg/MoveRecord":
+                moves.append(msg)
+            else:
+                assert msg.num_samples * len(msg.channel_names) == len(msg.data)
             count += 1
+    # the scenario's one point-to-point move, sent over the service, as the generator scheduled it
+    (move,) = moves
+    assert move.source == "service" and move.start_tick == move.requested_start_tick
+    assert move.end_tick - move.start_tick == round(move.duration_s / load_scenario("xthy_mimo_ptc_31").T_u)
     assert count == info["message_count"] > 0
     assert read_run_metadata(bag)["scenario"] == "xthy_mimo_ptc_31"
 

@@ -238,7 +238,10 @@ def _assert_bag_closed_and_readable(bag: Path, truth_topic: str | None = TOPIC_T
     with AnyReader([bag]) as reader:
         for connection, _, raw in reader.messages():
             msg = reader.deserialize(raw, connection.msgtype)
-            assert msg.num_samples * len(msg.channel_names) == len(msg.data), connection.topic
+            if connection.msgtype == "stage_interfaces/msg/MoveRecord":  # the move log
+                assert msg.end_tick > msg.start_tick >= 0 and msg.source in ("service", "action", "topic"), msg
+            else:
+                assert msg.num_samples * len(msg.channel_names) == len(msg.data), connection.topic
             counts[connection.topic] = counts.get(connection.topic, 0) + 1
     assert sum(counts.values()) == info["message_count"], (counts, info["message_count"])
     if truth_topic is not None:
@@ -532,7 +535,21 @@ def test_rejected_moves_then_valid_move(repo: Path, ros_env: dict[str, str], tmp
 
         rc, out, err = _run_cli(repo, ros_env, "analyze", str(bag), "--json")
         assert rc == 0, (out, err)
-        metrics = json.loads(out)["metrics"]
+        analysis = json.loads(out)
+        metrics = analysis["metrics"]
+        # the move log in the bag: the accepted moves with their source, and per-move results; for the
+        # action's move the same final error and settling time as the action's result
+        moves = {m["move_id"]: m for m in analysis["moves"]}
+        assert sorted(moves) == ["act", "svc", "tpc"], sorted(moves)
+        assert [moves[i]["source"] for i in ("svc", "act", "tpc")] == ["service", "action", "topic"]
+        assert (moves["svc"]["start_tick"], moves["svc"]["end_tick"]) == (service["start_tick"], service["end_tick"])
+        act = moves["act"]
+        assert (act["start_tick"], act["end_tick"]) == (action["start_tick"], action["end_tick"])
+        assert act["final_error"][AXIS] == action["final_error"][AXIS], (act, action)
+        assert act["settling_time_s"] == action["settling_time_s"], (act, action)
+        assert act["interrupted_by"] == "tpc"  # queued at its end tick, inside its settling window
+        assert analysis["move_summary"]["count"] == 3 and analysis["move_summary"]["sources"] == {
+            "service": 1, "action": 1, "topic": 1}
         assert set(metrics) == {AXIS}, metrics
         assert math.isfinite(metrics[AXIS]["max_error"]) and metrics[AXIS]["max_error"] < 1e-3, metrics
         assert metrics[AXIS]["samples"] == ticks[-1] + 1 and metrics[AXIS]["missing_ticks"] == 0, metrics

@@ -59,6 +59,22 @@ def metric_table(metrics: dict[str, dict]) -> list[str]:
     return lines
 
 
+def _moves(run: RunData) -> tuple[list[dict], dict] | None:
+    """Per-move results and their summary when the bag has a move log with moves; else None."""
+    from stage_cell.analysis import BagError
+    from stage_cell.bag import read_moves
+    from stage_cell.move_analysis import move_results, move_summary
+
+    try:
+        moves = read_moves(run.bag)
+    except Exception as exc:  # rosbags raises several unrelated types for broken bags
+        raise BagError(f"{run.bag}: cannot read the move log: {type(exc).__name__}: {exc}") from exc
+    if not moves:
+        return None
+    results = move_results(run, moves)
+    return results, move_summary(results)
+
+
 def _describe(run: RunData) -> str:
     meta = run.metadata
     engine = f", engine {meta['engine']}" if "engine" in meta else ""
@@ -97,9 +113,15 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     )
 
     try:
+        show_moves = -1 if args.moves == "all" else int(args.moves)
+    except ValueError:
+        print(f"error: --moves takes a number or 'all', got {args.moves!r}", file=sys.stderr)
+        return 2
+    try:
         (run,) = _load([args.bag])
         metrics = run_metrics(run)
         sync = sync_metrics(run)
+        moves = _moves(run)
     except BagError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -110,6 +132,8 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
                      "error_lines": lines, "warnings": warnings, "problems": run.problems}
     if sync is not None:
         summary["sync"] = sync
+    if moves is not None:
+        summary["moves"], summary["move_summary"] = moves
     try:
         if args.plots:
             summary["plots"] = [str(p) for p in write_plots(run, Path(args.plots))]
@@ -121,18 +145,19 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(jsonable(summary, nan="nan")))
         return 0
-    print(f"{args.bag}")
-    print(_describe(run))
-    for line in metric_table({**metrics, **({SYNC_NAME: sync} if sync is not None else {})}):
-        print(line)
-    for line in [*input_lines(peaks, warnings), *_line_text(lines, args.lines_above_hz)]:
-        print(line)
+    text = [f"{args.bag}", _describe(run),
+            *metric_table({**metrics, **({SYNC_NAME: sync} if sync is not None else {})}),
+            *input_lines(peaks, warnings), *_line_text(lines, args.lines_above_hz)]
+    if moves is not None:
+        from stage_cell.move_analysis import move_lines
+
+        text += move_lines(*moves, show_moves)
     if run.problems:
-        print(f"{len(run.problems)} problem(s) in the bag, see the warnings")
-    for plot in summary.get("plots", []):
-        print(f"plot: {plot}")
+        text.append(f"{len(run.problems)} problem(s) in the bag, see the warnings")
+    text += [f"plot: {plot}" for plot in summary.get("plots", [])]
     if "report" in summary:
-        print(f"report: {summary['report']}")
+        text.append(f"report: {summary['report']}")
+    print("\n".join(text))
     return 0
 
 
@@ -233,6 +258,9 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
                               "disturbance such as a motor's force ripple shows there)")
     analyze.add_argument("--report", metavar="FILE.html",
                          help="write a self-contained HTML report (metric table, run metadata, embedded plots)")
+    analyze.add_argument("--moves", metavar="N|all", default="20",
+                         help="per-move table of a bag with a move log: the first N moves (default 20; 'all'); "
+                              "the summary line and --json always cover every move")
     analyze.set_defaults(func=_cmd_analyze)
 
     comp = subparsers.add_parser(

@@ -35,6 +35,7 @@ if TYPE_CHECKING:  # rosbags is imported where it is used
 
 SAMPLE_BLOCK = "stage_interfaces/msg/SampleBlock"
 MOVE_GOAL = "stage_interfaces/msg/MoveGoal"
+MOVE_RECORD = "stage_interfaces/msg/MoveRecord"
 
 #: Topics of the single-loop short form (namespace ``stage``; :mod:`stage_cell.channels` names the
 #: topics of any graph and lists their channel layouts). Time series are SampleBlock; docs/ros_cell.md.
@@ -249,6 +250,41 @@ def read_series(bag: Path, topics: Iterable[str] | None = None) -> dict[str, Ser
         for connection, _, raw in reader.messages(connections=connections):
             blocks.setdefault(connection.topic, []).append(reader.deserialize(raw, connection.msgtype))
     return {topic: join_blocks(topic, msgs) for topic, msgs in blocks.items()}
+
+
+@dataclass(frozen=True)
+class MoveLogEntry:
+    """One accepted move of a bag's move log (stage_interfaces/MoveRecord), ticks of T_u."""
+
+    topic: str
+    move_id: str
+    source: str  # "service", "action" or "topic"
+    axes: tuple[str, ...]
+    targets: tuple[float, ...]
+    duration_s: float
+    polynomial_order: int
+    requested_start_tick: int
+    start_tick: int
+    end_tick: int
+    window_end_tick: int
+
+
+def read_moves(bag: Path, topics: Iterable[str] | None = None) -> list[MoveLogEntry]:
+    """The move log of a bag (every MoveRecord topic, or the given ones), in the order recorded."""
+    from rosbags.highlevel import AnyReader
+
+    wanted = set(topics) if topics is not None else None
+    moves = []
+    with AnyReader([Path(bag)]) as reader:
+        connections = [c for c in reader.connections
+                       if c.msgtype == MOVE_RECORD and (wanted is None or c.topic in wanted)]
+        for connection, _, raw in reader.messages(connections=connections):
+            m = reader.deserialize(raw, connection.msgtype)
+            moves.append(MoveLogEntry(connection.topic, m.move_id, m.source, tuple(m.axes),
+                                      tuple(float(t) for t in m.targets), float(m.duration_s),
+                                      int(m.polynomial_order), int(m.requested_start_tick), int(m.start_tick),
+                                      int(m.end_tick), int(m.window_end_tick)))
+    return moves
 
 
 def storage_files(bag: Path) -> list[Path]:

@@ -52,6 +52,8 @@ PORT_MEASUREMENT = "measurement"
 PORT_MEASUREMENT_LOG = "measurement_log"
 PORT_TRUTH = "truth"
 PORT_CLOCK = "clock"
+#: A trajectory block's accepted moves (stage_interfaces/MoveRecord), one message per move.
+PORT_MOVE_LOG = "move_log"
 
 #: The namespace of the single-loop short form (its topics are ``/stage/...``).
 SHORT_FORM_NAMESPACE = "stage"

@@ -373,6 +373,22 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:
 # ---- parser -------------------------------------------------------------------------------------
 
 
+def cmd_soak(args: argparse.Namespace) -> int:
+    from stage_cell.engine.ros import ensure_rclpy
+    from stage_cell.soak import main_report, soak
+
+    ensure_rclpy()
+    if args.moves < 1 or not (math.isfinite(args.duration) and args.duration > 0):
+        return _error("--moves must be >= 1 and --duration > 0")
+    if _load(args.scenario) is None:
+        return 2
+    try:
+        report = soak(args.scenario, args.moves, args.duration, args.step, Path(args.out))
+    except RuntimeError as exc:
+        return _error(f"soak: {exc}")
+    return main_report(report, args.json)
+
+
 def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None:
     launch = sub.add_parser(
         "launch",
@@ -428,6 +444,30 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
                       help="seconds to wait for the cell's answer (default 30)")
     move.add_argument("--json", action="store_true", help="print one JSON object")
     move.set_defaults(func=cmd_move)
+
+    soak = sub.add_parser(
+        "soak",
+        help="hundreds of queued moves on a live cell, then the bag, memory and a replay checked",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=(
+            "Launch SCENARIO --interactive at --max-real-time-factor 0, send --moves moves of --duration s\n"
+            "as fast as the cell answers (service, action and topic in turn; each --step up or down), let the\n"
+            "plant run past the last one, stop the cell and check: no bag warning, no late or duplicate\n"
+            "input, every node's memory within 10 % of its value after the first 50 moves, per-move metrics\n"
+            "for every accepted move equal to the action results, and the move log replayed through the\n"
+            "offline engine giving the recorded reference and truth (1e-12 relative). Prints the wall time,\n"
+            "the bag size per simulated minute and each node's peak RSS; exit 1 when a check fails."
+        ),
+    )
+    soak.add_argument("scenario", metavar="SCENARIO", nargs="?", default="gantry_multirate_vsptc",
+                      help="scenario (default gantry_multirate_vsptc)")
+    soak.add_argument("--moves", type=int, default=1000, help="moves to send (default 1000)")
+    soak.add_argument("--duration", type=float, default=0.2, metavar="S", help="seconds per move (default 0.2)")
+    soak.add_argument("--step", type=float, default=0.005, metavar="M",
+                      help="target step per move in SI units of the first axis (default 0.005)")
+    soak.add_argument("--out", metavar="DIR", default=str(DEFAULT_RUNS), help=f"run folders (default {DEFAULT_RUNS})")
+    soak.add_argument("--json", action="store_true", help="print one JSON object")
+    soak.set_defaults(func=cmd_soak)
 
 
 # ---- demo ---------------------------------------------------------------------------------------

@@ -22,6 +22,7 @@ from stage_cell.core import trajectory as tj
 from stage_cell.kinds.trajectory import TrajectorySpec
 
 if TYPE_CHECKING:
+    from stage_cell.bag import MoveLogEntry
     from stage_cell.scenario import Scenario
 
 #: Trajectory kinds that ``stagecell run --engine ros`` sends as moves over the
@@ -78,7 +79,32 @@ class MoveScheduler:
         self.moves: list[tuple[MoveRequest, int, int]] = []
 
     def _make_block(self) -> TrajectoryBlock:
-        return TrajectoryBlock(self.trajectories, self.T_u, self.n_r, self.max_order)
+        previous = getattr(self, "_block", None)
+        return TrajectoryBlock(self.trajectories, self.T_u, self.n_r, self.max_order, reuse=previous)
+
+    def forget_before(self, tick: int) -> int:
+        """Drop the segments that end at or before ``tick``; no sample before it is asked for again.
+
+        A cell that runs for hours accumulates a segment or two per move; what is published and
+        older than every reader's window (the action's truth window) is not needed. The samples
+        at and after ``tick`` are unchanged (each is its own segment's). Returns the number of
+        segments dropped; ``tick`` is clamped to what is published.
+        """
+        tick = min(tick, self.chunks_published * self.chunk_ticks)
+        t = tick * self.T_u
+        dropped = 0
+        trimmed = {}
+        for axis, trajectory in self.trajectories.items():
+            segments = trajectory.segments
+            keep = 0
+            while keep + 1 < len(segments) and segments[keep].t_end <= t:
+                keep += 1
+            trimmed[axis] = tj.PiecewisePolynomial(segments[keep:]) if keep else trajectory
+            dropped += keep
+        if dropped:
+            self.trajectories = trimmed
+            self._block = self._make_block()
+        return dropped
 
     @property
     def end_of_motion_tick(self) -> int:
@@ -212,6 +238,33 @@ def requests_for_trajectory(spec: TrajectorySpec) -> list[MoveRequest]:
 def requests_for_scenario(scenario: Scenario) -> list[MoveRequest]:
     """The moves of the only trajectory block of ``scenario`` (see :func:`requests_for_trajectory`)."""
     return requests_for_trajectory(scenario.trajectory)
+
+
+def replay_scenario(scenario: Scenario, moves: Sequence[MoveLogEntry], duration_ticks: int) -> Scenario:
+    """``scenario`` with each trajectory block holding the moves of a recorded move log, for the offline engine.
+
+    Every logged move is requested again at its logged start tick, in the logged order, from the
+    block's rest position (an interactive cell holds every axis until moved); it must be accepted
+    at the same ticks. The published reference of a live cell depends only on the moves it
+    accepted, not on when they came, so the offline engine then gives the recorded samples.
+    Raises ``ValueError`` naming the move when the log does not replay.
+    """
+    from dataclasses import replace
+
+    from stage_cell.channels import PORT_MOVE_LOG
+
+    blocks = dict(scenario.blocks)
+    for spec in scenario.of_kind("trajectory"):
+        topic = scenario.block_topic(spec.name, PORT_MOVE_LOG)
+        scheduler = MoveScheduler(spec, programmed=False)
+        for move in (m for m in moves if m.topic == topic):
+            decision = scheduler.request(MoveRequest(move.move_id, move.axes, move.targets, move.duration_s,
+                                                     move.polynomial_order, move.start_tick))
+            if not decision.accepted or (decision.start_tick, decision.end_tick) != (move.start_tick, move.end_tick):
+                raise ValueError(f"move {move.move_id!r} of {topic} does not replay at ticks {move.start_tick} .. "
+                                 f"{move.end_tick}: {decision.reason or (decision.start_tick, decision.end_tick)}")
+        blocks[spec.name] = replace(spec, trajectories=scheduler.trajectories)
+    return replace(scenario, blocks=blocks, duration_ticks=duration_ticks)
 
 
 def axes_and_targets(axes: Sequence[str], targets: Sequence[float]) -> str:

@@ -12,19 +12,32 @@ from stage_cell.core.trajectory import PiecewisePolynomial, boundary_ticks
 class TickBlockSampler:
     """Vectorized ``[y, ..., y^(d)]`` at consecutive ticks, the segment chosen by integer tick."""
 
-    def __init__(self, trajectory: PiecewisePolynomial, tick_period_s: float, max_order: int, name: str) -> None:
+    def __init__(self, trajectory: PiecewisePolynomial, tick_period_s: float, max_order: int, name: str,
+                 reuse: TickBlockSampler | None = None) -> None:
         self.trajectory = trajectory
         self.tick_period_s = tick_period_s
         self.max_order = max_order
         self.starts = np.array(boundary_ticks(trajectory, tick_period_s, name), dtype=np.int64)
+        # the matrices of segments ``reuse`` already holds (a move appended to a long queue keeps the
+        # others): by identity, with the segment kept alive here so that its id cannot be taken again
+        known = reuse._by_segment if reuse is not None and reuse.max_order == max_order else {}
+        self._by_segment: dict[int, tuple[object, np.ndarray]] = {}
         self._matrices = []
         for segment in trajectory.segments:
-            degree = max(segment.degree, max_order)
-            matrix = np.zeros((max_order + 1, degree + 1))  # row k: coefficients of y^(k) in tau
-            for k in range(max_order + 1):
-                c = segment.derivative_coefficients(k)
-                matrix[k, : len(c)] = c
-            self._matrices.append(matrix.T.copy())  # (degree + 1, orders): row j, the coefficients of tau**j
+            entry = known.get(id(segment))
+            matrix = entry[1] if entry is not None and entry[0] is segment else self._matrix(segment)
+            self._by_segment[id(segment)] = (segment, matrix)
+            self._matrices.append(matrix)
+
+    def _matrix(self, segment: object) -> np.ndarray:
+        """``(degree + 1, orders)``: row j holds the coefficients of ``tau**j`` of every derivative."""
+        max_order = self.max_order
+        degree = max(segment.degree, max_order)
+        matrix = np.zeros((max_order + 1, degree + 1))  # row k: coefficients of y^(k) in tau
+        for k in range(max_order + 1):
+            c = segment.derivative_coefficients(k)
+            matrix[k, : len(c)] = c
+        return matrix.T.copy()
 
     @property
     def end_of_motion_tick(self) -> int:
@@ -76,13 +89,14 @@ class TrajectoryBlock:
 
     def __init__(
         self, trajectories: Mapping[str, PiecewisePolynomial], tick_period_s: float, frame_ticks: int,
-        max_order: int,
+        max_order: int, reuse: TrajectoryBlock | None = None,
     ) -> None:
         self.axes = tuple(trajectories)
         self.frame_ticks = frame_ticks
         self.max_order = max_order
+        previous = reuse.samplers if reuse is not None else {}
         self.samplers = {
-            axis: TickBlockSampler(traj, tick_period_s, max_order, f"trajectory of {axis}")
+            axis: TickBlockSampler(traj, tick_period_s, max_order, f"trajectory of {axis}", previous.get(axis))
             for axis, traj in trajectories.items()
         }
         self._chunk_index = -1

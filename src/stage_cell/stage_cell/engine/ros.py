@@ -111,6 +111,11 @@ def recorded_topics(scenario: Scenario) -> list[str]:
     return topics
 
 
+def move_log_topics(scenario: Scenario) -> list[str]:
+    """The move log of every trajectory block (stage_interfaces/MoveRecord, one message per accepted move)."""
+    return [scenario.block_topic(spec.name, channels.PORT_MOVE_LOG) for spec in scenario.of_kind("trajectory")]
+
+
 def run_metadata(scenario: Scenario, duration_ticks: int | None, engine: str = "ros") -> dict:
     """The ``custom_data["stage_cell.run"]`` object of docs/ros_cell.md (``duration_ticks`` None: open-ended).
 
@@ -124,6 +129,7 @@ def run_metadata(scenario: Scenario, duration_ticks: int | None, engine: str = "
         tracks.append({
             "metric": metric, "plant": spec.plant, "axis": axis, "trajectory": spec.name,
             "reference_topic": scenario.block_topic(spec.name),
+            "move_log_topic": scenario.block_topic(spec.name, channels.PORT_MOVE_LOG),
             "truth_topic": scenario.plant_topic(spec.plant, channels.PORT_TRUTH),
             "frame_ticks": spec.frame_ticks, "settle_start_tick": spec.end_of_motion_tick,
             "tolerance": spec.tolerances.get(axis),
@@ -220,6 +226,7 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
         "bag_path": str(bag_path), "run_metadata": json.dumps(metadata), "use_sim_time": True,
         "topics": recorded_topics(scenario),
         "truth_topics": [scenario.plant_topic(p, channels.PORT_TRUTH) for p in scenario.plants],
+        "move_log_topics": move_log_topics(scenario),
     }, stop_last=True, cpus=others)]
     for plant in scenario.plants:
         nodes.append(NodeSpec("plant_simulator", PLANT_MODULE, {

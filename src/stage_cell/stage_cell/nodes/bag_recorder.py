@@ -18,6 +18,7 @@ so a recorder that crashes loses at most that much; ``stagecell recover BAG`` th
 the bag readable (:func:`stage_cell.bag.recover_bag`).
 
 Parameters: ``bag_path`` (must not exist), ``topics`` (SampleBlock topics to record),
+``move_log_topics`` (MoveRecord topics: the trajectory generators' accepted moves),
 ``truth_topics`` (those that carry a plant's truth), ``run_metadata`` (JSON stored in
 metadata.yaml ``custom_data``; a ``duration_ticks`` of null, for an open-ended
 interactive run, is replaced at close by the end of the recorded truth).
@@ -31,7 +32,7 @@ import sys
 from contextlib import ExitStack
 from typing import TYPE_CHECKING
 
-from stage_cell.bag import RECORDED_TOPICS, SAMPLE_BLOCK, TOPIC_TRUTH, BagWriter, Completion
+from stage_cell.bag import MOVE_RECORD, RECORDED_TOPICS, SAMPLE_BLOCK, TOPIC_TRUTH, BagWriter, Completion
 from stage_cell.nodes.common import announce_ready, declare, fail, reliable_qos, run_node, spin_until_stopped
 
 if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
@@ -86,6 +87,10 @@ class _Recording:
             print(f"COMPLETE {NAME} ticks={self.completion.duration_ticks} messages={self.writer.messages}",
                   flush=True)
 
+    def write_record(self, topic: str, data: bytes) -> None:
+        """A move log message: into the bag at its header stamp (the move's start)."""
+        self.writer.write(topic, header_stamp_ns(data), data)
+
     def close(self) -> None:
         """On every way out, also after an error."""
         if self.open_ended:
@@ -96,7 +101,7 @@ class _Recording:
 
 def _run(node: Node, stack: ExitStack) -> int:
     from rclpy.executors import SingleThreadedExecutor
-    from stage_interfaces.msg import SampleBlock
+    from stage_interfaces.msg import MoveRecord, SampleBlock
     from std_srvs.srv import Trigger
 
     path = declare(node, "bag_path", "")
@@ -104,7 +109,8 @@ def _run(node: Node, stack: ExitStack) -> int:
         return fail(NAME, "parameter bag_path is required")
     metadata = json.loads(declare(node, "run_metadata", "{}"))
     topics = list(declare(node, "topics", list(RECORDED_TOPICS)))
-    writer = BagWriter(path, {topic: SAMPLE_BLOCK for topic in topics})
+    move_logs = [t for t in declare(node, "move_log_topics", [""]) if t]
+    writer = BagWriter(path, {**{topic: SAMPLE_BLOCK for topic in topics}, **{t: MOVE_RECORD for t in move_logs}})
     writer.set_run_metadata(metadata)
     recording = _Recording(writer, metadata, topics, set(declare(node, "truth_topics", [TOPIC_TRUTH])),
                            declare(node, "flush_period_s", 1.0))
@@ -113,6 +119,9 @@ def _run(node: Node, stack: ExitStack) -> int:
     stop_requested = []
     for topic in topics:
         node.create_subscription(SampleBlock, topic, lambda data, t=topic: recording.write(t, data), qos, raw=True)
+    for topic in move_logs:  # written as they come; not part of the completion handshake
+        node.create_subscription(MoveRecord, topic, lambda data, t=topic: recording.write_record(t, data), qos,
+                                 raw=True)
 
     def on_stop(_request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         stop_requested.append(True)

@@ -15,7 +15,12 @@ Parameters: ``scenario_file``; ``block`` (default: the only trajectory block); `
 ``~/start`` service); ``preview_chunks``; ``duration_ticks`` (-1: the scenario's,
 0: unlimited); ``reference_subscribers``; ``settle_window_s`` (evaluation window of an
 action move after its end); ``truth_window_s`` (how much true output is kept for the
-action's feedback); ``startup_timeout_s``.
+action's feedback and result, default 10 s; the trajectory's segments older than it and than every
+running goal are dropped, so a long interactive run holds what its readers need and no more);
+``startup_timeout_s``.
+
+Every accepted move also goes out on the block's ``move_log`` topic (stage_interfaces/MoveRecord),
+which the recorder puts in the bag for the per-move analysis.
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ from stage_cell.nodes.common import (
     reliable_qos,
     run_node,
     spin_until_stopped,
+    stamp_ns,
     wait_for_subscribers,
 )
 
@@ -52,7 +58,7 @@ if TYPE_CHECKING:  # rclpy and the rosidl types are imported where they are used
     from stage_interfaces.srv import Move
     from std_srvs.srv import Trigger
 
-    from stage_cell.blocks.moves import MoveDecision
+    from stage_cell.blocks.moves import MoveDecision, MoveRequest
     from stage_cell.kinds.trajectory import TrajectorySpec
     from stage_cell.scenario import Scenario
 
@@ -64,7 +70,7 @@ class TrajectoryGenerator:
 
     def __init__(self, node: Node, scenario: Scenario, spec: TrajectorySpec, programmed: bool) -> None:
         from rosgraph_msgs.msg import Clock
-        from stage_interfaces.msg import MoveGoal, SampleBlock
+        from stage_interfaces.msg import MoveGoal, MoveRecord, SampleBlock
         from stage_interfaces.srv import Move
         from std_srvs.srv import Trigger
 
@@ -87,8 +93,12 @@ class TrajectoryGenerator:
         qos = reliable_qos()
         self.topic = scenario.block_topic(spec.name)
         self.publisher = node.create_publisher(SampleBlock, self.topic, qos)
+        # the move log: every accepted move as scheduled (the recorder puts it in the bag)
+        self.move_log_topic = scenario.block_topic(spec.name, channels.PORT_MOVE_LOG)
+        self.move_log = node.create_publisher(MoveRecord, self.move_log_topic, reliable_qos())
         # true outputs of the tracked axes, in the plant's blocks (for the action's feedback and result)
-        self.truth_keep_ticks = round(declare(node, "truth_window_s", 120.0) / self.T_u)
+        # (bounded: the results need the settling window, and a cell may run for hours)
+        self.truth_keep_ticks = round(declare(node, "truth_window_s", 10.0) / self.T_u)
         self.evaluator = MoveEvaluator(self.axes, self.T_u, self.truth_keep_ticks, self.scheduler.positions)
         self.last_truth_wall = time.monotonic()
         clock_topic = channels.clock_topic(scenario.namespace(spec.plant), scenario.short_form)
@@ -102,7 +112,7 @@ class TrajectoryGenerator:
 
     # ---- moves -------------------------------------------------------------------------------
 
-    def _request(self, request: Move.Request | MoveAction.Goal | MoveGoal) -> MoveDecision:
+    def _request(self, request: Move.Request | MoveAction.Goal | MoveGoal, source: str) -> MoveDecision:
         from stage_cell.blocks.moves import MoveRequest
 
         move = MoveRequest(
@@ -110,16 +120,34 @@ class TrajectoryGenerator:
             duration_s=float(request.duration_s), order=int(request.polynomial_order),
             start_tick=int(request.start_tick),
         )
+        # what no reader needs any more goes first: requests then cost the queued moves, not the run's
+        needed = [self.evaluator.first_tick, *(w.decision.start_tick for w in self._goals)]
+        self.scheduler.forget_before(min(needed) if self.evaluator.first_tick >= 0 else 0)
         decision = self.scheduler.request(move)
         log = self.node.get_logger()
         if decision.accepted:
             log.info(f"move {move.move_id!r} accepted: ticks {decision.start_tick} .. {decision.end_tick}")
+            self._log_move(move, decision, source)
         else:
             log.warn(f"move {move.move_id!r} rejected: {decision.reason}")
         return decision
 
+    def _log_move(self, move: MoveRequest, decision: MoveDecision, source: str) -> None:
+        from stage_interfaces.msg import MoveRecord
+
+        msg = MoveRecord()
+        ns = stamp_ns(decision.start_tick, self.tick_s)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        msg.move_id, msg.source = move.move_id, source
+        msg.axes, msg.targets = list(move.axes), list(move.targets)
+        msg.duration_s, msg.polynomial_order = move.duration_s, move.order
+        msg.requested_start_tick = move.start_tick
+        msg.start_tick, msg.end_tick = decision.start_tick, decision.end_tick
+        msg.window_end_tick = decision.end_tick + self.settle_window_ticks
+        self.move_log.publish(msg)
+
     def on_move(self, request: Move.Request, response: Move.Response) -> Move.Response:
-        decision = self._request(request)
+        decision = self._request(request, "service")
         response.accepted = decision.accepted
         response.reason = decision.reason
         response.start_tick = decision.start_tick
@@ -127,7 +155,7 @@ class TrajectoryGenerator:
         return response
 
     def on_move_goal(self, msg: MoveGoal) -> None:
-        self._request(msg)
+        self._request(msg, "topic")
 
     def on_start(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         if not self.started:
@@ -191,7 +219,7 @@ class TrajectoryGenerator:
         from rclpy.action import GoalResponse
         from std_msgs.msg import String
 
-        decision = self._request(goal)
+        decision = self._request(goal, "action")
         if not decision.accepted:
             self.rejections.publish(String(data=f"{goal.move_id}: {decision.reason}"))
             return GoalResponse.REJECT
