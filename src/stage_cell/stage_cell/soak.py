@@ -11,7 +11,8 @@ When the plant has run past the last move's settling window the cell is stopped 
 and the soak checks:
 
 - the bag: no warning of the analysis (a gap, a tick sent twice with different data);
-- the plant's log: no late or duplicate input;
+- the plant's DONE line (printed when the open-ended run is stopped): ``late_inputs=0``, no late or
+  duplicate input;
 - memory: every node's resident set (``/proc/PID/status`` VmRSS) at the end against after the
   first 50 moves (within 10 %), and its peak (VmHWM);
 - per-move metrics for every accepted move (:mod:`stage_cell.move_analysis`), and the action
@@ -225,10 +226,12 @@ def _check(scenario: Any, run_dir: Path, moves: int, rejected: list[str], result
     logged = read_moves(bag)
     per_move = move_results(run, logged)
     failures += [f"bag: {p}" for p in run.problems]
-    late = re.findall(r"late or duplicate #(\d+)", "".join(
-        p.read_text(errors="replace") for p in (run_dir / "logs").glob("*plant_simulator*.log")))
-    if late:
-        failures.append(f"the plant ignored {len(late)} late or duplicate input(s)")
+    plant_logs = "".join(p.read_text(errors="replace") for p in (run_dir / "logs").glob("*plant_simulator*.log"))
+    done = re.findall(r"^DONE plant_simulator .*late_inputs=(\d+).*$", plant_logs, re.MULTILINE)
+    if not done:
+        failures.append("the plant printed no DONE line when it was stopped")
+    elif any(int(n) for n in done) or "late or duplicate #" in plant_logs:
+        failures.append(f"the plant ignored late or duplicate inputs: late_inputs={done}")
     if len(logged) != moves - len(rejected) or rejected:
         failures.append(f"{len(logged)} moves in the log, {moves} sent, {len(rejected)} rejected ({rejected[:5]})")
     if len(per_move) != len(logged):

@@ -13,7 +13,8 @@ outputs, applied and commanded inputs) and the measurements go to ``<ns>/truth``
 the plant's clock topics every ``clock_period_s`` of simulated time. Topic names come from
 the scenario (:mod:`stage_cell.channels`).
 
-After its last tick the node prints ``DONE plant_simulator ...`` and stays up until it is stopped.
+After its last tick the node prints ``DONE plant_simulator ...`` and stays up until it is stopped; an
+open-ended (interactive) run prints its ``DONE ... late_inputs=N stopped=1`` line when it is stopped.
 
 Parameters: ``scenario_file``; ``plant`` (instance name; default the only one);
 ``duration_ticks`` (-1: the scenario's duration, 0: run until stopped); ``input_timeout_s``;
@@ -162,38 +163,45 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node
     ready_at = wall_start = time.monotonic()
     first_input_boot = 0.0
     startup_s = 0.0
-    while total is None or k < total:
-        y = plant.measure()
-        for period, pub, writer, _ in pub_measurements:
-            if k % period == 0:
-                pub.publish(writer.block(k, y))
-        waited_from = time.perf_counter()
-        limit = startup_timeout if k == 0 else input_timeout
-        deadline = time.monotonic() + limit
-        for j in assembler.due(k):
-            assembler.set_block(j, k, receive_input(j, k, limit, deadline))
-        if k:
-            wait_s += time.perf_counter() - waited_from
-        else:  # the lockstep starts with the first input: the wait for it is the cell's start-up
-            wall_start = time.monotonic()
-            first_input_boot = time.clock_gettime(time.CLOCK_BOOTTIME)
-            startup_s = wall_start - ready_at
-        commanded = assembler.rows(k)
-        states, applied = plant.advance(commanded)
-        log_states.extend(states)
-        log_applied.extend(applied)
-        log_commanded.extend(commanded)
-        log_measured.append(y)
-        k += step
-        if k - log_first >= log_ticks:
-            flush(log_first, log_states, log_applied, log_commanded, log_measured)
-            log_first, log_states, log_applied, log_commanded, log_measured = k, [], [], [], []
-        if k % clock_ticks < step:
-            publish_clock(k)
-        if max_rtf > 0:
-            ahead = k * scenario.T_u / max_rtf - (time.monotonic() - wall_start)
-            if ahead > 0:
-                time.sleep(ahead)
+    try:
+        while total is None or k < total:
+            y = plant.measure()
+            for period, pub, writer, _ in pub_measurements:
+                if k % period == 0:
+                    pub.publish(writer.block(k, y))
+            waited_from = time.perf_counter()
+            limit = startup_timeout if k == 0 else input_timeout
+            deadline = time.monotonic() + limit
+            for j in assembler.due(k):
+                assembler.set_block(j, k, receive_input(j, k, limit, deadline))
+            if k:
+                wait_s += time.perf_counter() - waited_from
+            else:  # the lockstep starts with the first input: the wait for it is the cell's start-up
+                wall_start = time.monotonic()
+                first_input_boot = time.clock_gettime(time.CLOCK_BOOTTIME)
+                startup_s = wall_start - ready_at
+            commanded = assembler.rows(k)
+            states, applied = plant.advance(commanded)
+            log_states.extend(states)
+            log_applied.extend(applied)
+            log_commanded.extend(commanded)
+            log_measured.append(y)
+            k += step
+            if k - log_first >= log_ticks:
+                flush(log_first, log_states, log_applied, log_commanded, log_measured)
+                log_first, log_states, log_applied, log_commanded, log_measured = k, [], [], [], []
+            if k % clock_ticks < step:
+                publish_clock(k)
+            if max_rtf > 0:
+                ahead = k * scenario.T_u / max_rtf - (time.monotonic() - wall_start)
+                if ahead > 0:
+                    time.sleep(ahead)
+    except BaseException as exc:
+        if total is None and (isinstance(exc, KeyboardInterrupt) or not node.context.ok()):
+            # an open-ended (interactive) run ends when it is stopped: its DONE line, with the counts, first
+            print(f"DONE {NAME} plant={plant_name} ticks={k} steps={k // step} late_inputs={late} stopped=1",
+                  flush=True)
+        raise
     loop_end = time.monotonic()
     last_tick_boot = time.clock_gettime(time.CLOCK_BOOTTIME)
     flush(log_first, log_states, log_applied, log_commanded, log_measured)
