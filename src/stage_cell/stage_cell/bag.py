@@ -247,6 +247,8 @@ def read_series(bag: Path, topics: Iterable[str] | None = None) -> dict[str, Ser
             c for c in reader.connections
             if c.msgtype == SAMPLE_BLOCK and (wanted is None or c.topic in wanted)
         ]
+        if not connections:  # (rosbags reads every message, of every type, for an empty list)
+            return {}
         for connection, _, raw in reader.messages(connections=connections):
             blocks.setdefault(connection.topic, []).append(reader.deserialize(raw, connection.msgtype))
     return {topic: join_blocks(topic, msgs) for topic, msgs in blocks.items()}
@@ -278,6 +280,8 @@ def read_moves(bag: Path, topics: Iterable[str] | None = None) -> list[MoveLogEn
     with AnyReader([Path(bag)]) as reader:
         connections = [c for c in reader.connections
                        if c.msgtype == MOVE_RECORD and (wanted is None or c.topic in wanted)]
+        if not connections:  # (rosbags reads every message for an empty list)
+            return []
         for connection, _, raw in reader.messages(connections=connections):
             m = reader.deserialize(raw, connection.msgtype)
             moves.append(MoveLogEntry(connection.topic, m.move_id, m.source, tuple(m.axes),
