@@ -257,6 +257,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", metavar="DIR",
                      help="offline: save every signal at T_u resolution to DIR/SCENARIO.npz; ros: root of the "
                           "run folders (default runs/)")
+    run.add_argument("--network", action="store_true",
+                     help="ros: discovery on the subnet (default: localhost only, a leased domain of its own)")
     run.add_argument("--timeout", type=float, default=10.0, metavar="S",
                      help="ros: seconds any lockstep wait may take before the run ends with an error (default 10)")
     run.set_defaults(func=_cmd_run)

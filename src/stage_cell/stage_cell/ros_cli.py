@@ -80,7 +80,8 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
         return 2
     root = Path(args.out) if args.out else DEFAULT_RUNS
     show = not (args.json or args.quiet) and sys.stderr.isatty()
-    options = CellOptions(commanded=is_commanded(scenario), timeout_s=args.timeout)
+    options = CellOptions(commanded=is_commanded(scenario), timeout_s=args.timeout,
+                          network=getattr(args, "network", False))
     try:
         run = run_ros(scenario, root, options, progress=print_progress_line if show else None)
     except (CellError, RunError) as exc:
@@ -150,6 +151,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
         plant_labels,
         wait_recorded,
     )
+    from stage_cell.launch.domain import lease_domain
     from stage_cell.launcher import Cell, CellError, make_run_dir, supervise
 
     ensure_rclpy()
@@ -161,11 +163,18 @@ def cmd_launch(args: argparse.Namespace) -> int:
         rtf = 1.0 if args.interactive else 0.0
     if not (math.isfinite(rtf) and rtf >= 0):
         return _error(f"--max-real-time-factor must be >= 0 (0: unlimited), got {rtf}")
-    options = CellOptions(interactive=args.interactive, max_real_time_factor=rtf, timeout_s=args.timeout)
+    options = CellOptions(interactive=args.interactive, max_real_time_factor=rtf, timeout_s=args.timeout,
+                          network=args.network)
     run_dir = make_run_dir(Path(args.out) if args.out else DEFAULT_RUNS, scenario.name)
     bag = run_dir / "bag"
     nodes = cell_nodes(scenario, bag, options)
+    try:
+        lease = lease_domain(scenario.name, run_dir, options.network)
+    except RuntimeError as exc:
+        return _error(str(exc))
+    lease.apply()  # this process's rclpy and every node it starts
     print(f"launching {scenario.name}: {', '.join(n.label for n in nodes)}; run folder {run_dir}", flush=True)
+    print(lease.describe(), flush=True)
     try:
         with Cell(nodes, run_dir, ready_timeout_s=options.startup_timeout_s) as cell:
             pids = ", ".join(f"{name} {pid}" for name, pid in cell.pids.items())
@@ -175,7 +184,10 @@ def cmd_launch(args: argparse.Namespace) -> int:
                 for spec in trajectories:
                     where = "" if scenario.short_form else f" --generator {generator_node(scenario, spec.name)}"
                     print(f"cell running at {rtf:g} x real time; axes {', '.join(spec.axes)}. Send moves with e.g.\n"
-                          f"  stagecell move {spec.axes[0]}=<target> --duration <s>{where}", flush=True)
+                          f"  stagecell move --domain {lease.domain} {spec.axes[0]}=<target> --duration <s>{where}",
+                          flush=True)
+                print(f"or, for other ROS 2 tools: export ROS_DOMAIN_ID={lease.domain} "
+                      f"ROS_AUTOMATIC_DISCOVERY_RANGE={lease.discovery}", flush=True)
                 print("Ctrl-C stops the cell.", flush=True)
                 supervise(cell, until=lambda: False)
             else:
@@ -188,6 +200,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
         return _cell_failure(exc, run_dir)
     except KeyboardInterrupt:
         print("\nstopped (Ctrl-C)", flush=True)
+    finally:
+        lease.release()
     print(f"bag: {bag}")
     return 0
 
@@ -209,6 +223,34 @@ def _parse_targets(items: list[str]) -> tuple[tuple[str, ...], tuple[float, ...]
     return tuple(axes), tuple(targets)
 
 
+def _reach_cell(domain: int | None) -> int | str:
+    """Point this process at a cell's domain: ``--domain``, else ``ROS_DOMAIN_ID``, else the one running cell.
+
+    Returns the domain, or the reason (no cell, or several: they are listed) as a string.
+    """
+    import os
+
+    from stage_cell.launch.domain import running_cells
+
+    if domain is None and os.environ.get("ROS_DOMAIN_ID", "").strip():
+        return int(os.environ["ROS_DOMAIN_ID"])
+    if domain is None:
+        cells = running_cells()
+        if not cells:
+            return ("no running cell found (start one with `stagecell launch SCENARIO --interactive`), and "
+                    "ROS_DOMAIN_ID is not set; give --domain")
+        if len(cells) > 1:
+            listed = "\n".join(f"  --domain {c['domain']}: {c['scenario']} ({c['run_dir']})" for c in cells)
+            return f"{len(cells)} cells are running; choose one with --domain:\n{listed}"
+        domain = int(cells[0]["domain"])
+        print(f"cell {cells[0]['scenario']} on ROS domain {domain} ({cells[0]['run_dir']})", file=sys.stderr)
+    if not 0 <= domain <= 232:
+        return f"--domain must be a ROS domain ID in 0 .. 232, got {domain}"
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return domain
+
+
 def cmd_move(args: argparse.Namespace) -> int:  # noqa: C901 - one branch per transport (topic, service, action)
     from stage_cell.blocks.moves import MoveRequest
     from stage_cell.engine.ros import CellClient, RunError, ensure_rclpy
@@ -217,6 +259,9 @@ def cmd_move(args: argparse.Namespace) -> int:  # noqa: C901 - one branch per tr
     if isinstance(parsed, str):
         return _error(parsed)
     ensure_rclpy()
+    found = _reach_cell(args.domain)
+    if isinstance(found, str):
+        return _error(found)
     axes, targets = parsed
     request = MoveRequest(args.id or f"cli-{int(time.time() * 1000) % 10**9}", axes, targets, args.duration,
                           args.order, args.start_tick)
@@ -313,6 +358,7 @@ def _pingpong(mode: str, count: int, cpus: tuple[int, ...] | None) -> dict:
 
 def cmd_bench_ros(args: argparse.Namespace) -> int:
     from stage_cell.engine.ros import CellOptions, RunError, cpu_sets, ensure_rclpy, is_commanded, run_ros
+    from stage_cell.launch.domain import lease_domain
     from stage_cell.launcher import CellError
 
     ensure_rclpy()
@@ -331,10 +377,12 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:
     groups, _ = cpu_sets(True)
     critical = groups[0]
     placements = {"any_cpu": None, "one_cpu": critical} if critical else {"any_cpu": None}
-    floors = {
-        f"{mode}/{where}": _pingpong(mode, args.round_trips, cpus)
-        for mode in ("executor", "lean") for where, cpus in placements.items()
-    }
+    with lease_domain("bench ping-pong", root) as lease:  # the two processes alone in a domain, like a cell
+        lease.apply()
+        floors = {
+            f"{mode}/{where}": _pingpong(mode, args.round_trips, cpus)
+            for mode in ("executor", "lean") for where, cpus in placements.items()
+        }
     floor_mode = min(floors, key=lambda m: floors[m]["mean_s"])
     floor = floors[floor_mode]["mean_s"]
     per_step = run.wall_per_step_s
@@ -408,6 +456,10 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
     )
     launch.add_argument("scenario", metavar="SCENARIO", help="scenario name in config/scenarios, or a YAML path")
     launch.add_argument("--interactive", action="store_true", help="run until Ctrl-C, paced at real time")
+    launch.add_argument("--network", action="store_true",
+                        help="discovery on the subnet: the cell is reachable (and can be commanded) from other "
+                             "machines; default: localhost only, in a leased domain of its own unless "
+                             "ROS_DOMAIN_ID is set")
     launch.add_argument("--max-real-time-factor", type=float, default=None, metavar="X",
                         help="pace the plant at most X times real time (0: unlimited; default 1 with "
                              "--interactive, else 0)")
@@ -442,6 +494,9 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
                            "`stagecell launch` prints)")
     move.add_argument("--timeout", type=float, default=30.0, metavar="S",
                       help="seconds to wait for the cell's answer (default 30)")
+    move.add_argument("--domain", type=int, metavar="ID",
+                      help="the cell's ROS domain, as `stagecell launch` prints it (default: ROS_DOMAIN_ID if set, "
+                           "else the one running cell; with several, they are listed)")
     move.add_argument("--json", action="store_true", help="print one JSON object")
     move.set_defaults(func=cmd_move)
 

@@ -160,6 +160,7 @@ def soak(scenario_name: str, moves: int, duration_s: float, step: float, out: Pa
     """Run the soak (see the module docstring); returns the report with ``"ok"`` and ``"failures"``."""
     from stage_cell.blocks.moves import MoveRequest
     from stage_cell.engine.ros import generator_node
+    from stage_cell.launch.domain import lease_domain
     from stage_cell.scenario import load_scenario
 
     scenario = load_scenario(scenario_name)
@@ -167,6 +168,9 @@ def soak(scenario_name: str, moves: int, duration_s: float, step: float, out: Pa
     axis = spec.axes[0]
     start = float(spec.trajectories[axis].start_value)
     stagecell = str(Path(sys.executable).with_name("stagecell"))
+    # the soak's client and the cell in one domain: leased here, the launcher then takes it as given
+    lease = lease_domain(scenario_name, out)
+    lease.apply()
     launch = _Launch(scenario_name, out, stagecell)
     failures: list[str] = []
     started = time.monotonic()
@@ -204,6 +208,7 @@ def soak(scenario_name: str, moves: int, duration_s: float, step: float, out: Pa
         memory = {name: _rss_kib(pid) for name, pid in pids.items()}
     finally:
         rc = launch.stop()
+        lease.release()
     wall = time.monotonic() - started
     if rc != 0:
         failures.append(f"the launcher exited {rc}")

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 
 from stage_cell import channels
 from stage_cell.blocks.moves import COMMANDED_KINDS, MoveRequest, requests_for_trajectory
+from stage_cell.launch.domain import lease_domain
 from stage_cell.launcher import Cell, NodeSpec, make_run_dir
 from stage_cell.scenario import Scenario
 
@@ -75,6 +76,8 @@ class CellOptions:
     timeout_s: float = 10.0
     startup_timeout_s: float = 60.0
     pin_cpus: bool = True
+    #: discovery on the subnet instead of localhost only (:mod:`stage_cell.launch.domain`)
+    network: bool = False
 
 
 def cpu_sets(pin: bool, pairs: int = 1) -> tuple[list[tuple[int, ...] | None], tuple[int, ...] | None]:
@@ -417,6 +420,7 @@ class RosRun:
     scenario: str
     run_dir: Path
     bag: Path
+    domain: int
     sim_seconds: float
     wall_seconds: float  # the plant's lockstep loop, from the first input to the last
     total_wall_seconds: float  # launch to bag closed
@@ -505,6 +509,11 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
     labels = plant_labels(scenario)
     client = None
     done: dict[str, dict[str, str]] = {}
+    # a domain of its own unless ROS_DOMAIN_ID is set (this process and the nodes it starts; put back after)
+    lease = lease_domain(scenario.name, run_dir, options.network)
+    lease.apply()
+    if lease.exposed:
+        print(lease.describe(), file=sys.stderr, flush=True)
     try:
         with Cell(cell_nodes(scenario, bag, options), run_dir, ready_timeout_s=options.startup_timeout_s) as cell:
             if commanded or options.commanded or progress is not None:
@@ -544,6 +553,7 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
     finally:
         if client is not None:
             client.close()
+        lease.release()
     total_wall = time.monotonic() - started
     run = load_run(bag)
     metrics = run_metrics(run)
@@ -553,7 +563,7 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
     slowest = max(done.values(), key=lambda d: float(d.get("loop_wall_s", total_wall)))
     steps = max(int(slowest.get("steps", 1)) - 1, 0)
     return RosRun(
-        scenario=scenario.name, run_dir=run_dir, bag=bag,
+        scenario=scenario.name, run_dir=run_dir, bag=bag, domain=lease.domain,
         sim_seconds=scenario.duration_ticks * tick_s,
         wall_seconds=float(slowest.get("loop_wall_s", total_wall)),
         total_wall_seconds=total_wall, steps=steps,
