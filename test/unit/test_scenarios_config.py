@@ -236,6 +236,11 @@ def test_cli_bench_json() -> None:
     assert "fused_over_block_path_median_ratio" not in summary
 
 
+def test_cli_bench_rejects_no_repeat() -> None:
+    done = _cli("bench", "--repeat", "0")
+    assert done.returncode == 2 and "--repeat must be >= 1" in done.stderr, done.stderr
+
+
 def test_cli_bench_block_path_prints_both_engines_and_their_ratio() -> None:
     done = _cli("bench", "--repeat", "2", "--block-path", "--json")
     assert done.returncode == 0, done.stderr

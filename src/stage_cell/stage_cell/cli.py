@@ -155,6 +155,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from stage_cell.ros_cli import cmd_bench_ros
 
         return cmd_bench_ros(args)
+    if args.repeat < 1:
+        print(f"error: --repeat must be >= 1, got {args.repeat}", file=sys.stderr)
+        return 2
     try:
         scenario = load_scenario(args.scenario)
     except ConfigError as exc:

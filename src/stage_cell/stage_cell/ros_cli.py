@@ -427,7 +427,9 @@ def cmd_soak(args: argparse.Namespace) -> int:
 
     ensure_rclpy()
     if args.moves < 1 or not (math.isfinite(args.duration) and args.duration > 0):
-        return _error("--moves must be >= 1 and --duration > 0")
+        return _error(f"--moves must be >= 1 and --duration > 0 s, got {args.moves} and {args.duration}")
+    if not (math.isfinite(args.step) and args.step != 0):
+        return _error(f"--step must be a finite, non-zero distance, got {args.step}")
     if _load(args.scenario) is None:
         return 2
     try:
