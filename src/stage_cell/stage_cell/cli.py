@@ -200,6 +200,18 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_layout_argument(parser: argparse.ArgumentParser, choices: tuple[str, ...] = ()) -> None:
+    """``--layout``: which nodes of the ROS cell share a process (docs/ros_cell.md, "Process layouts")."""
+    from stage_cell.engine.layouts import DEFAULT_LAYOUT, LAYOUTS
+
+    parser.add_argument(
+        "--layout", choices=choices or LAYOUTS, default=DEFAULT_LAYOUT,
+        help=f"ros: process layout (default {DEFAULT_LAYOUT}): single = every node in one process, stepped in "
+             "schedule order in one thread; per-plant = each plant with the nodes of its lockstep in one process; "
+             "per-node = one process per node. The recorder always has a process of its own, and every node "
+             "stays its own ROS 2 node (name, namespace, parameters, topics) in every layout")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="stagecell",
@@ -264,6 +276,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="ros: discovery on the subnet (default: localhost only, a leased domain of its own)")
     run.add_argument("--timeout", type=float, default=10.0, metavar="S",
                      help="ros: seconds any lockstep wait may take before the run ends with an error (default 10)")
+    add_layout_argument(run)
     run.set_defaults(func=_cmd_run)
 
     bench = sub.add_parser(

@@ -236,7 +236,7 @@ class Cell:
             return
         node = self._dead_required()
         if node is not None:
-            raise CellError(node.label, node.returncode(), self.last_lines(node.label))
+            raise self._group.failure(node)
 
     def wait_for_line(self, name: str, prefix: str, timeout_s: float) -> str:
         """Wait until node ``name``'s log holds a line starting with ``prefix``; return that line.
@@ -267,7 +267,7 @@ class Cell:
             if self._stopper.running:
                 dead = self._dead_required()
                 if dead is not None:
-                    raise CellError(dead.label, dead.returncode(), self.last_lines(dead.label))
+                    raise self._group.failure(dead)
             if time.monotonic() >= deadline:
                 raise TimeoutError(f"node {name} printed no line {prefix!r} within {timeout_s:g} s")
             time.sleep(_POLL_S)
@@ -307,7 +307,7 @@ class Cell:
             if self._stopper.running:
                 other = self._dead_required(exclude=name)
                 if other is not None:
-                    raise CellError(other.label, other.returncode(), self.last_lines(other.label))
+                    raise self._group.failure(other)
             rc = target.returncode()
             if rc is not None:
                 target.expected_exit = True

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 
 from stage_cell import channels
 from stage_cell.blocks.moves import COMMANDED_KINDS, MoveRequest, requests_for_trajectory
+from stage_cell.engine.layouts import DEFAULT_LAYOUT, ROLE_ORDER, process_of
 from stage_cell.launch.domain import lease_domain
 from stage_cell.launcher import Cell, NodeSpec, make_run_dir
 from stage_cell.scenario import Scenario
@@ -78,6 +79,10 @@ class CellOptions:
     pin_cpus: bool = True
     #: discovery on the subnet instead of localhost only (:mod:`stage_cell.launch.domain`)
     network: bool = False
+    #: which nodes share a process (:data:`LAYOUTS`; the recorder always has its own)
+    layout: str = DEFAULT_LAYOUT
+
+
 
 
 def cpu_sets(pin: bool, pairs: int = 1) -> tuple[list[tuple[int, ...] | None], tuple[int, ...] | None]:
@@ -245,7 +250,43 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
         cpus = group_of[spec.plant] if kind.role == "controller" else others
         nodes.append(NodeSpec(scenario.node_name(name), kind.node_module, parameters, cpus=cpus,
                               namespace=scenario.node_namespace(spec.plant)))
-    return nodes
+    return compose(scenario, nodes, options.layout)
+
+
+def compose(scenario: Scenario, nodes: list[NodeSpec], layout: str) -> list[NodeSpec]:
+    """``nodes`` placed in the processes of ``layout``, each composed process's nodes in schedule order.
+
+    The order within a process is the order its host resumes them in a round: per plant (in
+    :meth:`~stage_cell.scenario.Scenario.plant_order`) the plant, then the blocks that answer its
+    measurement within the tick, then the streams, then the preview chain. A composed process
+    runs on the CPUs of its first node (the plant's lockstep group).
+    """
+    from dataclasses import replace
+
+    from stage_cell.kinds import kind_of
+
+    process_of(layout, "")  # checks the name
+    if layout == "per-node":
+        return nodes
+    recorder = [n for n in nodes if n.stop_last]
+    plant_nodes = {n.namespace: n for n in nodes if n.module == PLANT_MODULE}
+    order = {plant: i for i, plant in enumerate(scenario.plant_order())}
+    placed = []
+    for n in nodes:
+        if n.stop_last:
+            continue
+        if n.module == PLANT_MODULE:
+            plant, rank = n.parameters["plant"], 0
+        else:
+            spec = scenario.blocks[n.parameters["block"]]
+            plant, rank = spec.plant, ROLE_ORDER[kind_of(spec.kind).role]
+        first = plant_nodes[scenario.node_namespace(plant if layout == "per-plant" else scenario.plant_order()[0])]
+        process = order[plant] if layout == "per-plant" else 0
+        # a process's plants and controllers first (in plant order), then its streams, then its previews
+        key = (process, 0 if rank <= 1 else rank, order[plant], rank)
+        placed.append((key, replace(n, process=process_of(layout, plant), cpus=first.cpus)))
+    placed = [n for _, n in sorted(placed, key=lambda item: item[0])]
+    return recorder + placed
 
 
 class CellClient:

@@ -1,11 +1,15 @@
 """The node processes of one cell: spawn, signal, reap, exit codes, log tails.
 
-Every node runs as ``python -m MODULE --ros-args --params-file run_dir/params/LABEL.yaml
--r __node:=NAME`` (plus ``-r __ns:=/NAMESPACE`` for a node in a namespace) as the leader of
-a POSIX process group (and session) of its own, with stdout and stderr going to
-``run_dir/logs/LABEL.log``. Signals go to that whole process group. The rclpy wheels
-re-execute the interpreter once at import (``execv``); the PID, and so the process group,
-stay the same, so nothing here has to know about it.
+A node of its own process runs as ``python -m MODULE --ros-args --params-file
+run_dir/params/LABEL.yaml -r __node:=NAME`` (plus ``-r __ns:=/NAMESPACE`` for a node in a
+namespace), with stdout and stderr going to ``run_dir/logs/LABEL.log``. The nodes of a
+composed process (``NodeSpec.process``) run as ``python -m stage_cell.nodes.host
+run_dir/params/PROCESS.host.yaml`` (the manifest: each node's module, name, namespace, params
+file and log), with the process's own output in ``run_dir/logs/PROCESS.log`` and each node's
+lines in its own ``logs/LABEL.log`` as before. Every process leads a POSIX process group (and
+session) of its own; signals go to that whole group. The rclpy wheels re-execute the
+interpreter once at import (``execv``); the PID, and so the process group, stay the same, so
+nothing here has to know about it.
 """
 
 from __future__ import annotations
@@ -22,9 +26,13 @@ from typing import Any
 
 import yaml
 
-from stage_cell.launch.spec import NodeSpec, check_specs
+from stage_cell.launch.spec import CellError, NodeSpec, check_specs
 
-__all__ = ["TAIL_LINES", "NodeProcess", "ProcessGroup", "node_command", "params_document"]
+__all__ = ["HOST_MODULE", "TAIL_LINES", "NodeProcess", "ProcessGroup", "host_manifest", "node_command",
+           "params_document"]
+
+#: The node host of a composed process (:mod:`stage_cell.nodes.host`).
+HOST_MODULE = "stage_cell.nodes.host"
 
 _log = logging.getLogger("stage_cell.launcher")  # one logger for the whole launcher
 
@@ -74,6 +82,13 @@ def node_command(spec: NodeSpec, params_path: Path, python: str = sys.executable
     if spec.ros_namespace:
         command += ["-r", f"__ns:={spec.ros_namespace}"]
     return command
+
+
+def host_manifest(process: str, members: list[NodeProcess]) -> dict[str, Any]:
+    """The manifest of a composed process: its label and, in order, each node's module, name, namespace and files."""
+    return {"process": process, "nodes": [
+        {"label": m.label, "module": m.spec.module, "name": m.spec.name, "namespace": m.spec.ros_namespace,
+         "params_file": str(m.params_path), "log_file": str(m.log_path)} for m in members]}
 
 
 def _plain(value: Any) -> Any:
@@ -183,6 +198,40 @@ class ProcessGroup:
         self.run_dir = Path(run_dir)
         self.env = env
         self.nodes = {s.label: NodeProcess(s, self.run_dir) for s in self.specs}
+        #: process label -> its nodes in order (one node for a node of its own process)
+        self.processes: dict[str, list[NodeProcess]] = {}
+        for node in self.nodes.values():
+            self.processes.setdefault(node.spec.process_label, []).append(node)
+
+    def members(self, node: NodeProcess) -> list[NodeProcess]:
+        """Every node of ``node``'s process (itself alone if it has a process of its own)."""
+        return self.processes[node.spec.process_label]
+
+    def process_log_path(self, process: str) -> Path:
+        """The log of a composed process's own output (``logs/<process>.log``)."""
+        return self.run_dir / "logs" / f"{process}.log"
+
+    def failure(self, node: NodeProcess, reason: str | None = None) -> CellError:
+        """The error for ``node``'s process having exited: in a composed process it names the node that failed.
+
+        The host writes ``FAILED <label>`` to its log when a node's body raised; that node is named,
+        with its own log's tail. Without that line (the process was killed, or exited otherwise) every
+        node the process held is named, with the process log's tail.
+        """
+        rc = node.returncode()
+        members = self.members(node)
+        if len(members) == 1 and not node.spec.process:
+            return CellError(node.label, rc, self.last_lines(node.label), reason=reason)
+        process = node.spec.process_label
+        held = [m.label for m in members]
+        failed = _failed_label(self.process_log_path(process), held)
+        what = reason or f"exited with code {rc}"
+        if failed is not None:
+            return CellError(failed, rc, self.last_lines(failed),
+                             reason=f"failed: process {process} (holding {', '.join(held)}) {what}", nodes=held)
+        tail = _tail(self.process_log_path(process), TAIL_LINES)
+        return CellError(", ".join(held), rc, tail, reason=f"stopped with their process {process}: {what}",
+                         nodes=held)
 
     def node(self, label: str) -> NodeProcess:
         """The node called ``label``; ``KeyError`` naming it if there is none."""
@@ -203,8 +252,27 @@ class ProcessGroup:
             node.params_path.write_text(
                 yaml.safe_dump(params_document(node.spec), sort_keys=False, default_flow_style=False)
             )
-        for node in self.nodes.values():
-            self._spawn(node)
+        for process, members in self.processes.items():
+            if members[0].spec.process:
+                self._spawn_host(process, members)
+            else:
+                self._spawn(members[0])
+
+    def _spawn_host(self, process: str, members: list[NodeProcess]) -> None:
+        manifest = self.run_dir / "params" / f"{process}.host.yaml"
+        manifest.write_text(yaml.safe_dump(host_manifest(process, members), sort_keys=False))
+        for member in members:
+            member.log_path.write_bytes(b"")
+        with open(self.process_log_path(process), "wb", buffering=0) as log:
+            proc = subprocess.Popen(
+                [sys.executable, "-m", HOST_MODULE, str(manifest)],
+                stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=self._node_env(members[0]),
+                start_new_session=True, preexec_fn=_die_with_parent,
+            )
+        for member in members:
+            member.proc = proc
+        self._pin(members[0])
+        _log.debug("started process %s (pid %d) with %s", process, proc.pid, [m.label for m in members])
 
     def _node_env(self, node: NodeProcess) -> dict[str, str]:
         env = dict(self.env)
@@ -224,12 +292,15 @@ class ProcessGroup:
                 start_new_session=True,
                 preexec_fn=_die_with_parent,
             )
-        if node.spec.cpus:
+        self._pin(node)
+        _log.debug("started %s (pid %d)", node.label, node.proc.pid)
+
+    def _pin(self, node: NodeProcess) -> None:
+        if node.spec.cpus and node.proc is not None:
             try:
                 os.sched_setaffinity(node.proc.pid, node.spec.cpus)
             except OSError as exc:  # the CPUs may not exist or be allowed here: run unpinned
-                _log.warning("cannot pin %s to CPUs %s: %s", node.label, node.spec.cpus, exc)
-        _log.debug("started %s (pid %d)", node.label, node.proc.pid)
+                _log.warning("cannot pin %s to CPUs %s: %s", node.spec.process_label, node.spec.cpus, exc)
 
     def pids(self) -> dict[str, int]:
         """PID (= process group id) of every spawned node, by label."""
@@ -254,27 +325,41 @@ class ProcessGroup:
         list of str
             Up to ``n`` lines, without line ends; empty if the log does not exist (yet).
         """
-        path = self.node(label).log_path
-        if n <= 0:
-            return []
-        try:
-            with open(path, "rb") as fh:
-                fh.seek(0, os.SEEK_END)
-                size = fh.tell()
-                chunk = max(8192, 256 * n)
-                while True:
-                    start = max(0, size - chunk)
-                    fh.seek(start)
-                    data = fh.read(size - start)
-                    if start == 0 or data.count(b"\n") > n:
-                        break
-                    chunk *= 4
-        except FileNotFoundError:
-            return []
-        lines = data.decode("utf-8", errors="replace").splitlines()
-        if start > 0:
-            lines = lines[1:]  # the first one is probably cut
-        return lines[-n:]
+        return _tail(self.node(label).log_path, n)
+
+
+def _tail(path: Path, n: int) -> list[str]:
+    """The last ``n`` lines of the file ``path`` (empty if it does not exist)."""
+    if n <= 0:
+        return []
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(0, os.SEEK_END)
+            size = fh.tell()
+            chunk = max(8192, 256 * n)
+            while True:
+                start = max(0, size - chunk)
+                fh.seek(start)
+                data = fh.read(size - start)
+                if start == 0 or data.count(b"\n") > n:
+                    break
+                chunk *= 4
+    except FileNotFoundError:
+        return []
+    lines = data.decode("utf-8", errors="replace").splitlines()
+    if start > 0:
+        lines = lines[1:]  # the first one is probably cut
+    return lines[-n:]
+
+
+def _failed_label(process_log: Path, labels: list[str]) -> str | None:
+    """The node the host named in its ``FAILED <label>`` line, if it wrote one."""
+    for line in reversed(_tail(process_log, TAIL_LINES)):
+        if line.startswith("FAILED "):
+            label = line.split(" ", 1)[1].strip()
+            if label in labels:
+                return label
+    return None
 
 
 def _die_with_parent() -> None:

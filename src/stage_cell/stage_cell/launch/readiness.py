@@ -123,4 +123,4 @@ class Readiness:
     def _fail(self, node: NodeProcess, rc: int, reason: str, stop: Callable[[], object]) -> CellError:
         """Stop the cell and build the error for ``node``, with its log's tail as it is after the stop."""
         stop()
-        return CellError(node.label, rc, self.group.last_lines(node.label), reason=reason)
+        return self.group.failure(node, reason)

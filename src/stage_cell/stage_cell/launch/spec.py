@@ -84,6 +84,12 @@ class NodeSpec:
         A ROS namespace such as ``"step"``, ``"/step"`` or ``"/master/x"``; ``""`` (or
         ``"/"``) for the root namespace. A namespaced node is started with
         ``-r __ns:=/<namespace>`` and known to the launcher by its :attr:`label`.
+    process : str
+        ``""``: the node runs in a process of its own (``python -m <module>``). Else the label of
+        the composed process that hosts it with the other nodes of the same ``process``
+        (``python -m stage_cell.nodes.host``, in the order of the specs: the schedule's order);
+        the node keeps its name, namespace, parameters and topics (ROS 2 composition). Nodes of
+        one process share its ``cpus`` (those of its first node).
     """
 
     name: str
@@ -94,6 +100,12 @@ class NodeSpec:
     env: dict[str, str] | None = None
     cpus: tuple[int, ...] | None = None
     namespace: str = ""
+    process: str = ""
+
+    @property
+    def process_label(self) -> str:
+        """The label of the process that runs the node: its :attr:`process`, or its own label."""
+        return self.process or self.label
 
     @property
     def ros_namespace(self) -> str:
@@ -136,7 +148,15 @@ def check_specs(specs: Iterable[NodeSpec]) -> None:
     dupes = sorted({n for n in labels if labels.count(n) > 1})
     if dupes:
         raise ValueError(f"duplicate node names: {', '.join(dupes)}")
+    composed = {s.process for s in specs if s.process}
+    clash = sorted(composed & set(labels))
+    if clash:
+        raise ValueError(f"process names that are also node labels: {', '.join(clash)}")
     for spec in specs:
+        if spec.process and spec.stop_last:
+            raise ValueError(f"node {spec.label} is stopped last (the recorder): it needs a process of its own")
+        if spec.process and not _NAME_RE.fullmatch(spec.process):
+            raise ValueError(f"invalid process name {spec.process!r} of node {spec.label}")
         if not _NAME_RE.fullmatch(spec.name):
             raise ValueError(f"invalid ROS node name {spec.name!r}")
         if not _NAMESPACE_RE.fullmatch(spec.namespace):

@@ -113,7 +113,7 @@ class StopPolicy:
 
     def _stop_batch(self, batch: list[NodeProcess]) -> None:
         running = [n for n in batch if n.returncode() is None]
-        for node in running:
+        for node in _one_per_process(running):
             node.signal(signal.SIGTERM)
         deadline = time.monotonic() + self.grace_s
         while any(n.returncode() is None for n in running) and not self._hurry:
@@ -121,8 +121,10 @@ class StopPolicy:
                 break
             time.sleep(_POLL_S)
         survivors = [n for n in running if n.returncode() is None]
+        survivors = _one_per_process(survivors)
         for node in survivors:
-            _log.warning("node %s did not stop within %g s of SIGTERM; sending SIGKILL", node.label, self.grace_s)
+            _log.warning("node %s did not stop within %g s of SIGTERM; sending SIGKILL", node.spec.process_label,
+                         self.grace_s)
             node.signal(signal.SIGKILL)
         for node in survivors:
             if not node.reap(_KILL_WAIT_S):
@@ -187,6 +189,17 @@ class StopPolicy:
             signal.signal(signal.SIGTERM, prev[1])
         except (ValueError, OSError, TypeError):
             pass
+
+
+def _one_per_process(nodes: list[NodeProcess]) -> list[NodeProcess]:
+    """The first node of each process (the nodes of a composed process share it: one signal is enough)."""
+    seen: set[int] = set()
+    first = []
+    for node in nodes:
+        if node.proc is not None and node.proc.pid not in seen:
+            seen.add(node.proc.pid)
+            first.append(node)
+    return first
 
 
 def _sigterm_to_interrupt(signum: int, frame: FrameType | None) -> None:

@@ -14,8 +14,9 @@ import math
 import sys
 import time
 from array import array
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Generator, Sequence
 from contextlib import ExitStack
+from dataclasses import dataclass
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any
 
@@ -132,61 +133,105 @@ def block_array(msg: SampleBlock, width: int) -> np.ndarray:
     return data.reshape(msg.num_samples, width)
 
 
+@dataclass(frozen=True)
+class Wait:
+    """What a node body yields when it cannot go on (the node host's protocol, :mod:`stage_cell.nodes.host`).
+
+    ``receiver``: the subscriptions whose data would let it go on (``None``: only time will);
+    ``deadline``: ``time.monotonic()`` by which it wants to be resumed anyway (``None``: never).
+    A resumed body checks again what it waits for (the host resumes every waiting body after
+    any progress of another), so a body never relies on being resumed for one reason only.
+    """
+
+    receiver: LeanReceiver | None
+    deadline: float | None
+
+
+#: Yielded once by a body whose work is callbacks (services, actions, timers): the host adds its node to
+#: the process's executor and never resumes the body (it is closed when the process stops).
+SPIN_CALLBACKS = "spin-callbacks"
+
+#: What a node body is: a generator of :class:`Wait` (or :data:`SPIN_CALLBACKS`) returning its exit code.
+Body = Generator[Any, None, int]
+
+
 class LeanReceiver:
     """Takes messages from one or more subscriptions without an executor.
 
-    ``take(sub)`` returns the next message of ``sub`` or ``None``; ``wait(timeout)``
-    blocks until any subscription (or the SIGINT/SIGTERM guard) is ready.
+    ``take(sub)`` returns the next message of ``sub`` or ``None`` (and counts what it took: the
+    node host's measure of progress); ``until(deadline)`` is what a body yields to wait for any
+    of them. The host waits on the subscriptions of every receiver of its process at once.
     """
 
     def __init__(self, node: Node, subscriptions: Sequence[Subscription]) -> None:
-        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-        from rclpy.signals import SignalHandlerGuardCondition
-
-        self._rclpy = _rclpy
         self.node = node
         self.subscriptions = list(subscriptions)
-        self._guard = SignalHandlerGuardCondition(context=node.context)
-        self._wait_set = _rclpy.WaitSet(len(self.subscriptions), 1, 0, 0, 0, 0, node.context.handle)
+        self.taken = 0
 
     def take(self, subscription: Subscription) -> Any:
         taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
-        return None if taken is None else taken[0]
+        if taken is None:
+            return None
+        self.taken += 1
+        return taken[0]
 
-    def wait(self, timeout_s: float) -> bool:
-        """Wait for data; False on timeout. Raises KeyboardInterrupt on SIGINT/SIGTERM."""
-        ws = self._wait_set
-        ws.clear_entities()
-        for subscription in self.subscriptions:
-            ws.add_subscription(subscription.handle)
-        ws.add_guard_condition(self._guard.handle)
-        ws.wait(int(timeout_s * 1e9) if timeout_s >= 0 else -1)
-        guards = ws.get_ready_entities("guard_condition")
-        if guards and self._guard.handle.pointer in guards:
-            raise KeyboardInterrupt
-        return bool(ws.get_ready_entities("subscription"))
+    def until(self, deadline: float | None) -> Wait:
+        """The :class:`Wait` for data on these subscriptions, or ``deadline`` (monotonic seconds)."""
+        return Wait(self, deadline)
 
-    def receive(self, subscription: Subscription, timeout_s: float, what: str) -> Any:
-        """The next message of ``subscription``, waiting at most ``timeout_s``; NodeFailure naming ``what``."""
+    def receive(self, subscription: Subscription, timeout_s: float, what: str) -> Generator[Wait, None, Any]:
+        """The next message of ``subscription`` (``yield from``), waiting at most ``timeout_s``; NodeFailure naming
+        ``what``."""
         deadline = time.monotonic() + timeout_s
         while True:
             msg = self.take(subscription)
             if msg is not None:
                 return msg
+            if time.monotonic() >= deadline:
+                raise NodeFailure(f"timeout after {timeout_s:g} s waiting for {what}")
+            yield Wait(self, deadline)
+
+    def receive_blocking(self, subscription: Subscription, timeout_s: float, what: str) -> Any:
+        """:meth:`receive` outside a host (the round-trip benchmark): waits on its own WaitSet."""
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+        wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, self.node.context.handle)
+        deadline = time.monotonic() + timeout_s
+        while (msg := self.take(subscription)) is None:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 raise NodeFailure(f"timeout after {timeout_s:g} s waiting for {what}")
-            self.wait(remaining)
+            wait_set.clear_entities()
+            wait_set.add_subscription(subscription.handle)
+            wait_set.wait(int(remaining * 1e9))
+        return msg
 
     def destroy(self) -> None:
-        try:
-            self._guard.destroy()
-        except Exception:  # noqa: BLE001 - best effort at shutdown
-            pass
+        """Nothing to release (kept for the bodies' exit stacks)."""
 
 
-def wait_for_subscribers(node: Node, publishers: Sequence[tuple], timeout_s: float) -> None:
-    """Block until each ``(publisher, count)`` has at least ``count`` matched subscriptions.
+def idle(receiver: LeanReceiver, drain: Callable[[], object] = lambda: None) -> Body:
+    """After its last tick a lockstep node stays up until it is stopped, taking what still comes (``drain``).
+
+    A node that exited would count as a failure to the launcher, and the reliable topics deliver what
+    it published last while it is up (docs/ros_cell.md, "End of a run").
+    """
+    while True:
+        yield Wait(receiver, time.monotonic() + 1.0)
+        drain()
+        for subscription in receiver.subscriptions:
+            while receiver.take(subscription) is not None:
+                pass
+
+
+def sleep_until(deadline: float) -> Generator[Wait, None, None]:
+    """Wait (``yield from``) until ``time.monotonic()`` reaches ``deadline`` (the plant's pacing)."""
+    while time.monotonic() < deadline:
+        yield Wait(None, deadline)
+
+
+def wait_for_subscribers(node: Node, publishers: Sequence[tuple], timeout_s: float) -> Generator[Wait, None, None]:
+    """Wait (``yield from``) until each ``(publisher, count)`` has at least ``count`` matched subscriptions.
 
     Reliable topics do not replay to late joiners: publishing before a consumer
     has matched would lose the first samples, so every producer waits here.
@@ -203,7 +248,18 @@ def wait_for_subscribers(node: Node, publishers: Sequence[tuple], timeout_s: flo
         if time.monotonic() > deadline:
             names = ", ".join(f"{t} ({have}/{want})" for t, want, have in missing)
             raise NodeFailure(f"timeout after {timeout_s:g} s waiting for subscribers on {names}")
-        time.sleep(0.01)
+        yield Wait(None, time.monotonic() + 0.01)
+
+
+def run_blocking(waits: Generator[Wait, None, Any], poll_s: float = 0.001) -> Any:
+    """Drive a generator of :class:`Wait` outside a host (a benchmark's set-up), polling every ``poll_s``."""
+    try:
+        while True:
+            wait = next(waits)
+            pause = poll_s if wait.receiver is not None or wait.deadline is None else wait.deadline - time.monotonic()
+            time.sleep(max(0.0, min(pause, 0.05)))
+    except StopIteration as stop:
+        return stop.value
 
 
 def spin_until_stopped(
@@ -243,31 +299,35 @@ def load_block(node: Node, kind: str) -> tuple[Scenario, BlockSpec]:
     return scenario, scenario.blocks[name]
 
 
-def run_node(name: str, body: Callable[[Node, ExitStack], int], argv: list[str] | None = None) -> int:
-    """The life of one node process: ``rclpy.init``, the node, ``body(node, stack)``, teardown.
+def run_node(name: str, body: Callable[[Node, ExitStack], Body | int], argv: list[str] | None = None) -> int:
+    """The life of a node in a process of its own: ``rclpy.init``, the node, its body, teardown.
 
-    One place decides what an exit code means: a SIGINT/SIGTERM (``KeyboardInterrupt``, or
-    any error raised because the signal shut the context down mid-call) is a stop, exit 0;
-    a :class:`NodeFailure` (timeout, protocol violation) or any other error is printed as
-    ``ERROR <name>: ...`` and exits 1. Whatever ``body`` puts on ``stack`` (a receiver to
-    destroy, a bag to close) is closed first, on every path.
+    A generator ``body`` (a lockstep node) is run by a :class:`~stage_cell.nodes.host.NodeHost` holding
+    this one node, exactly as a composed process runs several; a plain function (the recorder) is
+    called. Exit codes mean what :func:`stage_cell.nodes.host.exit_code` says: a SIGINT/SIGTERM is a
+    stop (0), a :class:`NodeFailure` or any other error is printed as ``ERROR <name>: ...`` (1).
     """
     import rclpy
 
+    from stage_cell.nodes.host import NodeHost, exit_code
+
     rclpy.init(args=argv if argv is not None else sys.argv)
     node = rclpy.create_node(name)
+    host = NodeHost(node.context)
     try:
         with ExitStack() as stack:
-            return body(node, stack)
-    except KeyboardInterrupt:
-        return 0
-    except NodeFailure as exc:
-        return fail(name, str(exc))
-    except Exception as exc:  # noqa: BLE001 - report, then exit non-zero
-        if not node.context.ok():  # SIGINT/SIGTERM shut the context down mid-call: a stop
-            return 0
-        return fail(name, f"{type(exc).__name__}: {exc}")
+            result = body(node, stack)
+            if not isinstance(result, Generator):
+                return result
+            host.add(node.get_name(), node, result, stack)
+            return host.run()
+    except BaseException as exc:  # noqa: BLE001 - one place decides what an exit means
+        code = exit_code(node.context, exc)
+        if code:
+            fail(name, str(exc) if isinstance(exc, NodeFailure) else f"{type(exc).__name__}: {exc}")
+        return code
     finally:
+        host.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
 

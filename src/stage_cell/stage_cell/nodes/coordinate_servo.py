@@ -19,7 +19,7 @@ import sys
 from contextlib import ExitStack
 from typing import TYPE_CHECKING
 
-from stage_cell.nodes.common import run_node
+from stage_cell.nodes.common import Body, run_node
 from stage_cell.nodes.feedback import run_controller
 
 if TYPE_CHECKING:
@@ -28,12 +28,12 @@ if TYPE_CHECKING:
 NAME = "coordinate_servo"
 
 
-def _run(node: Node, stack: ExitStack) -> int:
+def body(node: Node, stack: ExitStack) -> Body:
     return run_controller(node, stack, "coordinate_servo", NAME)
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(NAME, _run, argv)
+    return run_node(NAME, body, argv)
 
 
 if __name__ == "__main__":

@@ -28,12 +28,14 @@ from typing import TYPE_CHECKING
 from stage_cell import channels
 from stage_cell.nodes.common import (
     BlockWriter,
+    Body,
     LeanReceiver,
     NodeFailure,
     announce_ready,
     block_array,
     block_rows,
     declare,
+    idle,
     load_block,
     make_block,
     reliable_qos,
@@ -47,7 +49,7 @@ if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
 NAME = "feedback"
 
 
-def run_controller(node: Node, stack: ExitStack, kind: str = "feedback", node_name: str = NAME) -> int:  # noqa: C901, PLR0915 - the node's one loop
+def run_controller(node: Node, stack: ExitStack, kind: str = "feedback", node_name: str = NAME) -> Body:  # noqa: C901, PLR0915 - the node's one loop
     """The loop of a controller-role node: a block of ``kind`` between measurement, feedforward and input.
 
     The feedback node and the attitude controller node (:mod:`stage_cell.nodes.attitude_controller`)
@@ -100,7 +102,7 @@ def run_controller(node: Node, stack: ExitStack, kind: str = "feedback", node_na
     stack.callback(receiver.destroy)
     announce_ready(node.get_name())
     # the plant and every synchronizer that follows this plant read the input
-    wait_for_subscribers(node, [(pub_input, 1 + scenario.stream_readers(name)), (pub_log, log_subscribers)],
+    yield from wait_for_subscribers(node, [(pub_input, 1 + scenario.stream_readers(name)), (pub_log, log_subscribers)],
                          startup_timeout)
 
     def drain_target() -> None:
@@ -156,7 +158,7 @@ def run_controller(node: Node, stack: ExitStack, kind: str = "feedback", node_na
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 raise NodeFailure(f"timeout after {limit:g} s waiting for {measurement_topic} tick {k}")
-            receiver.wait(remaining)
+            yield receiver.until(deadline)
         while block.feedforward_end < block.feedforward_needed(k):
             remaining = deadline - time.monotonic()
             if remaining <= 0:
@@ -164,13 +166,13 @@ def run_controller(node: Node, stack: ExitStack, kind: str = "feedback", node_na
                     f"timeout after {limit:g} s waiting for "
                     f"{ff_topic} tick {block.feedforward_end} (needed for ticks {k} .. {k + n_y - 1})"
                 )
-            receiver.wait(remaining)
+            yield receiver.until(deadline)
             drain_feedforward()
         while block.has_target and block.target_end <= k:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 raise NodeFailure(f"timeout after {limit:g} s waiting for {target_topic} tick {k}")
-            receiver.wait(remaining)
+            yield receiver.until(deadline)
             drain_feedforward()
         if k:
             wait_s += time.perf_counter() - waited_from
@@ -186,13 +188,15 @@ def run_controller(node: Node, stack: ExitStack, kind: str = "feedback", node_na
     print(f"DONE {node_name} block={name} ticks={k} late_measurements={late} "
           f"loop_wall_s={time.perf_counter() - loop_start:.3f} wait_s={wait_s:.3f}", flush=True)
     # Stay up until stopped: the launcher treats a required node that exits as a failure.
-    while True:
-        receiver.wait(1.0)
-        drain_feedforward()
+    return (yield from idle(receiver, drain_feedforward))
+
+
+def body(node: Node, stack: ExitStack) -> Body:
+    return run_controller(node, stack)
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(NAME, run_controller, argv)
+    return run_node(NAME, body, argv)
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ import time
 from fractions import Fraction
 from typing import TYPE_CHECKING
 
-from stage_cell.nodes.common import BlockWriter, LeanReceiver, reliable_qos, wait_for_subscribers
+from stage_cell.nodes.common import BlockWriter, LeanReceiver, reliable_qos, run_blocking, wait_for_subscribers
 
 if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
     from rclpy.node import Node
@@ -60,7 +60,7 @@ def _echo(node: Node, mode: str, count: int) -> None:
     receiver = LeanReceiver(node, [sub])
     print("READY echo", flush=True)
     for _ in range(count):
-        msg = receiver.receive(sub, 30.0, PING)
+        msg = receiver.receive_blocking(sub, 30.0, PING)
         pub.publish(writer.block(msg.tick, (float(msg.tick), 0.0)))
     from rclpy.duration import Duration
 
@@ -79,7 +79,7 @@ def _ping(node: Node, mode: str, count: int, warmup: int) -> dict:
 
         got = []
         node.create_subscription(SampleBlock, PONG, lambda msg: got.append(msg.tick), qos)
-        wait_for_subscribers(node, [(pub, 1)], 30.0)
+        run_blocking(wait_for_subscribers(node, [(pub, 1)], 30.0))
         time.sleep(0.2)  # the echo's publisher must also have matched us
         for k in range(count):
             start = time.perf_counter()
@@ -91,12 +91,12 @@ def _ping(node: Node, mode: str, count: int, warmup: int) -> dict:
     else:
         sub = node.create_subscription(SampleBlock, PONG, lambda _m: None, qos)
         receiver = LeanReceiver(node, [sub])
-        wait_for_subscribers(node, [(pub, 1)], 30.0)
+        run_blocking(wait_for_subscribers(node, [(pub, 1)], 30.0))
         time.sleep(0.2)
         for k in range(count):
             start = time.perf_counter()
             pub.publish(writer.block(k, (float(k), 0.0)))
-            receiver.receive(sub, 10.0, f"{PONG} {k}")
+            receiver.receive_blocking(sub, 10.0, f"{PONG} {k}")
             times.append(time.perf_counter() - start)
     measured = times[warmup:]
     return {

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Generator
 from contextlib import ExitStack
 from typing import TYPE_CHECKING
 
@@ -35,14 +36,18 @@ import numpy as np
 from stage_cell import channels
 from stage_cell.nodes.common import (
     BlockWriter,
+    Body,
     LeanReceiver,
     NodeFailure,
+    Wait,
     announce_ready,
     block_rows,
     declare,
+    idle,
     make_block,
     reliable_qos,
     run_node,
+    sleep_until,
     stamp_of,
     wait_for_subscribers,
 )
@@ -53,7 +58,7 @@ if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
 NAME = "plant_simulator"
 
 
-def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node's one loop
+def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the node's one loop
     from rosgraph_msgs.msg import Clock
     from stage_interfaces.msg import SampleBlock
 
@@ -103,7 +108,7 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node
     receiver = LeanReceiver(node, subs)
     stack.callback(receiver.destroy)
     announce_ready(node.get_name())
-    wait_for_subscribers(
+    yield from wait_for_subscribers(
         node, [*((pub, count) for _, pub, _, count in pub_measurements),
                (pub_truth, truth_subscribers), (pub_log, log_subscribers)],
         startup_timeout,
@@ -123,7 +128,7 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node
         pub_truth.publish(make_block(first, 1, truth_channels, rows, tick_s))
         pub_log.publish(make_block(first, step, meas_channels, np.array(measured), tick_s))
 
-    def receive_input(j: int, k: int, limit: float, deadline: float) -> list:
+    def receive_input(j: int, k: int, limit: float, deadline: float) -> Generator[Wait, None, list]:
         """Driver j's input block of tick k; the wait for every driver of tick k ends at one deadline.
 
         The deadline starts when the measurement of tick k goes out, before any controller can
@@ -138,7 +143,7 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     raise NodeFailure(f"timeout after {limit:g} s waiting for {topic} tick {k}")
-                receiver.wait(remaining)
+                yield receiver.until(deadline)
                 continue
             if msg.tick == k:
                 break
@@ -173,7 +178,7 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node
             limit = startup_timeout if k == 0 else input_timeout
             deadline = time.monotonic() + limit
             for j in assembler.due(k):
-                assembler.set_block(j, k, receive_input(j, k, limit, deadline))
+                assembler.set_block(j, k, (yield from receive_input(j, k, limit, deadline)))
             if k:
                 wait_s += time.perf_counter() - waited_from
             else:  # the lockstep starts with the first input: the wait for it is the cell's start-up
@@ -195,7 +200,7 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node
             if max_rtf > 0:
                 ahead = k * scenario.T_u / max_rtf - (time.monotonic() - wall_start)
                 if ahead > 0:
-                    time.sleep(ahead)
+                    yield from sleep_until(time.monotonic() + ahead)
     except BaseException as exc:
         if total is None and (isinstance(exc, KeyboardInterrupt) or not node.context.ok()):
             # an open-ended (interactive) run ends when it is stopped: its DONE line, with the counts, first
@@ -213,15 +218,11 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node
     # Stay up until stopped, so that the reliable topics deliver what this node published last (waiting
     # for the acknowledgements instead takes up to a DDS heartbeat period, seconds); the launcher stops the
     # cell once the recorder says it holds every topic to the end (docs/ros_cell.md, "End of a run").
-    while True:
-        receiver.wait(1.0)
-        for sub in subs:
-            while receiver.take(sub) is not None:
-                pass
+    return (yield from idle(receiver))
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(NAME, _run, argv)
+    return run_node(NAME, body, argv)
 
 
 if __name__ == "__main__":

@@ -29,11 +29,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from stage_cell.nodes.common import (
+    Body,
     LeanReceiver,
     NodeFailure,
     announce_ready,
     block_array,
     declare,
+    idle,
     load_block,
     make_block,
     reliable_qos,
@@ -52,7 +54,7 @@ NAME = "ptc_feedforward"
 PREVIEW_TIMEOUT_FACTOR = 2.0
 
 
-def _run(node: Node, stack: ExitStack) -> int:
+def body(node: Node, stack: ExitStack) -> Body:
     from stage_interfaces.msg import SampleBlock
 
     from stage_cell.blocks.trajectory import TrajectoryBlock
@@ -60,7 +62,7 @@ def _run(node: Node, stack: ExitStack) -> int:
 
     scenario, spec = load_block(node, "feedforward")
     if scenario.streamed(spec.name):
-        return _run_streamed(node, stack, scenario, spec)
+        return (yield from _run_streamed(node, stack, scenario, spec))
     name = spec.name
     trajectory = scenario.blocks[spec.reference]
     tick_s = scenario.tick_s
@@ -84,12 +86,12 @@ def _run(node: Node, stack: ExitStack) -> int:
     receiver = LeanReceiver(node, [sub])
     stack.callback(receiver.destroy)
     announce_ready(node.get_name())
-    wait_for_subscribers(node, [(pub, subscribers)], startup_timeout)
+    yield from wait_for_subscribers(node, [(pub, subscribers)], startup_timeout)
     chunk = 0
     while total is None or chunk * chunk_ticks < total:
         first = chunk * chunk_ticks
         limit = startup_timeout if chunk == 0 else PREVIEW_TIMEOUT_FACTOR * timeout
-        msg = receiver.receive(sub, limit, f"{reference_topic} tick {first}")
+        msg = yield from receiver.receive(sub, limit, f"{reference_topic} tick {first}")
         if msg.tick != first or msg.num_samples != chunk_ticks + 1:
             raise NodeFailure(
                 f"{reference_topic}: got {msg.num_samples} samples from tick {msg.tick}, expected the chunk of "
@@ -105,12 +107,10 @@ def _run(node: Node, stack: ExitStack) -> int:
         pub.publish(make_block(first, 1, channels, np.hstack([frames.inputs, frames.nominal]), tick_s))
         chunk += 1
     print(f"DONE {NAME} chunks={chunk}", flush=True)
-    while True:  # stay up until stopped
-        receiver.wait(1.0)
-        receiver.take(sub)
+    return (yield from idle(receiver))  # stay up until stopped
 
 
-def _run_streamed(node: Node, stack: ExitStack, scenario: Scenario, spec: BlockSpec) -> int:
+def _run_streamed(node: Node, stack: ExitStack, scenario: Scenario, spec: BlockSpec) -> Body:
     """One frame per synchronizer sample of a frame's end (see the module docstring)."""
     from stage_interfaces.msg import SampleBlock
 
@@ -133,12 +133,12 @@ def _run_streamed(node: Node, stack: ExitStack, scenario: Scenario, spec: BlockS
     receiver = LeanReceiver(node, [sub])
     stack.callback(receiver.destroy)
     announce_ready(node.get_name())
-    wait_for_subscribers(node, [(pub, subscribers)], startup_timeout)
+    yield from wait_for_subscribers(node, [(pub, subscribers)], startup_timeout)
     frames = 0
     while total is None or streamed.next_frame_tick < total:
         while not streamed.ready:
             what = f"{reference_topic} tick {streamed.next_frame_tick + streamed.frame_ticks}"
-            msg = receiver.receive(sub, startup_timeout if frames == 0 else timeout, what)
+            msg = yield from receiver.receive(sub, startup_timeout if frames == 0 else timeout, what)
             if tuple(msg.channel_names) != source.channels or msg.num_samples != 1:
                 raise NodeFailure(f"{reference_topic}: {msg.num_samples} samples of {list(msg.channel_names)}, "
                                   f"expected one of {list(source.channels)}")
@@ -150,13 +150,11 @@ def _run_streamed(node: Node, stack: ExitStack, scenario: Scenario, spec: BlockS
         pub.publish(make_block(first, 1, layout, rows, scenario.tick_s))
         frames += 1
     print(f"DONE {NAME} frames={frames}", flush=True)
-    while True:  # stay up until stopped
-        receiver.wait(1.0)
-        receiver.take(sub)
+    return (yield from idle(receiver))  # stay up until stopped
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(NAME, _run, argv)
+    return run_node(NAME, body, argv)
 
 
 if __name__ == "__main__":

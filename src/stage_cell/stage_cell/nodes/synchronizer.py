@@ -23,11 +23,13 @@ from typing import TYPE_CHECKING
 
 from stage_cell import channels
 from stage_cell.nodes.common import (
+    Body,
     LeanReceiver,
     NodeFailure,
     announce_ready,
     block_rows,
     declare,
+    idle,
     load_block,
     make_block,
     reliable_qos,
@@ -65,7 +67,7 @@ class _TickBuffer:
             del self.rows[tick]
 
 
-def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node's one loop
+def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the node's one loop
     from stage_interfaces.msg import SampleBlock
 
     from stage_cell.kinds.synchronizer import master_driver, master_feedforward
@@ -103,7 +105,7 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node
     receiver = LeanReceiver(node, subscriptions)
     stack.callback(receiver.destroy)
     announce_ready(node.get_name())
-    wait_for_subscribers(node, [(pub, subscribers)], startup_timeout)
+    yield from wait_for_subscribers(node, [(pub, subscribers)], startup_timeout)
 
     def drain() -> None:
         for sub, buffer in ((sub_measurement, measured), (sub_input, inputs)):
@@ -133,7 +135,7 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     raise NodeFailure(f"timeout after {limit:g} s waiting for {buffer.topic} tick {tick}")
-                receiver.wait(remaining)
+                yield receiver.until(deadline)
                 drain()
         if k:
             wait_s += time.perf_counter() - waited_from
@@ -152,13 +154,11 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901, PLR0915 - the node
         k += 1
     print(f"DONE {NAME} block={name} ticks={k} loop_wall_s={time.perf_counter() - loop_start:.3f} "
           f"wait_s={wait_s:.3f}", flush=True)
-    while True:  # stay up until stopped
-        receiver.wait(1.0)
-        drain()
+    return (yield from idle(receiver, drain))  # stay up until stopped
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(NAME, _run, argv)
+    return run_node(NAME, body, argv)
 
 
 if __name__ == "__main__":

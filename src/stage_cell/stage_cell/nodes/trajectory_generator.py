@@ -35,6 +35,8 @@ import numpy as np
 
 from stage_cell import channels
 from stage_cell.nodes.common import (
+    SPIN_CALLBACKS,
+    Body,
     announce_ready,
     block_array,
     declare,
@@ -42,7 +44,6 @@ from stage_cell.nodes.common import (
     make_block,
     reliable_qos,
     run_node,
-    spin_until_stopped,
     stamp_ns,
     wait_for_subscribers,
 )
@@ -276,28 +277,25 @@ class _GoalWatch:
     future: Future
 
 
-def _run(node: Node, stack: ExitStack) -> int:
-    from rclpy.executors import SingleThreadedExecutor
-
+def body(node: Node, stack: ExitStack) -> Body:
     scenario, spec = load_block(node, "trajectory")
     generator = TrajectoryGenerator(node, scenario, spec, declare(node, "programmed", True))
     subscribers = declare(node, "reference_subscribers", 1)
     startup_timeout = declare(node, "startup_timeout_s", 60.0)
     autostart = declare(node, "autostart", True)
     announce_ready(node.get_name())
-    wait_for_subscribers(node, [(generator.publisher, subscribers)], startup_timeout)
+    yield from wait_for_subscribers(node, [(generator.publisher, subscribers)], startup_timeout)
     if autostart:
         generator.started = True
         generator.publish_ahead()
-    # one thread: no callback blocks (the action's execute callbacks are coroutines)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    spin_until_stopped(node, executor)  # until SIGINT/SIGTERM, a stop (exit 0)
+    # from now on its work is callbacks, run by the host's executor in its one thread (no callback blocks:
+    # the action's execute callbacks are coroutines) until SIGINT/SIGTERM, a stop (exit 0)
+    yield SPIN_CALLBACKS
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(NAME, _run, argv)
+    return run_node(NAME, body, argv)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,28 @@
+"""The process layouts of the ROS cell: which nodes share a process (docs/ros_cell.md, "Process layouts").
+
+ROS 2 composition is the model: several nodes in one process, each still its own node (own
+name, namespace, parameters and topics, seen by every ROS tool as before). This module only
+names the layouts; :func:`stage_cell.engine.ros.compose` places a cell's nodes and
+:mod:`stage_cell.nodes.host` runs a composed process. No rclpy here.
+"""
+
+from __future__ import annotations
+
+#: The process layouts (docs/ros_cell.md, "Process layouts"): ``per-node`` one process per node;
+#: ``per-plant`` each plant with the blocks of its lockstep (its controllers, streams and preview chain)
+#: in one process; ``single`` every node but the recorder in one process. Every node stays its own ROS 2
+#: node (name, namespace, parameters, topics) in every layout.
+LAYOUTS = ("single", "per-plant", "per-node")
+DEFAULT_LAYOUT = "single"
+#: Where a role's nodes come in a composed process's schedule: the plant, what answers it within the
+#: tick, the streams made from its signals, then the preview chain that runs ahead.
+ROLE_ORDER = {"controller": 1, "stream": 2, "preview": 3}
+
+
+def process_of(layout: str, plant: str) -> str:
+    """The composed process that hosts ``plant``'s nodes in ``layout`` (``""``: a process per node)."""
+    if layout not in LAYOUTS:
+        raise ValueError(f"unknown layout {layout!r}; layouts are {', '.join(LAYOUTS)}")
+    if layout == "per-node":
+        return ""
+    return "cell" if layout == "single" else f"cell_{plant}"

@@ -1,0 +1,337 @@
+"""The node host: one process, one thread, any number of the cell's nodes, stepped in schedule order.
+
+ROS 2 composition puts several nodes in one process, each still its own node (own name,
+namespace, parameters, topics, seen by every ROS tool as before); ``rclcpp_components``
+containers do it for C++. This is the same for the cell's rclpy nodes, with one more
+property the lockstep needs: the nodes of one process run in **one thread**, each as a body
+(a generator, :data:`stage_cell.nodes.common.Body`) that runs until it cannot go on and then
+yields a :class:`~stage_cell.nodes.common.Wait`. The host resumes its bodies in the order it
+was given them (the launcher gives them in schedule order: plant, then the controllers of its
+lockstep, then the preview chain), round after round:
+
+- Delivery between two nodes of one rclpy context is synchronous (one DDS participant per
+  context: a ``publish`` hands the sample to the readers of the same participant before it
+  returns; measured by ``stagecell bench --engine ros``, which counts the takes that found
+  nothing). So after the plant publishes the measurement of tick k and yields, its controller,
+  resumed next in the same round, takes it at once, and so on along the critical path: a hop
+  costs a ``publish`` and a ``take``, not a wake-up of another process.
+- Where delivery is not synchronous (a reader in another process, or a DDS that queues), a
+  round in which no body took anything ends in one wait on the WaitSet of every subscription
+  of every receiver that yielded, with the SIGINT/SIGTERM guard, until data comes or the
+  earliest deadline of a waiting body. The fallback is always there; it costs nothing while
+  the rounds make progress.
+- Bodies whose work is callbacks (the trajectory generator: services, an action, ``/clock``)
+  yield :data:`~stage_cell.nodes.common.SPIN_CALLBACKS` once; their nodes go into one
+  executor of the process, spun without waiting whenever a round made no progress, at least
+  every ``CALLBACK_PERIOD_S`` of wall time, and in the host's waits (never longer than
+  ``CALLBACK_PERIOD_S`` while such nodes exist).
+
+Each hosted node writes its lines (``READY``, ``DONE``, ``ERROR``) to its own log: the host
+points ``sys.stdout`` and ``sys.stderr`` at the node's log while the node's body runs (one
+thread, so this is exact). What rcutils logs (``node.get_logger()``) goes to the process's log.
+
+A body that raises ends the process with exit code 1 after the host has written
+``ERROR <node>: ...`` to that node's log and ``FAILED <label>`` to the process's log (the
+launcher names the node from it); the other bodies are closed (their exit stacks run). A
+SIGINT/SIGTERM is thrown into every body as ``KeyboardInterrupt`` (a plant prints its
+``DONE ... stopped=1`` line), and the process exits 0.
+
+``python -m stage_cell.nodes.host MANIFEST.yaml`` runs the nodes a manifest lists (the
+launcher writes it, :mod:`stage_cell.launch.process_group`); ``run_node`` in
+:mod:`stage_cell.nodes.common` runs one node in a process of its own through the same host.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import time
+from collections.abc import Generator
+from contextlib import ExitStack
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TextIO
+
+import yaml
+
+from stage_cell.nodes.common import SPIN_CALLBACKS, LeanReceiver, NodeFailure, Wait
+
+if TYPE_CHECKING:
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+#: Callback nodes are spun at least this often (wall seconds), and the host never waits longer while any exist.
+CALLBACK_PERIOD_S = 0.005
+#: A body yields ``Wait(None, None)``: resume it after this long anyway (a bug would otherwise hang silently).
+_IDLE_S = 1.0
+
+
+def exit_code(context: Context, exc: BaseException) -> int:
+    """What a node's end means: a SIGINT/SIGTERM (``KeyboardInterrupt``, or any error raised because the signal
+    shut the context down mid-call) is a stop, 0; anything else is a failure, 1."""
+    if isinstance(exc, KeyboardInterrupt | GeneratorExit):
+        return 0
+    if not isinstance(exc, NodeFailure) and not context.ok():
+        return 0
+    return 1
+
+
+@dataclass
+class HostedNode:
+    """One node of the process: its label (the launcher's name), node, body and where it writes."""
+
+    label: str
+    node: Node
+    body: Generator[Any, None, int]
+    stack: ExitStack
+    out: TextIO | None = None  # None: the process's own stdout/stderr
+    wait: Wait | None = None
+    done: bool = False
+    parked: bool = False  # its callbacks run in the host's executor
+    code: int = 0
+
+
+@dataclass
+class NodeHost:
+    """Runs the bodies of the nodes of one process in one thread (see the module docstring)."""
+
+    context: Context
+    nodes: list[HostedNode] = field(default_factory=list)
+    rounds: int = 0
+    waits: int = 0  # rounds that ended in a wait (no body took anything)
+
+    def __post_init__(self) -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        from rclpy.signals import SignalHandlerGuardCondition
+
+        self._rclpy = _rclpy
+        self._guard = SignalHandlerGuardCondition(context=self.context)
+        self._executor: SingleThreadedExecutor | None = None
+        self._receivers: dict[int, LeanReceiver] = {}
+        self._wait_set: Any = None
+        self._last_spin = 0.0
+
+    def add(self, label: str, node: Node, body: Generator[Any, None, int], stack: ExitStack,
+            out: TextIO | None = None) -> None:
+        """Host ``node``; ``body`` is resumed after the bodies added before it, every round."""
+        self.nodes.append(HostedNode(label, node, body, stack, out))
+
+    # -- running ------------------------------------------------------------------------------------
+
+    def run(self) -> int:
+        """Run every body until all have returned, one fails (1) or a SIGINT/SIGTERM stops the process (0)."""
+        try:
+            while any(not n.done for n in self.nodes):
+                progress = self._round()
+                failed = next((n for n in self.nodes if n.done and n.code), None)
+                if failed is not None:
+                    self._close_all()
+                    print(f"FAILED {failed.label}", file=sys.__stderr__, flush=True)
+                    return failed.code
+                if progress:
+                    if self._executor is not None and time.monotonic() - self._last_spin > CALLBACK_PERIOD_S:
+                        self._spin_callbacks()
+                    continue
+                if self._executor is not None and self._spin_callbacks():
+                    continue
+                self._wait()
+            return max((n.code for n in self.nodes), default=0)
+        except KeyboardInterrupt:
+            self._interrupt_all()
+            return 0
+
+    def _round(self) -> bool:
+        """Resume every runnable body once, in order; True if any of them took a message."""
+        self.rounds += 1
+        before = self._taken()
+        for hosted in self.nodes:
+            if not (hosted.done or hosted.parked):
+                self._resume(hosted)
+                if hosted.done and hosted.code:
+                    return True
+        return self._taken() != before
+
+    def _taken(self) -> int:
+        return sum(r.taken for r in self._receivers.values())
+
+    def _resume(self, hosted: HostedNode, throw: BaseException | None = None) -> None:
+        saved = sys.stdout, sys.stderr
+        if hosted.out is not None:
+            sys.stdout = sys.stderr = hosted.out
+        try:
+            yielded = hosted.body.throw(throw) if throw is not None else next(hosted.body)
+        except StopIteration as stop:
+            hosted.done, hosted.code = True, int(stop.value or 0)
+            return
+        except BaseException as exc:
+            hosted.done = True
+            hosted.code = 0 if throw is not None and isinstance(exc, type(throw)) else exit_code(self.context, exc)
+            if hosted.code:
+                message = str(exc) if isinstance(exc, NodeFailure) else f"{type(exc).__name__}: {exc}"
+                print(f"ERROR {hosted.node.get_name()}: {message}", file=sys.stderr, flush=True)
+            elif isinstance(exc, KeyboardInterrupt) and throw is None:
+                raise  # a body saw the stop first (the signal shut the context down): stop them all
+            return
+        finally:
+            if hosted.out is not None:
+                hosted.out.flush()
+            sys.stdout, sys.stderr = saved
+        if yielded == SPIN_CALLBACKS:
+            self._park(hosted)
+        elif isinstance(yielded, Wait):
+            hosted.wait = yielded
+            if yielded.receiver is not None and id(yielded.receiver) not in self._receivers:
+                self._receivers[id(yielded.receiver)] = yielded.receiver
+                self._wait_set = None
+        else:
+            raise TypeError(f"node {hosted.label} yielded {yielded!r}, not a Wait")
+
+    def _park(self, hosted: HostedNode) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+
+        if self._executor is None:
+            self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor.add_node(hosted.node)
+        hosted.parked = True
+
+    def _spin_callbacks(self) -> bool:
+        """Run the callbacks that are ready now (at most a few); True if the round after them made progress."""
+        assert self._executor is not None
+        self._last_spin = time.monotonic()
+        for _ in range(4):
+            self._executor.spin_once(timeout_sec=0)
+        if not self.context.ok():
+            raise KeyboardInterrupt
+        return self._round()
+
+    def _wait(self) -> None:
+        """No body took anything: wait for data on any receiver, the stop guard or the earliest deadline."""
+        self.waits += 1
+        now = time.monotonic()
+        deadlines = [n.wait.deadline for n in self.nodes
+                     if not (n.done or n.parked) and n.wait is not None and n.wait.deadline is not None]
+        timeout = min(deadlines) - now if deadlines else _IDLE_S
+        if self._executor is not None:
+            timeout = min(timeout, CALLBACK_PERIOD_S)
+        timeout = max(timeout, 0.0)
+        subscriptions = [s for r in self._receivers.values() for s in r.subscriptions]
+        if self._wait_set is None:
+            self._wait_set = self._rclpy.WaitSet(len(subscriptions), 1, 0, 0, 0, 0, self.context.handle)
+        ws = self._wait_set
+        ws.clear_entities()
+        for subscription in subscriptions:
+            ws.add_subscription(subscription.handle)
+        ws.add_guard_condition(self._guard.handle)
+        ws.wait(int(timeout * 1e9))
+        guards = ws.get_ready_entities("guard_condition")
+        if (guards and self._guard.handle.pointer in guards) or not self.context.ok():
+            raise KeyboardInterrupt
+
+    # -- stopping -----------------------------------------------------------------------------------
+
+    def _interrupt_all(self) -> None:
+        """A stop: every body sees ``KeyboardInterrupt`` where it waits (its except and finally blocks run)."""
+        for hosted in self.nodes:
+            if not hosted.done:
+                self._resume(hosted, KeyboardInterrupt())
+                if not hosted.done:  # it went on waiting: it has had its chance
+                    hosted.body.close()
+                    hosted.done = True
+        self._close_all()
+
+    def _close_all(self) -> None:
+        for hosted in self.nodes:
+            if not hosted.done:
+                saved = sys.stdout, sys.stderr
+                if hosted.out is not None:
+                    sys.stdout = sys.stderr = hosted.out
+                try:
+                    hosted.body.close()
+                except BaseException:  # noqa: BLE001 - closing is best effort
+                    pass
+                finally:
+                    sys.stdout, sys.stderr = saved
+                hosted.done = True
+
+    def shutdown(self) -> None:
+        """Close every body and its exit stack, destroy the executor and the guard (idempotent)."""
+        self._close_all()
+        for hosted in self.nodes:
+            saved = sys.stdout, sys.stderr
+            if hosted.out is not None:
+                sys.stdout = sys.stderr = hosted.out
+            try:
+                hosted.stack.close()
+            finally:
+                sys.stdout, sys.stderr = saved
+        if self._executor is not None:
+            self._executor.shutdown(timeout_sec=1.0)
+            self._executor = None
+        try:
+            self._guard.destroy()
+        except Exception:  # noqa: BLE001 - best effort at shutdown
+            pass
+
+
+# -- a composed process -----------------------------------------------------------------------------
+
+
+def read_manifest(path: Path) -> dict:
+    """The manifest of a composed process: ``process`` (its label) and ``nodes``, each with ``label``,
+    ``module``, ``name``, ``namespace``, ``params_file`` and ``log_file``."""
+    document = yaml.safe_load(Path(path).read_text())
+    if not isinstance(document, dict) or not isinstance(document.get("nodes"), list):
+        raise ValueError(f"{path}: a host manifest has 'process' and a list 'nodes'")
+    return document
+
+
+def node_arguments(entry: dict) -> list[str]:
+    """The ``--ros-args`` of one hosted node: its params file (keyed by its fully qualified name)."""
+    return ["--ros-args", "--params-file", str(entry["params_file"])]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m stage_cell.nodes.host",
+        description="Run several nodes of the stage cell in one process and one thread (ROS 2 composition), "
+                    "stepped in the manifest's order. The launcher writes the manifest (stagecell run/launch "
+                    "--layout per-plant|single).")
+    parser.add_argument("manifest", type=Path, help="YAML: process, nodes[label, module, name, namespace, "
+                                                    "params_file, log_file]")
+    args, _ros_args = parser.parse_known_args(argv if argv is not None else sys.argv[1:])
+    manifest = read_manifest(args.manifest)
+    import rclpy
+
+    rclpy.init(args=[])
+    context = rclpy.get_default_context()
+    host = NodeHost(context)
+    logs: list[TextIO] = []
+    created: list[Node] = []
+    try:
+        for entry in manifest["nodes"]:
+            log = open(entry["log_file"], "a", buffering=1)
+            logs.append(log)
+            node = rclpy.create_node(entry["name"], namespace=entry.get("namespace") or None,
+                                     cli_args=node_arguments(entry), use_global_arguments=False)
+            created.append(node)
+            body = importlib.import_module(entry["module"]).body
+            stack = ExitStack()
+            host.add(entry["label"], node, body(node, stack), stack, out=log)
+        print(f"HOST {manifest.get('process', '')} nodes={','.join(e['label'] for e in manifest['nodes'])}",
+              flush=True)
+        return host.run()
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        host.shutdown()
+        for node in created:
+            node.destroy_node()
+        for log in logs:
+            log.close()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
