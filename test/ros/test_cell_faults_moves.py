@@ -32,6 +32,9 @@ TICKS_PER_S = 3000  # T_u = 1/3000 s in this scenario
 SCAN_S = 1.8  # simulated length of the scenario's scan
 NODES = ("bag_recorder", "plant_simulator", "trajectory_generator", "ptc_feedforward", "feedback")
 READY_TIMEOUT_S = 90.0
+#: The tests that kill or stop one node's process run each node in a process of its own (the composed
+#: layouts' faults: test/ros/test_layouts.py).
+PER_NODE = ("--layout", "per-node")
 CLI_TIMEOUT_S = 60.0
 
 _RUN_FOLDER = re.compile(r"^launching .*; run folder (?P<dir>\S+)$", re.MULTILINE)
@@ -270,7 +273,7 @@ def test_killing_feedback_ends_launch_naming_the_node(
     up to where the plant got.
     """
     # --timeout 60: no lockstep wait can time out before the launcher notices the dead node by itself
-    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.5", "--timeout", "60")
+    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.5", "--timeout", "60", *PER_NODE)
     try:
         pids = launch.wait_ready()
         sim_s = _signal_at_sim_time(python, ros_env, 0.3, pids["feedback"], signal.SIGKILL)  # 0.6 s into 3.6 s
@@ -344,7 +347,8 @@ def test_killing_a_graph_controller_ends_launch_naming_its_instance(
     ``xthy.feedback_theta_y`` answers every fourth tick; killed mid-run, the launcher exits 1 naming
     it (not its sibling ``xthy.feedback_x``, nor the plant), and the bag of the graph's topics is closed.
     """
-    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.02", scenario=GRAPH, nodes=GRAPH_NODES)
+    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.02", *PER_NODE, scenario=GRAPH,
+                    nodes=GRAPH_NODES)
     try:
         pids = launch.wait_ready()
         sim_s = _signal_at_sim_time(python, ros_env, 0.03, pids["xthy.feedback_theta_y"], signal.SIGKILL)
@@ -368,7 +372,7 @@ def test_a_stalled_graph_controller_times_out_naming_its_input_topic_and_tick(
 ) -> None:
     """SIGSTOP to ``xthy.feedback_theta_y``: the plant waits for its input block at a multiple of 4 ticks and
     fails after ``--timeout`` naming ``/xthy/feedback_theta_y/input`` and that tick."""
-    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.02", "--timeout", "2",
+    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.02", "--timeout", "2", *PER_NODE,
                     scenario=GRAPH, nodes=GRAPH_NODES)
     try:
         pids = launch.wait_ready()
@@ -400,7 +404,7 @@ def test_stopped_upstream_publisher_times_out_naming_topic_and_tick(
     cell, including the frozen node (SIGTERM cannot end it: the launcher must escalate to
     SIGKILL), within the grace period, and the bag is still closed.
     """
-    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.5", "--timeout", "2")
+    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.5", "--timeout", "2", *PER_NODE)
     try:
         pids = launch.wait_ready()
         sim_s = _signal_at_sim_time(python, ros_env, 0.3, pids["ptc_feedforward"], signal.SIGSTOP)

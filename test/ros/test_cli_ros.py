@@ -40,21 +40,40 @@ def test_demo_compares_conventional_and_multirate_through_the_cell(
     assert all(read_run_metadata(b)["engine"] == "ros" for b in bags)
 
 
-def test_bench_ros_measures_floor_cell_and_ratio(repo: Path, ros_env: dict[str, str], tmp_path: Path) -> None:
-    """The JSON holds every ping-pong variant, the floor is the fastest, the ratio is cell / floor."""
+def test_bench_ros_measures_floor_cell_and_ratio_per_layout(repo: Path, ros_env: dict[str, str],
+                                                            tmp_path: Path) -> None:
+    """--layout all: every layout against its own floor (two processes for per-node, two nodes of one process
+    and one thread for a composed layout), the fastest of each kind; the ratios cell / floor and to per-node."""
+    from stage_cell.engine.layouts import DEFAULT_LAYOUT, LAYOUTS
+
     proc = subprocess.run(
         [str(repo / ".venv/bin/stagecell"), "bench", "--engine", "ros", "--json", "--round-trips", "400",
-         "--out", str(tmp_path)],
+         "--layout", "all", "--out", str(tmp_path)],
         capture_output=True, text=True, env=ros_env, timeout=300, cwd=repo,
     )
     assert proc.returncode == 0, proc.stderr[-4000:]
     result = json.loads(proc.stdout)
     trips = result["round_trips_s"]
-    assert {"executor/any_cpu", "lean/any_cpu"} <= set(trips)
+    assert {"executor/any_cpu", "lean/any_cpu", "composed/one_thread"} <= set(trips)
     assert all(0 < t < 0.1 for t in trips.values())
-    assert result["floor_s"] == min(trips.values())
-    assert result["floor_mode"] == min(trips, key=trips.get)
-    assert result["steps"] == 5399  # 5400 T_y steps of the scan; the loop time starts with the first input
-    assert result["ratio"] == result["cell_wall_per_step_s"] / result["floor_s"]
-    assert result["real_time_factor"] == result["sim_seconds"] / result["loop_wall_seconds"]
-    assert Path(result["bag"]).is_dir()
+    between = {m: t for m, t in trips.items() if m != "composed/one_thread"}
+    assert 0 <= result["composed_missed_takes"] <= 800
+    assert set(result["layouts"]) == set(LAYOUTS)
+    for layout, figures in result["layouts"].items():
+        if layout == "per-node":
+            assert figures["floor_s"] == min(between.values())
+            assert figures["floor_mode"] == min(between, key=between.get)
+        else:
+            assert (figures["floor_mode"], figures["floor_s"]) == ("composed/one_thread", trips["composed/one_thread"])
+        assert figures["steps"] == 5399  # 5400 T_y steps of the scan; the loop time starts with the first input
+        assert figures["ratio"] == figures["cell_wall_per_step_s"] / figures["floor_s"]
+        assert figures["real_time_factor"] == figures["sim_seconds"] / figures["loop_wall_seconds"]
+        assert figures["startup_s"] > 0 and figures["shutdown_s"] > 0
+        assert Path(figures["bag"]).is_dir()
+    first = result["layouts"][LAYOUTS[0]]
+    assert LAYOUTS[0] == DEFAULT_LAYOUT and result["ratio"] == first["ratio"]  # the top level: the default's
+    assert result["command_startup_s"] >= first["startup_s"]
+    for layout, versus in result["versus_per_node"].items():
+        figures, base = result["layouts"][layout], result["layouts"]["per-node"]
+        assert versus["wall_per_step"] == figures["cell_wall_per_step_s"] / base["cell_wall_per_step_s"]
+        assert versus["startup"] == figures["startup_s"] / base["startup_s"]

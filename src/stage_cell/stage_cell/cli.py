@@ -17,6 +17,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from stage_cell.engine.layouts import LAYOUTS, add_layout_argument
 from stage_cell.json_values import jsonable
 
 if TYPE_CHECKING:
@@ -200,18 +201,6 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_layout_argument(parser: argparse.ArgumentParser, choices: tuple[str, ...] = ()) -> None:
-    """``--layout``: which nodes of the ROS cell share a process (docs/ros_cell.md, "Process layouts")."""
-    from stage_cell.engine.layouts import DEFAULT_LAYOUT, LAYOUTS
-
-    parser.add_argument(
-        "--layout", choices=choices or LAYOUTS, default=DEFAULT_LAYOUT,
-        help=f"ros: process layout (default {DEFAULT_LAYOUT}): single = every node in one process, stepped in "
-             "schedule order in one thread; per-plant = each plant with the nodes of its lockstep in one process; "
-             "per-node = one process per node. The recorder always has a process of its own, and every node "
-             "stays its own ROS 2 node (name, namespace, parameters, topics) in every layout")
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="stagecell",
@@ -223,12 +212,13 @@ def build_parser() -> argparse.ArgumentParser:
         "demo",
         help="both gantry scans through the ROS cell and a comparison report (make demo)",
         description=(
-            "Run gantry_conventional and gantry_multirate_vsptc through the ROS cell (every node its own "
-            "process, recorded to a bag each), then write one HTML report comparing them under "
+            "Run gantry_conventional and gantry_multirate_vsptc through the ROS cell (its nodes in the "
+            "processes of --layout, recorded to a bag each), then write one HTML report comparing them under "
             "--out/<stamp>-demo/ and print the metric table and the report's path."
         ),
     )
     demo.add_argument("--out", metavar="DIR", help="root of the run folders (default runs/)")
+    add_layout_argument(demo)
     demo.set_defaults(func=_cmd_demo)
 
     exchange = sub.add_parser(
@@ -286,7 +276,9 @@ def build_parser() -> argparse.ArgumentParser:
         "seconds per wall-clock second (best and median of --repeat runs, after one warm-up run). ros: the bare "
         "rclpy round trip between two processes (default executor and lean WaitSet ping-pong; the faster is the "
         "floor), the cell's wall time per T_y step with every node and the recorder running as in "
-        "`stagecell run --engine ros`, their ratio and the real-time factor.",
+        "`stagecell run --engine ros`, their ratio and the real-time factor; with --layout all, every process "
+        "layout in turn, each against its own floor (per-node: two processes; a composed layout: two nodes in "
+        "one process and one thread), with start-up and shut-down times and the ratios to per-node.",
     )
     bench.add_argument("--engine", choices=("offline", "ros"), default="offline")
     bench.add_argument("--round-trips", type=int, default=3000, help="ros: ping-pong round trips per mode")
@@ -297,6 +289,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="offline: also time the engine with every block stepped by itself (no fused "
                             "plant-servo loop), alternating run by run, and print the ratio")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
+    add_layout_argument(bench, (*LAYOUTS, "all"))
     bench.set_defaults(func=_cmd_bench)
 
     from stage_cell import analysis_cli, design_cli, ros_cli, sweep_cli

@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from stage_cell.engine.layouts import add_layout_argument
 from stage_cell.json_values import jsonable
 
 if TYPE_CHECKING:  # the commands import what they need (rclpy first, see above)
@@ -164,7 +165,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
     if not (math.isfinite(rtf) and rtf >= 0):
         return _error(f"--max-real-time-factor must be >= 0 (0: unlimited), got {rtf}")
     options = CellOptions(interactive=args.interactive, max_real_time_factor=rtf, timeout_s=args.timeout,
-                          network=args.network)
+                          network=args.network, layout=args.layout)
     run_dir = make_run_dir(Path(args.out) if args.out else DEFAULT_RUNS, scenario.name)
     bag = run_dir / "bag"
     nodes = cell_nodes(scenario, bag, options)
@@ -356,7 +357,33 @@ def _pingpong(mode: str, count: int, cpus: tuple[int, ...] | None) -> dict:
                 echo.wait()
 
 
-def cmd_bench_ros(args: argparse.Namespace) -> int:
+def _composed_floor(count: int, cpus: tuple[int, ...] | None) -> dict:
+    """Two nodes in one process and one thread publishing and taking both ways (pinned to ``cpus`` if given)."""
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+
+    def pin() -> None:
+        if cpus:
+            os.sched_setaffinity(0, cpus)
+
+    proc = subprocess.run([sys.executable, "-m", "stage_cell.nodes.pingpong", "composed", "--count", str(count)],
+                          capture_output=True, text=True, env=env, timeout=300, preexec_fn=pin)
+    if proc.returncode != 0:
+        raise RuntimeError(f"pingpong (composed) failed: {proc.stderr.strip()[-2000:]}")
+    return json.loads([ln for ln in proc.stdout.splitlines() if ln.startswith("{")][-1])
+
+
+def _layout_figures(run: RosRun, floor_s: float, floor_mode: str) -> dict:
+    per_step = run.wall_per_step_s
+    return {
+        "layout": run.layout, "floor_s": floor_s, "floor_mode": floor_mode, "cell_wall_per_step_s": per_step,
+        "steps": run.steps, "ratio": per_step / floor_s, "real_time_factor": run.real_time_factor,
+        "sim_seconds": run.sim_seconds, "loop_wall_seconds": run.wall_seconds, "startup_s": run.startup_s(),
+        "shutdown_s": run.shutdown_s(), "bag": str(run.bag),
+    }
+
+
+def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, the floors, then the table
+    from stage_cell.engine.layouts import LAYOUTS
     from stage_cell.engine.ros import CellOptions, RunError, cpu_sets, ensure_rclpy, is_commanded, run_ros
     from stage_cell.launch.domain import lease_domain
     from stage_cell.launcher import CellError
@@ -365,56 +392,78 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:
     scenario = _load(args.scenario)
     if scenario is None:
         return 2
-    # The cell runs first, so that its start-up counts from the command's start (imports included).
+    layouts = list(LAYOUTS) if args.layout == "all" else [args.layout]
+    # The cells run first, so that the first one's start-up counts from the command's start (imports included).
     root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="stagecell-bench-"))
-    try:
-        run = run_ros(scenario, root, CellOptions(commanded=is_commanded(scenario)))
-    except (CellError, RunError) as exc:
-        return _cell_failure(exc, _latest_run_dir(root, scenario.name))
-    startup_s, shutdown_s = run.startup_s(), run.shutdown_s()
-    # The floor is the fastest bare round trip this machine offers: each waiting style with the two
-    # processes free to run anywhere and with both on the one core the cell gives its lockstep pair.
+    runs: dict[str, RosRun] = {}
+    shutdowns: dict[str, float] = {}
+    command_startup_s = 0.0
+    for layout in layouts:
+        try:
+            run = run_ros(scenario, root, CellOptions(commanded=is_commanded(scenario), layout=layout))
+        except (CellError, RunError) as exc:
+            return _cell_failure(exc, _latest_run_dir(root, scenario.name))
+        shutdowns[layout] = run.shutdown_s()
+        if not runs:
+            command_startup_s = run.command_startup_s()
+        runs[layout] = run
+    # The floors: for one process per node, the fastest bare round trip between two processes (each waiting
+    # style, free to run anywhere and both on the one core the cell gives its lockstep pair); for a composed
+    # process, two nodes in one process and one thread, publishing and taking both ways.
     groups, _ = cpu_sets(True)
     critical = groups[0]
     placements = {"any_cpu": None, "one_cpu": critical} if critical else {"any_cpu": None}
-    with lease_domain("bench ping-pong", root) as lease:  # the two processes alone in a domain, like a cell
+    with lease_domain("bench ping-pong", root) as lease:  # the processes alone in a domain, like a cell
         lease.apply()
-        floors = {
-            f"{mode}/{where}": _pingpong(mode, args.round_trips, cpus)
-            for mode in ("executor", "lean") for where, cpus in placements.items()
-        }
-    floor_mode = min(floors, key=lambda m: floors[m]["mean_s"])
-    floor = floors[floor_mode]["mean_s"]
-    per_step = run.wall_per_step_s
+        floors = {}
+        if "per-node" in layouts:
+            floors.update({f"{mode}/{where}": _pingpong(mode, args.round_trips, cpus)
+                           for mode in ("executor", "lean") for where, cpus in placements.items()})
+        if any(layout != "per-node" for layout in layouts):
+            floors["composed/one_thread"] = _composed_floor(args.round_trips, critical)
+    between = {m: f for m, f in floors.items() if not m.startswith("composed")}
+    figures = {}
+    for layout, run in runs.items():
+        pool = between if layout == "per-node" else {"composed/one_thread": floors["composed/one_thread"]}
+        mode = min(pool, key=lambda m: pool[m]["mean_s"])
+        figures[layout] = _layout_figures(run, pool[mode]["mean_s"], mode)
+        figures[layout]["shutdown_s"] = shutdowns[layout]
+    first = figures[layouts[0]]
     summary = {
-        "scenario": scenario.name,
-        "engine": "ros",
+        "scenario": scenario.name, "engine": "ros",
         "round_trips_s": {name: f["mean_s"] for name, f in floors.items()},
         "round_trips_median_s": {name: f["median_s"] for name, f in floors.items()},
-        "floor_s": floor,
-        "floor_mode": floor_mode,
-        "cell_wall_per_step_s": per_step,
-        "steps": run.steps,
-        "ratio": per_step / floor,
-        "real_time_factor": run.real_time_factor,
-        "sim_seconds": run.sim_seconds,
-        "loop_wall_seconds": run.wall_seconds,
-        "startup_s": startup_s,
-        "shutdown_s": shutdown_s,
-        "bag": str(run.bag),
+        **{k: v for k, v in first.items()}, "command_startup_s": command_startup_s, "layouts": figures,
     }
+    if "composed/one_thread" in floors:
+        summary["composed_missed_takes"] = floors["composed/one_thread"]["missed_takes"]
+    if "per-node" in figures and len(figures) > 1:
+        base = figures["per-node"]
+        summary["versus_per_node"] = {
+            layout: {"wall_per_step": f["cell_wall_per_step_s"] / base["cell_wall_per_step_s"],
+                     "startup": f["startup_s"] / base["startup_s"]}
+            for layout, f in figures.items() if layout != "per-node"}
     if args.json:
         print(json.dumps(summary))
         return 0
     trips = ", ".join(f"{name} {f['mean_s'] * 1e3:.3f} ms" for name, f in floors.items())
-    print(f"bare rclpy round trip between two processes (mean of {args.round_trips}): {trips}")
-    print(f"floor: {floor * 1e3:.3f} ms ({floor_mode})")
-    print(f"cell {scenario.name} with every node and the recorder: {per_step * 1e3:.3f} ms per T_y "
-          f"over {run.steps} steps ({run.real_time_factor:.3f} x real time)")
-    print(f"ratio cell / floor: {per_step / floor:.2f}")
-    print(f"start-up (command start to first tick) {startup_s:.2f} s, shut-down (last tick to bag closed and "
-          f"analyzed) {shutdown_s:.2f} s")
-    print(f"bag: {run.bag}")
+    print(f"bare rclpy round trips (mean of {args.round_trips}): {trips}")
+    if "composed/one_thread" in floors:
+        c = floors["composed/one_thread"]
+        print(f"inside one process: {c['missed_takes']} of {c['takes']} takes found nothing (0: delivery is "
+              f"synchronous)")
+    print(f"cell {scenario.name}, {run.steps} T_y steps, recorder in its own process:")
+    print(f"  {'layout':<10} {'ms/T_y':>8} {'floor ms':>9} {'ratio':>6} {'x real time':>11} {'startup s':>10} "
+          f"{'shutdown s':>11}")
+    for layout, f in figures.items():
+        print(f"  {layout:<10} {f['cell_wall_per_step_s'] * 1e3:8.3f} {f['floor_s'] * 1e3:9.3f} {f['ratio']:6.2f} "
+              f"{f['real_time_factor']:11.3f} {f['startup_s']:10.2f} {f['shutdown_s']:11.2f}")
+    for layout, versus in summary.get("versus_per_node", {}).items():
+        print(f"  {layout} / per-node: time per T_y {versus['wall_per_step']:.3f}, start-up {versus['startup']:.3f}")
+    print(f"start-up: from the launch of the cell to its first tick (this command's own start to the first tick: "
+          f"{command_startup_s:.2f} s); shut-down: last tick to bag closed and analyzed")
+    for layout, f in figures.items():
+        print(f"bag ({layout}): {f['bag']}")
     return 0
 
 
@@ -433,7 +482,7 @@ def cmd_soak(args: argparse.Namespace) -> int:
     if _load(args.scenario) is None:
         return 2
     try:
-        report = soak(args.scenario, args.moves, args.duration, args.step, Path(args.out))
+        report = soak(args.scenario, args.moves, args.duration, args.step, Path(args.out), layout=args.layout)
     except RuntimeError as exc:
         return _error(f"soak: {exc}")
     return main_report(report, args.json)
@@ -445,11 +494,12 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
         help="start the cell's node processes for a scenario and supervise them",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         description=(
-            "Start every node of SCENARIO as its own process (parameter files in RUN/params, logs in\n"
-            "RUN/logs, the bag in RUN/bag, RUN = --out/<stamp>-<scenario>), wait until all are ready\n"
-            "and supervise them: if one exits, the others are stopped, the bag is closed and the\n"
-            "command exits non-zero naming the node and its last log lines. Ctrl-C stops everything\n"
-            "(SIGTERM, then SIGKILL after a grace period).\n\n"
+            "Start every node of SCENARIO in the processes of --layout (parameter files in RUN/params,\n"
+            "a log per node in RUN/logs, the bag in RUN/bag, RUN = --out/<stamp>-<scenario>), wait until\n"
+            "all are ready and supervise them: if a process exits, the others are stopped, the bag is\n"
+            "closed and the command exits non-zero naming the node that failed (or every node of a\n"
+            "process that was killed) and the last log lines. Ctrl-C stops everything (SIGTERM, then\n"
+            "SIGKILL after a grace period).\n\n"
             "Without --interactive the scenario's own trajectory runs to its end. With --interactive\n"
             "every axis holds its initial position, the cell runs paced at real time until Ctrl-C, and\n"
             "moves are sent by hand with `stagecell move`.\n\n"
@@ -468,6 +518,7 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
     launch.add_argument("--out", metavar="DIR", help=f"root of the run folders (default {DEFAULT_RUNS}/)")
     launch.add_argument("--timeout", type=float, default=10.0, metavar="S",
                         help="seconds any lockstep wait may take before the run ends with an error (default 10)")
+    add_layout_argument(launch)
     launch.set_defaults(func=cmd_launch)
 
     move = sub.add_parser(
@@ -524,6 +575,7 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
                       help="target step per move in SI units of the first axis (default 0.005)")
     soak.add_argument("--out", metavar="DIR", default=str(DEFAULT_RUNS), help=f"run folders (default {DEFAULT_RUNS})")
     soak.add_argument("--json", action="store_true", help="print one JSON object")
+    add_layout_argument(soak)
     soak.set_defaults(func=cmd_soak)
 
 
@@ -552,7 +604,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
             return 2
         print(f"running {name} through the ROS cell ...", flush=True)
         try:
-            run = run_ros(scenario, folder, CellOptions(commanded=is_commanded(scenario)),
+            run = run_ros(scenario, folder, CellOptions(commanded=is_commanded(scenario), layout=args.layout),
                           progress=print_progress_line if show else None)
         except (CellError, RunError) as exc:
             return _cell_failure(exc, _latest_run_dir(folder, name))

@@ -40,6 +40,8 @@ from typing import Any
 
 import numpy as np
 
+from stage_cell.engine.layouts import DEFAULT_LAYOUT
+
 _READY = re.compile(r"^all nodes ready \(pids: (?P<pids>[^)]*)\)$", re.MULTILINE)
 _RUN_FOLDER = re.compile(r"^launching .*; run folder (?P<dir>\S+)$", re.MULTILINE)
 SOURCES = ("service", "action", "topic")
@@ -59,13 +61,14 @@ def _rss_kib(pid: int) -> tuple[int, int]:
 
 
 class _Launch:
-    def __init__(self, scenario: str, out: Path, stagecell: str) -> None:
+    def __init__(self, scenario: str, out: Path, stagecell: str, layout: str) -> None:
         out.mkdir(parents=True, exist_ok=True)
         self.stdout_path = out / "launch.stdout"
         with open(self.stdout_path, "wb") as stdout, open(out / "launch.stderr", "wb") as stderr:
             self.proc = subprocess.Popen(
                 [stagecell, "launch", scenario, "--interactive", "--max-real-time-factor", "0", "--out",
-                 str(out / "runs")], stdin=subprocess.DEVNULL, stdout=stdout, stderr=stderr, start_new_session=True)
+                 str(out / "runs"), "--layout", layout],
+                stdin=subprocess.DEVNULL, stdout=stdout, stderr=stderr, start_new_session=True)
 
     def wait_ready(self, timeout_s: float) -> tuple[dict[str, int], Path]:
         deadline = time.monotonic() + timeout_s
@@ -156,7 +159,7 @@ class _Sender:
 
 
 def soak(scenario_name: str, moves: int, duration_s: float, step: float, out: Path, timeout_s: float = 60.0,
-         memory_after: int = 50) -> dict[str, Any]:
+         memory_after: int = 50, layout: str = DEFAULT_LAYOUT) -> dict[str, Any]:
     """Run the soak (see the module docstring); returns the report with ``"ok"`` and ``"failures"``."""
     from stage_cell.blocks.moves import MoveRequest
     from stage_cell.engine.ros import generator_node
@@ -171,7 +174,7 @@ def soak(scenario_name: str, moves: int, duration_s: float, step: float, out: Pa
     # the soak's client and the cell in one domain: leased here, the launcher then takes it as given
     lease = lease_domain(scenario_name, out)
     lease.apply()
-    launch = _Launch(scenario_name, out, stagecell)
+    launch = _Launch(scenario_name, out, stagecell, layout)
     failures: list[str] = []
     started = time.monotonic()
     try:

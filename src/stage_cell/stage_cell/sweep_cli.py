@@ -9,6 +9,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from stage_cell.engine.layouts import add_layout_argument
 from stage_cell.json_values import jsonable
 
 DEFAULT_OUT = Path("runs") / "sweeps"
@@ -49,7 +50,7 @@ def _run(args: argparse.Namespace, spec: object, out: Path, workers: int | None,
     from stage_cell.sweep.runner import run_sweep
 
     return run_sweep(spec, out, workers=workers, scheduler=args.scheduler, engine=args.engine, resume=resume,
-                     timeout_s=args.timeout, progress=None if args.quiet else ProgressBar())
+                     timeout_s=args.timeout, layout=args.layout, progress=None if args.quiet else ProgressBar())
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -125,6 +126,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     sweep.add_argument("--engine", choices=("offline", "ros"), default="offline",
                        help="run scenario points offline (default) or through ROS, each worker on its own "
                             "ROS_DOMAIN_ID (ROS_DOMAIN_ID + 1 + worker index) with localhost-only discovery")
+    add_layout_argument(sweep)
     sweep.add_argument("--out", metavar="DIR", help=f"results folder (default {DEFAULT_OUT}/SPEC)")
     sweep.add_argument("--resume", action="store_true", help="skip the points whose record is already in DIR")
     sweep.add_argument("--json", action="store_true",

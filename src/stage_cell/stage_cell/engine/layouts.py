@@ -8,6 +8,8 @@ names the layouts; :func:`stage_cell.engine.ros.compose` places a cell's nodes a
 
 from __future__ import annotations
 
+import argparse
+
 #: The process layouts (docs/ros_cell.md, "Process layouts"): ``per-node`` one process per node;
 #: ``per-plant`` each plant with the blocks of its lockstep (its controllers, streams and preview chain)
 #: in one process; ``single`` every node but the recorder in one process. Every node stays its own ROS 2
@@ -26,3 +28,13 @@ def process_of(layout: str, plant: str) -> str:
     if layout == "per-node":
         return ""
     return "cell" if layout == "single" else f"cell_{plant}"
+
+
+def add_layout_argument(parser: argparse.ArgumentParser, choices: tuple[str, ...] = ()) -> None:
+    """``--layout``: which nodes of the ROS cell share a process (docs/ros_cell.md, "Process layouts")."""
+    parser.add_argument(
+        "--layout", choices=choices or LAYOUTS, default=DEFAULT_LAYOUT,
+        help=f"ros: process layout (default {DEFAULT_LAYOUT}): single = every node in one process, stepped in "
+             "schedule order in one thread; per-plant = each plant with the nodes of its lockstep in one process; "
+             "per-node = one process per node. The recorder always has a process of its own, and every node "
+             "stays its own ROS 2 node (name, namespace, parameters, topics) in every layout")

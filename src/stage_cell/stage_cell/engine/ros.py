@@ -474,10 +474,16 @@ class RosRun:
     sync: dict | None = None  # y_m - y_s of a master-slave pair (analysis.sync_metrics)
 
     first_input_boot_s: float = 0.0  # CLOCK_BOOTTIME of the first lockstep tick (the earliest plant)
+    launched_boot_s: float = 0.0  # CLOCK_BOOTTIME when run_ros began to launch the cell
+    layout: str = DEFAULT_LAYOUT
     last_tick_boot_s: float = 0.0  # CLOCK_BOOTTIME of the last tick (the latest plant)
 
     def startup_s(self) -> float:
-        """From this command's start to the first lockstep tick (process start: /proc, so imports count)."""
+        """From the launch of the cell (run folder, domain, processes, their imports) to the first lockstep tick."""
+        return self.first_input_boot_s - self.launched_boot_s
+
+    def command_startup_s(self) -> float:
+        """From this command's start to the first lockstep tick (process start: /proc, so its own imports count)."""
         return self.first_input_boot_s - process_start_boot_s()
 
     def shutdown_s(self) -> float:
@@ -545,7 +551,7 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
     bag = run_dir / "bag"
     commanded = commanded_blocks(scenario) if options.commanded else []
     generators = [generator_node(scenario, spec.name) for spec in scenario.of_kind("trajectory")]
-    started = time.monotonic()
+    started, launched_boot = time.monotonic(), time.clock_gettime(time.CLOCK_BOOTTIME)
     tick_s = scenario.T_u
     labels = plant_labels(scenario)
     client = None
@@ -611,6 +617,7 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
         metrics=metrics, sync=sync, problems=list(run.problems),
         plants={label: dict(line) for label, line in done.items()}, inputs=inputs, warnings=warnings,
         first_input_boot_s=min(float(d.get("first_input_boot_s", 0.0)) for d in done.values()),
+        launched_boot_s=launched_boot, layout=options.layout,
         last_tick_boot_s=max(float(d.get("last_tick_boot_s", 0.0)) for d in done.values()),
     )
 

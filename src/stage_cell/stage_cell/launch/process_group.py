@@ -4,7 +4,7 @@ A node of its own process runs as ``python -m MODULE --ros-args --params-file
 run_dir/params/LABEL.yaml -r __node:=NAME`` (plus ``-r __ns:=/NAMESPACE`` for a node in a
 namespace), with stdout and stderr going to ``run_dir/logs/LABEL.log``. The nodes of a
 composed process (``NodeSpec.process``) run as ``python -m stage_cell.nodes.host
-run_dir/params/PROCESS.host.yaml`` (the manifest: each node's module, name, namespace, params
+run_dir/hosts/PROCESS.yaml`` (the manifest: each node's module, name, namespace, params
 file and log), with the process's own output in ``run_dir/logs/PROCESS.log`` and each node's
 lines in its own ``logs/LABEL.log`` as before. Every process leads a POSIX process group (and
 session) of its own; signals go to that whole group. The rclpy wheels re-execute the
@@ -259,7 +259,8 @@ class ProcessGroup:
                 self._spawn(members[0])
 
     def _spawn_host(self, process: str, members: list[NodeProcess]) -> None:
-        manifest = self.run_dir / "params" / f"{process}.host.yaml"
+        manifest = self.run_dir / "hosts" / f"{process}.yaml"
+        manifest.parent.mkdir(exist_ok=True)
         manifest.write_text(yaml.safe_dump(host_manifest(process, members), sort_keys=False))
         for member in members:
             member.log_path.write_bytes(b"")

@@ -28,7 +28,9 @@ lockstep, then the preview chain), round after round:
 
 Each hosted node writes its lines (``READY``, ``DONE``, ``ERROR``) to its own log: the host
 points ``sys.stdout`` and ``sys.stderr`` at the node's log while the node's body runs (one
-thread, so this is exact). What rcutils logs (``node.get_logger()``) goes to the process's log.
+thread, so this is exact). What a node logs through ``node.get_logger()`` goes to rcutils as
+always (the console of the process, which is the process's log, and ``/rosout``) and, when
+rcutils let it through, to the node's own log as well (:class:`_TeeLogger`).
 
 A body that raises ends the process with exit code 1 after the host has written
 ``ERROR <node>: ...`` to that node's log and ``FAILED <label>`` to the process's log (the
@@ -278,6 +280,58 @@ class NodeHost:
 # -- a composed process -----------------------------------------------------------------------------
 
 
+class _TeeLogger:
+    """A node's rcutils logger that also writes what it logged to the node's own log file."""
+
+    def __init__(self, logger: Any, out: TextIO) -> None:
+        self._logger = logger
+        self._out = out
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._logger, name)
+
+    def _log(self, message: str, level: str, **kwargs: Any) -> bool:
+        from rclpy.logging import LoggingSeverity
+
+        logged = self._logger.log(message, LoggingSeverity[level], **kwargs)
+        if logged:
+            self._out.write(f"[{level}] [{time.time():.9f}] "
+                            f"[{self._logger.name}]: {message}\n")
+            self._out.flush()
+        return logged
+
+    def debug(self, message: str, **kwargs: Any) -> bool:
+        return self._log(message, "DEBUG", **kwargs)
+
+    def info(self, message: str, **kwargs: Any) -> bool:
+        return self._log(message, "INFO", **kwargs)
+
+    def warning(self, message: str, **kwargs: Any) -> bool:
+        return self._log(message, "WARN", **kwargs)
+
+    warn = warning
+
+    def error(self, message: str, **kwargs: Any) -> bool:
+        return self._log(message, "ERROR", **kwargs)
+
+    def fatal(self, message: str, **kwargs: Any) -> bool:
+        return self._log(message, "FATAL", **kwargs)
+
+
+def hosted_node(name: str, namespace: str, cli_args: list[str], out: TextIO) -> Node:
+    """An rclpy node of a composed process: its own name, namespace and arguments; its logger tees to ``out``."""
+    from rclpy.node import Node
+
+    class _HostedRosNode(Node):
+        def get_logger(self) -> Any:
+            return self._tee
+
+    node = _HostedRosNode(name, namespace=namespace or None, cli_args=cli_args, use_global_arguments=False)
+    node._tee = _TeeLogger(Node.get_logger(node), out)
+    return node
+
+
+
 def read_manifest(path: Path) -> dict:
     """The manifest of a composed process: ``process`` (its label) and ``nodes``, each with ``label``,
     ``module``, ``name``, ``namespace``, ``params_file`` and ``log_file``."""
@@ -313,8 +367,7 @@ def main(argv: list[str] | None = None) -> int:
         for entry in manifest["nodes"]:
             log = open(entry["log_file"], "a", buffering=1)
             logs.append(log)
-            node = rclpy.create_node(entry["name"], namespace=entry.get("namespace") or None,
-                                     cli_args=node_arguments(entry), use_global_arguments=False)
+            node = hosted_node(entry["name"], entry.get("namespace", ""), node_arguments(entry), log)
             created.append(node)
             body = importlib.import_module(entry["module"]).body
             stack = ExitStack()

@@ -51,12 +51,14 @@ class PointTask:
     engine: str = "offline"
     timeout_s: float = 600.0
     ros_domain_base: int = 0
+    layout: str = ""  # ros: the process layout (empty: stagecell run's default)
 
 
-def task_of(point: Point, spec: SweepSpec, engine: str, timeout_s: float, ros_domain_base: int) -> PointTask:
+def task_of(point: Point, spec: SweepSpec, engine: str, timeout_s: float, ros_domain_base: int,
+            layout: str = "") -> PointTask:
     kind = "scenarios" if spec.target == "run" else "designs"
     return PointTask(point.key, kind, point.base, point.document, dict(spec.figures), engine, timeout_s,
-                     ros_domain_base)
+                     ros_domain_base, layout)
 
 
 def worker_domain(base: int, worker_name: object) -> int:
@@ -86,7 +88,7 @@ def _run_scenario(path: Path, task: PointTask, folder: Path, worker: str) -> tup
     domain = worker_domain(task.ros_domain_base, worker)
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     command = [str(Path(sys.executable).parent / "stagecell"), "run", str(path), "--engine", "ros", "--json", "--quiet",
-               "--out", str(folder / "runs"), "--timeout", "20"]
+               "--out", str(folder / "runs"), "--timeout", "20", *(["--layout", task.layout] if task.layout else [])]
     proc = subprocess.run(command, capture_output=True, text=True, env=env, timeout=task.timeout_s,
                           cwd=REPO_ROOT)
     if proc.returncode != 0:
@@ -223,7 +225,7 @@ def _check_loads(spec: SweepSpec, point: Point) -> None:
 def run_sweep(
     spec: SweepSpec, out: Path, workers: int | None = None, scheduler: str | None = None, engine: str = "offline",
     resume: bool = False, timeout_s: float = 600.0, progress: Callable[[int, int, int, float], None] | None = None,
-    ros_domain_base: int | None = None,
+    ros_domain_base: int | None = None, layout: str = "",
 ) -> SweepRun:
     """Run every point of ``spec`` not yet done; records under ``out``; see the module docstring."""
     started = time.perf_counter()
@@ -235,7 +237,7 @@ def run_sweep(
     todo = [p for p in all_points if p.key not in records]
     if ros_domain_base is None:
         ros_domain_base = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
-    tasks = {p.key: task_of(p, spec, engine, timeout_s, ros_domain_base) for p in todo}
+    tasks = {p.key: task_of(p, spec, engine, timeout_s, ros_domain_base, layout) for p in todo}
     run = SweepRun(spec, all_points, records, out=out)
     total, done, failed = len(todo), 0, 0
     compute_start = time.perf_counter()
