@@ -3,8 +3,10 @@
 ``test_cell_equivalence.py`` runs every shipped scenario in the default layout; here a
 representative set (a master-slave pair, an AF/LV stage, the 4-DOF stage, two independent
 plants, a T_y = 4 T_u loop) runs in every layout, and every recorded sample must be the same
-float in all of them and in the offline engine (bit for bit: the same block code computes the
-same numbers in the same order, only the transport differs).
+float in all of them (bit for bit: the same node code computes the same numbers in the same
+order, only the processes differ) and equal the offline engine's within 1e-12 relative, as in
+``test_cell_equivalence.py`` (the offline engine sums some products in another order: the AF/LV
+truth differs from it by 3e-23 m).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from stage_cell.engine.layouts import LAYOUTS
 from stage_cell.engine.offline import run_offline
 from stage_cell.scenario import load_scenario
 
+RELATIVE_TO_OFFLINE = 1e-12
 REPRESENTATIVE = ("master_slave_ver4_disturbed", "aflv_vsptc", "nano2_ptc_decoupling", "graph_two_plants",
                   "graph_step_ty4")
 
@@ -37,12 +40,13 @@ def _run(repo: Path, env: dict[str, str], scenario: str, layout: str, out: Path)
 
 
 @pytest.mark.parametrize("scenario", REPRESENTATIVE)
-def test_every_layout_records_the_offline_engines_samples_bit_for_bit(
+def test_every_layout_records_the_same_samples_bit_for_bit(
     repo: Path, ros_env: dict[str, str], tmp_path: Path, scenario: str,
 ) -> None:
     cell = load_scenario(scenario)
     offline = run_offline(cell).topics
     total = cell.duration_ticks
+    first: dict = {}
     for layout in LAYOUTS:
         summary = _run(repo, ros_env, scenario, layout, tmp_path / layout)
         run_dir = Path(summary["bag"]).parent
@@ -53,8 +57,15 @@ def test_every_layout_records_the_offline_engines_samples_bit_for_bit(
             assert not got.problems, f"{layout} {topic}: {got.problems}"
             keep = got.ticks < total
             np.testing.assert_array_equal(got.ticks[keep], want.ticks, err_msg=f"{layout} {topic}")
-            same = np.array_equal(got.data[keep], want.data)
-            assert same, f"{layout} {topic}: largest difference {np.max(np.abs(got.data[keep] - want.data)):.3e}"
+            data = got.data[keep]
+            if topic not in first:
+                first[topic] = data
+                bad = np.abs(data - want.data) > RELATIVE_TO_OFFLINE * np.abs(want.data) + 1e-300
+                assert not bad.any(), f"{layout} {topic}: {int(bad.sum())} samples differ from the offline engine's"
+            else:
+                assert np.array_equal(data, first[topic]), (
+                    f"{layout} {topic}: not the {LAYOUTS[0]} layout's samples "
+                    f"(largest difference {np.max(np.abs(data - first[topic])):.3e})")
         # every node keeps its own parameter file and log whatever process hosts it
         nodes = {p.stem for p in (run_dir / "params").glob("*.yaml")}
         assert len(nodes) == len(cell.blocks) + len(cell.plants) + 1, (layout, sorted(nodes))
