@@ -52,7 +52,7 @@ class CellError(RuntimeError):
         if reason is None:
             reason = f"exited with code {returncode}"
         self.reason = reason
-        label = "nodes" if len(self.nodes) > 1 else "node"
+        label = "nodes" if ", " in node else "node"
         tail = "\n".join(self.log_tail) if self.log_tail else "(log is empty)"
         super().__init__(f"{label} {node} {reason}; last log lines:\n{tail}")
 

@@ -66,6 +66,8 @@ if TYPE_CHECKING:
 
 #: Callback nodes are spun at least this often (wall seconds), and the host never waits longer while any exist.
 CALLBACK_PERIOD_S = 0.005
+#: When every lean body waits for data, the callbacks run again after at least this long (wall seconds).
+STALL_SPIN_S = 0.0005
 #: A body yields ``Wait(None, None)``: resume it after this long anyway (a bug would otherwise hang silently).
 _IDLE_S = 1.0
 
@@ -132,13 +134,15 @@ class NodeHost:
                     self._close_all()
                     print(f"FAILED {failed.label}", file=sys.__stderr__, flush=True)
                     return failed.code
-                if progress:
-                    if self._executor is not None and time.monotonic() - self._last_spin > CALLBACK_PERIOD_S:
-                        self._spin_callbacks()
-                    continue
-                if self._executor is not None and self._spin_callbacks():
-                    continue
-                self._wait()
+                if self._executor is not None:
+                    since = time.monotonic() - self._last_spin
+                    # the callbacks run every CALLBACK_PERIOD_S, and sooner when every lean body waits for data
+                    # (a preview chain that ran dry waits for the trajectory generator's next chunk)
+                    if since >= CALLBACK_PERIOD_S or (not progress and since >= STALL_SPIN_S and self._data_stall()):
+                        if self._spin_callbacks():
+                            continue
+                if not progress:
+                    self._wait()
             return max((n.code for n in self.nodes), default=0)
         except KeyboardInterrupt:
             self._interrupt_all()
@@ -202,11 +206,33 @@ class NodeHost:
         """Run the callbacks that are ready now (at most a few); True if the round after them made progress."""
         assert self._executor is not None
         self._last_spin = time.monotonic()
-        for _ in range(4):
+        try:
             self._executor.spin_once(timeout_sec=0)
+        except KeyboardInterrupt:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a callback raised: its node (or the callback nodes) failed
+            if not self.context.ok():
+                raise KeyboardInterrupt from None
+            self._callback_failed(exc)
+            return True
         if not self.context.ok():
             raise KeyboardInterrupt
         return self._round()
+
+    def _data_stall(self) -> bool:
+        """Every body that is not parked waits for data (none sleeps until a deadline, as a paced plant does)."""
+        waiting = [n for n in self.nodes if not (n.done or n.parked)]
+        return bool(waiting) and all(n.wait is not None and n.wait.receiver is not None for n in waiting)
+
+    def _callback_failed(self, exc: Exception) -> None:
+        """A callback raised out of the executor: the node whose callback it was (the only callback node, or the
+        one named in the traceback's frames) fails with the error."""
+        parked = [n for n in self.nodes if n.parked and not n.done]
+        frames = {id(f.f_locals.get("self")) for f, _ in _walk(exc.__traceback__)}
+        owner = next((n for n in parked if id(n.node) in frames), parked[0] if parked else self.nodes[0])
+        message = f"{type(exc).__name__}: {exc} (in a callback)"
+        print(f"ERROR {owner.node.get_name()}: {message}", file=owner.out or sys.stderr, flush=True)
+        owner.done, owner.code = True, 1
 
     def _wait(self) -> None:
         """No body took anything: wait for data on any receiver, the stop guard or the earliest deadline."""
@@ -214,10 +240,24 @@ class NodeHost:
         now = time.monotonic()
         deadlines = [n.wait.deadline for n in self.nodes
                      if not (n.done or n.parked) and n.wait is not None and n.wait.deadline is not None]
-        timeout = min(deadlines) - now if deadlines else _IDLE_S
+        timeout = max(min(deadlines) - now if deadlines else _IDLE_S, 0.0)
+        if self._executor is not None and all(n.done or n.parked for n in self.nodes):
+            # only callback nodes are left (a trajectory generator in a process of its own): the executor's
+            # wait is the wait (bounded: rclpy can lose the wake-up of a signal, see spin_until_stopped)
+            self._last_spin = time.monotonic()
+            try:
+                self._executor.spin_once(timeout_sec=min(timeout, 0.25))
+            except KeyboardInterrupt:
+                raise
+            except Exception as exc:  # noqa: BLE001 - a callback raised
+                if not self.context.ok():
+                    raise KeyboardInterrupt from None
+                self._callback_failed(exc)
+            if not self.context.ok():
+                raise KeyboardInterrupt
+            return
         if self._executor is not None:
             timeout = min(timeout, CALLBACK_PERIOD_S)
-        timeout = max(timeout, 0.0)
         subscriptions = [s for r in self._receivers.values() for s in r.subscriptions]
         if self._wait_set is None:
             self._wait_set = self._rclpy.WaitSet(len(subscriptions), 1, 0, 0, 0, 0, self.context.handle)
@@ -277,6 +317,12 @@ class NodeHost:
             pass
 
 
+def _walk(tb: Any) -> Generator[tuple[Any, int], None, None]:
+    import traceback
+
+    yield from traceback.walk_tb(tb)
+
+
 # -- a composed process -----------------------------------------------------------------------------
 
 
@@ -290,32 +336,31 @@ class _TeeLogger:
     def __getattr__(self, name: str) -> Any:
         return getattr(self._logger, name)
 
-    def _log(self, message: str, level: str, **kwargs: Any) -> bool:
-        from rclpy.logging import LoggingSeverity
-
-        logged = self._logger.log(message, LoggingSeverity[level], **kwargs)
+    def _tee(self, logged: bool, level: str, message: str) -> bool:
         if logged:
-            self._out.write(f"[{level}] [{time.time():.9f}] "
-                            f"[{self._logger.name}]: {message}\n")
+            self._out.write(f"[{level}] [{time.time():.9f}] [{self._logger.name}]: {message}\n")
             self._out.flush()
         return logged
 
+    # one call of the rcutils logger per severity: rclpy keys its filters by the calling line, and a
+    # line that logs at two severities is an error there
     def debug(self, message: str, **kwargs: Any) -> bool:
-        return self._log(message, "DEBUG", **kwargs)
+        return self._tee(self._logger.debug(message, **kwargs), "DEBUG", message)
 
     def info(self, message: str, **kwargs: Any) -> bool:
-        return self._log(message, "INFO", **kwargs)
+        return self._tee(self._logger.info(message, **kwargs), "INFO", message)
 
     def warning(self, message: str, **kwargs: Any) -> bool:
-        return self._log(message, "WARN", **kwargs)
+        return self._tee(self._logger.warning(message, **kwargs), "WARN", message)
 
-    warn = warning
+    def warn(self, message: str, **kwargs: Any) -> bool:
+        return self._tee(self._logger.warning(message, **kwargs), "WARN", message)
 
     def error(self, message: str, **kwargs: Any) -> bool:
-        return self._log(message, "ERROR", **kwargs)
+        return self._tee(self._logger.error(message, **kwargs), "ERROR", message)
 
     def fatal(self, message: str, **kwargs: Any) -> bool:
-        return self._log(message, "FATAL", **kwargs)
+        return self._tee(self._logger.fatal(message, **kwargs), "FATAL", message)
 
 
 def hosted_node(name: str, namespace: str, cli_args: list[str], out: TextIO) -> Node:
