@@ -17,7 +17,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from stage_cell.engine.layouts import LAYOUTS, add_layout_argument
+from stage_cell.engine.layouts import LAYOUTS, add_intra_process_argument, add_layout_argument
 from stage_cell.json_values import jsonable
 
 if TYPE_CHECKING:
@@ -267,6 +267,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--timeout", type=float, default=10.0, metavar="S",
                      help="ros: seconds any lockstep wait may take before the run ends with an error (default 10)")
     add_layout_argument(run)
+    add_intra_process_argument(run)
     run.set_defaults(func=_cmd_run)
 
     bench = sub.add_parser(

@@ -82,7 +82,8 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
     root = Path(args.out) if args.out else DEFAULT_RUNS
     show = not (args.json or args.quiet) and sys.stderr.isatty()
     options = CellOptions(commanded=is_commanded(scenario), timeout_s=args.timeout,
-                          network=getattr(args, "network", False), layout=args.layout)
+                          network=getattr(args, "network", False), layout=args.layout,
+                          intra_process=not args.through_dds)
     try:
         run = run_ros(scenario, root, options, progress=print_progress_line if show else None)
     except (CellError, RunError) as exc:

@@ -38,3 +38,12 @@ def add_layout_argument(parser: argparse.ArgumentParser, choices: tuple[str, ...
              "schedule order in one thread; per-plant = each plant with the nodes of its lockstep in one process; "
              "per-node = one process per node. The recorder always has a process of its own, and every node "
              "stays its own ROS 2 node (name, namespace, parameters, topics) in every layout")
+
+
+def add_intra_process_argument(parser: argparse.ArgumentParser) -> None:
+    """``--through-dds``: in a composed process, every sample through DDS too (the slower of the two ways)."""
+    parser.add_argument(
+        "--through-dds", action="store_true",
+        help="ros, composed layouts: every sample through DDS, also between the nodes of one process (default: "
+             "handed to the readers of the same process directly while nobody else listens, as rclcpp's "
+             "intra-process manager does; DDS still carries every topic someone else subscribes to)")

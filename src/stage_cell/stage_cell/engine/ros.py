@@ -81,6 +81,9 @@ class CellOptions:
     network: bool = False
     #: which nodes share a process (:data:`LAYOUTS`; the recorder always has its own)
     layout: str = DEFAULT_LAYOUT
+    #: in a composed process, samples go to the readers of the same process directly while nobody else listens
+    #: (:mod:`stage_cell.nodes.intra_process`); False: every sample through DDS
+    intra_process: bool = True
 
 
 
@@ -250,10 +253,10 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
         cpus = group_of[spec.plant] if kind.role == "controller" else others
         nodes.append(NodeSpec(scenario.node_name(name), kind.node_module, parameters, cpus=cpus,
                               namespace=scenario.node_namespace(spec.plant)))
-    return compose(scenario, nodes, options.layout)
+    return compose(scenario, nodes, options.layout, options.intra_process)
 
 
-def compose(scenario: Scenario, nodes: list[NodeSpec], layout: str) -> list[NodeSpec]:
+def compose(scenario: Scenario, nodes: list[NodeSpec], layout: str, intra_process: bool = True) -> list[NodeSpec]:
     """``nodes`` placed in the processes of ``layout``, each composed process's nodes in schedule order.
 
     The order within a process is the order its host resumes them in a round: per plant (in
@@ -284,7 +287,8 @@ def compose(scenario: Scenario, nodes: list[NodeSpec], layout: str) -> list[Node
         process = order[plant] if layout == "per-plant" else 0
         # a process's plants and controllers first (in plant order), then its streams, then its previews
         key = (process, 0 if rank <= 1 else rank, order[plant], rank)
-        placed.append((key, replace(n, process=process_of(layout, plant), cpus=first.cpus)))
+        placed.append((key, replace(n, process=process_of(layout, plant), cpus=first.cpus,
+                                    intra_process=intra_process)))
     placed = [n for _, n in sorted(placed, key=lambda item: item[0])]
     return recorder + placed
 

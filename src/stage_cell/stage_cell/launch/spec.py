@@ -90,6 +90,10 @@ class NodeSpec:
         (``python -m stage_cell.nodes.host``, in the order of the specs: the schedule's order);
         the node keeps its name, namespace, parameters and topics (ROS 2 composition). Nodes of
         one process share its ``cpus`` (those of its first node).
+    intra_process : bool
+        In a composed process: hand samples to the readers of the same process directly while
+        nobody else listens (:mod:`stage_cell.nodes.intra_process`); else every sample goes
+        through DDS (one process's value: its first node's).
     """
 
     name: str
@@ -101,6 +105,7 @@ class NodeSpec:
     cpus: tuple[int, ...] | None = None
     namespace: str = ""
     process: str = ""
+    intra_process: bool = True
 
     @property
     def process_label(self) -> str:

@@ -167,8 +167,17 @@ class LeanReceiver:
         self.node = node
         self.subscriptions = list(subscriptions)
         self.taken = 0
+        # in a composed process with intra-process delivery, each subscription's queue on the bus
+        # (stage_cell.nodes.intra_process): what the process's own publishers hand over comes first
+        bus = getattr(node, "intra_process", None)
+        self._local = {id(s): bus.add_reader(s) for s in self.subscriptions} if bus is not None else {}
 
     def take(self, subscription: Subscription) -> Any:
+        if self._local:
+            queue = self._local.get(id(subscription))
+            if queue:
+                self.taken += 1
+                return queue.popleft()
         taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
         if taken is None:
             return None

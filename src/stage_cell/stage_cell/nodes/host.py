@@ -58,6 +58,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 import yaml
 
 from stage_cell.nodes.common import SPIN_CALLBACKS, LeanReceiver, NodeFailure, Wait
+from stage_cell.nodes.intra_process import BusPublisher, LocalBus
 
 if TYPE_CHECKING:
     from rclpy.context import Context
@@ -363,16 +364,24 @@ class _TeeLogger:
         return self._tee(self._logger.fatal(message, **kwargs), "FATAL", message)
 
 
-def hosted_node(name: str, namespace: str, cli_args: list[str], out: TextIO) -> Node:
-    """An rclpy node of a composed process: its own name, namespace and arguments; its logger tees to ``out``."""
+def hosted_node(name: str, namespace: str, cli_args: list[str], out: TextIO, bus: LocalBus | None) -> Node:
+    """An rclpy node of a composed process: its own name, namespace and arguments; its logger tees to ``out``;
+    with a ``bus``, its SampleBlock publishers and lockstep readers deliver inside the process
+    (:mod:`stage_cell.nodes.intra_process`)."""
     from rclpy.node import Node
+    from stage_interfaces.msg import SampleBlock
 
     class _HostedRosNode(Node):
         def get_logger(self) -> Any:
             return self._tee
 
+        def create_publisher(self, msg_type: Any, topic: str, *args: Any, **kwargs: Any) -> Any:
+            publisher = super().create_publisher(msg_type, topic, *args, **kwargs)
+            return BusPublisher(publisher, bus) if bus is not None and msg_type is SampleBlock else publisher
+
     node = _HostedRosNode(name, namespace=namespace or None, cli_args=cli_args, use_global_arguments=False)
     node._tee = _TeeLogger(Node.get_logger(node), out)
+    node.intra_process = bus
     return node
 
 
@@ -403,6 +412,8 @@ def main(argv: list[str] | None = None) -> int:
     manifest = read_manifest(args.manifest)
     import rclpy
 
+    bus = LocalBus() if manifest.get("intra_process", True) else None
+
     rclpy.init(args=[])
     context = rclpy.get_default_context()
     host = NodeHost(context)
@@ -412,14 +423,17 @@ def main(argv: list[str] | None = None) -> int:
         for entry in manifest["nodes"]:
             log = open(entry["log_file"], "a", buffering=1)
             logs.append(log)
-            node = hosted_node(entry["name"], entry.get("namespace", ""), node_arguments(entry), log)
+            node = hosted_node(entry["name"], entry.get("namespace", ""), node_arguments(entry), log, bus)
             created.append(node)
             body = importlib.import_module(entry["module"]).body
             stack = ExitStack()
             host.add(entry["label"], node, body(node, stack), stack, out=log)
         print(f"HOST {manifest.get('process', '')} nodes={','.join(e['label'] for e in manifest['nodes'])}",
               flush=True)
-        return host.run()
+        code = host.run()
+        print(f"HOST {manifest.get('process', '')} done: rounds={host.rounds} waits={host.waits} "
+              f"intra_process_samples={bus.local_samples if bus is not None else 0}", flush=True)
+        return code
     except KeyboardInterrupt:
         return 0
     finally:
