@@ -1,7 +1,7 @@
 """The ROS engine equals the offline engine, sample for sample, through real node processes, for every graph.
 
-``stagecell run SCENARIO --engine ros --json`` launches one node process per plant and per
-block (plus the recorder), commands the scenario's moves over ``~/move`` (point-to-point
+``stagecell run SCENARIO --engine ros --json`` launches the cell's nodes (one ROS 2 node per plant
+and per block, in the default process layout, plus the recorder's process), commands the scenario's moves over ``~/move`` (point-to-point
 kinds) or runs the programmed profiles, records the bag and analyzes it. Every recorded
 topic is compared with the same topic of :func:`stage_cell.engine.offline.run_offline`
 (same channel layout, :mod:`stage_cell.channels`) within 1e-12 relative (DESIGN.md: the ROS
@@ -106,7 +106,13 @@ def test_the_suite_covers_every_shipped_scenario() -> None:
                                                *AFLV_ROS, *AFLV_OFFLINE, *NANO2_ROS, *NANO2_OFFLINE])
 
 
-@pytest.mark.parametrize("scenario", [*GRAPHS, *MASTER_SLAVE_ROS, *AFLV_ROS, *NANO2_ROS, *sorted(BEFORE_GRAPH)])
+#: Every shipped scenario runs through ROS in the default layout (the composed cell makes that affordable; the
+#: other layouts run a representative set, test_layouts.py).
+EVERY_SCENARIO = [*GRAPHS, *MASTER_SLAVE_ROS, *MASTER_SLAVE_OFFLINE, *AFLV_ROS, *AFLV_OFFLINE, *NANO2_ROS,
+                  *NANO2_OFFLINE, *sorted(BEFORE_GRAPH)]
+
+
+@pytest.mark.parametrize("scenario", EVERY_SCENARIO)
 def test_ros_engine_equals_offline_engine(repo: Path, ros_env: dict[str, str], tmp_path: Path, scenario: str) -> None:
     """Every sample of every recorded topic equals the offline engine's within 1e-12 relative; same metrics.
 

@@ -625,3 +625,117 @@ def test_action_goals_follow_ros_conventions_and_three_at_once_do_not_starve_the
     position = dict(zip(reference.ticks.tolist(), reference.channel(f"{AXIS}.d0").tolist(), strict=True))
     for answer, target in zip(answers, targets, strict=True):
         assert position[answer["end_tick"]] == pytest.approx(target, abs=1e-12)
+
+
+# ---- faults of a composed process (docs/ros_cell.md, "Process layouts") --------------------------------------
+
+SINGLE_NODES = ("bag_recorder", "plant_simulator", "feedback", "trajectory_generator", "ptc_feedforward")
+GRAPH_SINGLE_NODES = ("bag_recorder", "xthy.plant_simulator", "xthy.feedback_x", "xthy.feedback_theta_y",
+                      "xthy.trajectory_generator", "xthy.ptc_feedforward")
+
+# Publishes one SampleBlock for tick argv[2] on topic argv[1] once a subscriber has matched (a rogue producer).
+_ROGUE_INPUT = """
+import sys, time
+import rclpy
+from fractions import Fraction
+from stage_cell.nodes.common import make_block, reliable_qos
+from stage_interfaces.msg import SampleBlock
+rclpy.init()
+node = rclpy.create_node("test_rogue_producer")
+pub = node.create_publisher(SampleBlock, sys.argv[1], reliable_qos())
+deadline = time.monotonic() + 30
+while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+    time.sleep(0.05)
+pub.publish(make_block(int(sys.argv[2]), 1, ["u_fb.theta_y"], [[0.0]] * 4, Fraction(1, 5000)))
+time.sleep(1.0)
+print("PUBLISHED", flush=True)
+"""
+
+
+def test_a_node_that_raises_in_a_composed_process_is_named_with_its_log(
+    repo: Path, python: str, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """Every node of graph_two_rates in one process; a rogue producer sends an input block for a future tick:
+    the plant raises (a protocol violation), and the launcher names ``xthy.plant_simulator`` (not the process
+    alone) with its ERROR line, closes the bag and leaves no process behind."""
+    launch = Launch(repo, ros_env, tmp_path, "--interactive", "--layout", "single", scenario=GRAPH,
+                    nodes=GRAPH_SINGLE_NODES)
+    try:
+        pids = launch.wait_ready()
+        assert len({pids[n] for n in GRAPH_SINGLE_NODES[1:]}) == 1, pids  # one process for the cell
+        rogue = subprocess.run([python, "-c", _ROGUE_INPUT, "/xthy/feedback_theta_y/input", str(10**9)],
+                               capture_output=True, text=True, env=ros_env, timeout=60)
+        assert rogue.returncode == 0, rogue.stderr
+        rc = launch.wait(30.0)
+        stderr = launch.stderr
+        assert rc == 1, (rc, launch.stdout, stderr)
+        assert re.search(r"^error: node xthy\.plant_simulator failed: process cell \(holding xthy\.plant_simulator, "
+                         r"[^)]*xthy\.feedback_theta_y[^)]*\) exited with code 1", stderr, re.MULTILINE), stderr
+        assert re.search(r"ERROR plant_simulator: /xthy/feedback_theta_y/input: input for tick 1000000000 arrived "
+                         r"while waiting for tick \d+", stderr), stderr
+        log = (launch.run_dir / "logs" / "xthy.plant_simulator.log").read_text()
+        assert "ERROR plant_simulator: /xthy/feedback_theta_y/input" in log, log
+        assert "FAILED xthy.plant_simulator" in (launch.run_dir / "logs" / "cell.log").read_text()
+        _assert_nodes_gone(pids, launch.run_dir)
+        _assert_bag_closed_and_readable(launch.run_dir / "bag", truth_topic=None)
+    finally:
+        launch.kill_everything()
+
+
+def test_a_killed_cell_process_ends_launch_naming_every_node_it_held(
+    repo: Path, python: str, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """SIGKILL to the one process of the cell mid-scan: the launcher names the four nodes it held and its exit
+    code, the recorder (a process of its own) closes a bag that is readable up to where the plant got."""
+    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.5", "--layout", "single",
+                    nodes=SINGLE_NODES)
+    try:
+        pids = launch.wait_ready()
+        sim_s = _signal_at_sim_time(python, ros_env, 0.3, pids["plant_simulator"], signal.SIGKILL)
+        assert sim_s < SCAN_S, sim_s
+        rc = launch.wait(30.0)
+        stderr = launch.stderr
+        assert "plant finished" not in launch.stdout, "the scan ended before the kill: the test proves nothing"
+        assert rc == 1, (rc, launch.stdout, stderr)
+        assert re.search(r"^error: nodes plant_simulator, feedback, trajectory_generator, ptc_feedforward stopped "
+                         r"with their process cell: exited with code -9", stderr, re.MULTILINE), stderr
+        _assert_nodes_gone(pids, launch.run_dir)
+        bag = launch.run_dir / "bag"
+        _assert_bag_closed_and_readable(bag)
+        ticks = _assert_truth_from_tick_zero(bag)
+        assert ticks[-1] + 1 < read_run_metadata(bag)["duration_ticks"]
+    finally:
+        launch.kill_everything()
+
+
+MS = "master_slave_ver4_disturbed"
+MS_NODES = ("bag_recorder", "master.plant_simulator", "master.feedback", "master.trajectory_generator",
+            "master.ptc_feedforward", "slave.plant_simulator", "slave.feedback", "slave.synchronizer",
+            "slave.ptc_feedforward")
+
+
+def test_a_stopped_plant_process_times_out_the_other_naming_topic_and_tick(
+    repo: Path, python: str, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """Per-plant layout of a master-slave pair; SIGSTOP to the master's process: the slave's process waits for
+    the master's signals, times out after --timeout naming a topic and a tick, and the launcher stops the cell
+    (SIGKILL for the stopped process) with a closed bag and no process left."""
+    # 0.8 s of simulated time at 0.1 x real time: 8 s of wall time, the signal comes well inside it
+    launch = Launch(repo, ros_env, tmp_path, "--max-real-time-factor", "0.1", "--timeout", "2",
+                    "--layout", "per-plant", scenario=MS, nodes=MS_NODES)
+    try:
+        pids = launch.wait_ready()
+        assert pids["master.plant_simulator"] == pids["master.feedback"] != pids["slave.plant_simulator"], pids
+        sim_s = _signal_at_sim_time(python, ros_env, 0.3, pids["master.plant_simulator"], signal.SIGSTOP)
+        assert sim_s < 0.8, sim_s
+        rc = launch.wait(40.0)
+        stderr = launch.stderr
+        assert rc == 1, (rc, launch.stdout, stderr)
+        match = re.search(r"^error: node (slave\.\w+) failed: process cell_slave \(holding [^)]*\) exited with code 1",
+                          stderr, re.MULTILINE)
+        assert match, stderr
+        assert re.search(r"ERROR \w+: timeout after 2 s waiting for /\w+/\w+(/\w+)? tick \d+", stderr), stderr
+        _assert_nodes_gone(pids, launch.run_dir, within_s=15.0)
+        _assert_bag_closed_and_readable(launch.run_dir / "bag", truth_topic=None)
+    finally:
+        launch.kill_everything()

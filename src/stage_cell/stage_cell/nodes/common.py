@@ -173,13 +173,15 @@ class LeanReceiver:
         self._local = {id(s): bus.add_reader(s) for s in self.subscriptions} if bus is not None else {}
 
     def take(self, subscription: Subscription) -> Any:
-        if self._local:
-            queue = self._local.get(id(subscription))
-            if queue:
-                self.taken += 1
-                return queue.popleft()
+        reader = self._local.get(id(subscription)) if self._local else None
+        if reader is not None and reader.queue and reader.topic.through_dds:
+            self.taken += 1  # leftovers from before its publisher went over to DDS come first
+            return reader.queue.popleft()
         taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
         if taken is None:
+            if reader is not None and reader.queue:  # on the bus, DDS holds only what others publish
+                self.taken += 1
+                return reader.queue.popleft()
             return None
         self.taken += 1
         return taken[0]

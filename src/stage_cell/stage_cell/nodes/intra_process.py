@@ -14,10 +14,11 @@ lives elsewhere. Here (:class:`LocalBus`, one per composed process, :mod:`stage_
   take: measured by ``stagecell bench --engine ros --layout all``). Once a subscription outside
   the bus has matched (the recorder, a ``ros2 topic echo``, a node of another process, a
   callback subscription of this one), it publishes through DDS for the rest of the run and the
-  bus readers take those messages from DDS as before. The switch is one-way, so a reader never
-  sees a later sample before an earlier one (its queue is always emptied before DDS is asked).
+  bus readers take those messages from DDS as before. The switch is one-way, and after it a
+  reader empties its queue before it asks DDS, so it never sees a later sample before an earlier one.
 - a message from a publisher outside the process (a rogue one included) reaches a bus reader
-  through DDS as always, after what its queue holds, and meets the same checks.
+  through DDS as always and meets the same checks: while the topic's samples go over the bus, a
+  reader asks DDS first (all it can hold then is such a message; an empty take costs about 1 us).
 """
 
 from __future__ import annotations
@@ -49,25 +50,42 @@ class LocalSample:
                    msg.data)
 
 
+@dataclass
+class BusTopic:
+    """One topic on the bus: the queues of its bus readers and whether its publisher went over to DDS."""
+
+    readers: list[deque]
+    through_dds: bool = False
+
+
+@dataclass
+class BusReader:
+    """A bus reader's view: its queue and its topic."""
+
+    queue: deque
+    topic: BusTopic
+
+
 class LocalBus:
     """The bus readers of one process, by topic (see the module docstring)."""
 
     def __init__(self) -> None:
-        self._readers: dict[str, list[deque]] = {}
-        self._queues: dict[int, deque] = {}
+        self._topics: dict[str, BusTopic] = {}
+        self._readers: dict[int, BusReader] = {}
         self.local_samples = 0  # handed over without DDS (a figure for the benchmark)
 
-    def add_reader(self, subscription: Subscription) -> deque:
-        """The queue of ``subscription`` (a lockstep subscription of a hosted node), created on first call."""
-        queue = self._queues.get(id(subscription))
-        if queue is None:
-            queue = self._queues[id(subscription)] = deque()
-            self._readers.setdefault(subscription.topic_name, []).append(queue)
-        return queue
+    def topic(self, name: str) -> BusTopic:
+        """The bus's record of topic ``name`` (created on first use; readers added later appear in it)."""
+        return self._topics.setdefault(name, BusTopic([]))
 
-    def readers(self, topic: str) -> list[deque]:
-        """The queues of the bus readers of ``topic`` (a live list: readers added later appear in it)."""
-        return self._readers.setdefault(topic, [])
+    def add_reader(self, subscription: Subscription) -> BusReader:
+        """``subscription`` (a lockstep subscription of a hosted node) as a bus reader, created on first call."""
+        reader = self._readers.get(id(subscription))
+        if reader is None:
+            topic = self.topic(subscription.topic_name)
+            reader = self._readers[id(subscription)] = BusReader(deque(), topic)
+            topic.readers.append(reader.queue)
+        return reader
 
 
 class BusPublisher:
@@ -76,19 +94,23 @@ class BusPublisher:
     def __init__(self, publisher: Publisher, bus: LocalBus) -> None:
         self._publisher = publisher
         self._bus = bus
-        self._readers = bus.readers(publisher.topic_name)
-        self.through_dds = False
+        self._topic = bus.topic(publisher.topic_name)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._publisher, name)
 
+    @property
+    def through_dds(self) -> bool:
+        return self._topic.through_dds
+
     def publish(self, msg: Any) -> None:
-        if not self.through_dds and self._publisher.get_subscription_count() > len(self._readers):
-            self.through_dds = True  # someone outside the bus listens: DDS from now on, for everyone
-        if self.through_dds or not self._readers:
+        topic = self._topic
+        if not topic.through_dds and self._publisher.get_subscription_count() > len(topic.readers):
+            topic.through_dds = True  # someone outside the bus listens: DDS from now on, for everyone
+        if topic.through_dds or not topic.readers:
             self._publisher.publish(msg)
             return
         sample = LocalSample.of(msg)
-        for queue in self._readers:
+        for queue in topic.readers:
             queue.append(sample)
         self._bus.local_samples += 1
