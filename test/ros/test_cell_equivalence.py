@@ -1,8 +1,8 @@
 """The ROS engine equals the offline engine, sample for sample, through real node processes, for every graph.
 
-``stagecell run SCENARIO --engine ros --json`` launches the cell's nodes (one ROS 2 node per plant
-and per block, in the default process layout, plus the recorder's process), commands the scenario's moves over ``~/move`` (point-to-point
-kinds) or runs the programmed profiles, records the bag and analyzes it. Every recorded
+``stagecell run SCENARIO --engine ros --json`` launches the cell's nodes (one ROS 2 node per
+plant and per block, in the default process layout, plus the recorder's process), commands the
+scenario's moves over ``~/move`` (point-to-point kinds) or runs the programmed profiles, records the bag and analyzes it. Every recorded
 topic is compared with the same topic of :func:`stage_cell.engine.offline.run_offline`
 (same channel layout, :mod:`stage_cell.channels`) within 1e-12 relative (DESIGN.md: the ROS
 engine is the offline blocks, wired over DDS); the analyzed metrics equal the offline ones;
@@ -136,7 +136,8 @@ def test_ros_engine_equals_offline_engine(repo: Path, ros_env: dict[str, str], t
 
         _assert_metrics({"sync": summary["sync"]}, {"sync": sync_metrics(offline_run.run_data(cell))},
                         "sync, ROS vs offline")
-        _assert_synchronizer_process(bag.parent, cell)
+        if cell.of_kind("synchronizer"):  # Ver. 2 is two independent loops
+            _assert_synchronizer_process(bag.parent, cell)
     if cell.of_kind("attitude_controller"):
         _assert_attitude_process(bag, cell)
     if cell.of_kind("coordinate_servo"):
@@ -182,11 +183,15 @@ def _assert_attitude_process(bag: Path, cell: object) -> None:
                            "stage.ptc_feedforward", "stage.feedback", "stage.attitude_controller"}, sorted(params)
     node = params["stage.attitude_controller"]["/stage/attitude_controller"]["ros__parameters"]
     assert node["block"] == "attitude"
-    assert any(c.startswith("u_o:f_x_N") or "f_x_N" in c for c in node["feedforward_channels"])
+    if cell.blocks["attitude"].feedforward:  # the disturbance-preview VSPTC reads the scan axis's stream
+        assert any(c.startswith("u_o:f_x_N") or "f_x_N" in c for c in node["feedforward_channels"])
     log = (run_dir / "logs" / "stage.attitude_controller.log").read_text()
     assert f"DONE attitude_controller block=attitude ticks={cell.duration_ticks}" in log
     series = read_series(bag, ["/stage/attitude/feedback_log", "/stage/scan_feedback/feedback_log"])
-    assert series["/stage/attitude/feedback_log"].period_ticks == 16
+    # the attitude controller answers every 16 ticks (T_y = 16 T_u); its feedback log is at its own period
+    # (a multirate feedback logs every T_r = 4 T_u), as the offline engine logs it
+    want = run_offline(cell).topics["/stage/attitude/feedback_log"].period_ticks
+    assert series["/stage/attitude/feedback_log"].period_ticks == want and 16 % want == 0
     assert series["/stage/scan_feedback/feedback_log"].period_ticks == 1
 
 
