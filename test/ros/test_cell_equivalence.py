@@ -2,13 +2,13 @@
 
 ``stagecell run SCENARIO --engine ros --json`` launches the cell's nodes (one ROS 2 node per
 plant and per block, in the default process layout, plus the recorder's process), commands the
-scenario's moves over ``~/move`` (point-to-point kinds) or runs the programmed profiles,
-records the bag and analyzes it. Every recorded topic is compared with the same topic of
+scenario's moves over ``~/move`` (point-to-point kinds) or runs the programmed profiles, records
+the bag and analyzes it. Every recorded topic is compared with the same topic of
 :func:`stage_cell.engine.offline.run_offline` (same channel layout, :mod:`stage_cell.channels`)
-within 1e-12 relative (DESIGN.md: the ROS engine is the offline blocks, wired over DDS); the analyzed metrics equal the offline ones;
-for the 15 single-loop scenarios they also equal the metrics of the cell before the graph
-(``test/data/metrics_before_graph.json``, a regression pin, not seed values); and two ROS
-runs of a graph give identical bags.
+within 1e-12 relative (DESIGN.md: the ROS engine is the offline blocks, wired over DDS); the
+analyzed metrics equal the offline ones; for the 15 single-loop scenarios they also equal the
+metrics of the cell before the graph (``test/data/metrics_before_graph.json``, a regression pin,
+not seed values); and two ROS runs of a graph give identical bags.
 """
 
 from __future__ import annotations
