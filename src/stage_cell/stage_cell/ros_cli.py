@@ -383,6 +383,55 @@ def _layout_figures(run: RosRun, floor_s: float, floor_mode: str) -> dict:
     }
 
 
+def _bench_table(args: argparse.Namespace, layouts: list[str]) -> int:
+    """``--scenario all``: every shipped scenario's real-time factor per layout, as a Markdown table.
+
+    Beside them, the offline engine's real-time factor with every block stepped by itself (the
+    same block code, no transport: what the computation alone allows) and, per composed layout,
+    the share of the plant's lockstep loop that its process spent waiting for inputs (the rest
+    is the nodes' own work in that process).
+    """
+    from stage_cell.engine.offline import run_offline
+    from stage_cell.engine.ros import CellOptions, RunError, is_commanded, run_ros
+    from stage_cell.launcher import CellError
+    from stage_cell.scenario import load_scenario, scenario_names
+
+    root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="stagecell-bench-"))
+    rows = []
+    for name in sorted(scenario_names()):
+        scenario = load_scenario(name)
+        offline = run_offline(scenario, fuse=False)
+        row = {"scenario": name, "sim_seconds": scenario.duration_ticks * scenario.T_u,
+               "offline_block_path": offline.sim_seconds / offline.wall_seconds, "layouts": {}}
+        for layout in layouts:
+            try:
+                run = run_ros(scenario, root, CellOptions(commanded=is_commanded(scenario), layout=layout))
+            except (CellError, RunError) as exc:
+                return _cell_failure(exc, _latest_run_dir(root, name))
+            waits = [float(d.get("input_wait_s", 0.0)) / max(float(d.get("loop_wall_s", 1.0)), 1e-9)
+                     for d in run.plants.values()]
+            row["layouts"][layout] = {"real_time_factor": run.real_time_factor,
+                                      "wall_per_step_s": run.wall_per_step_s,
+                                      "plant_input_wait_share": max(waits) if waits else 0.0}
+        rows.append(row)
+        if not args.json:
+            figures = ", ".join(f"{layout} {f['real_time_factor']:.2f}" for layout, f in row["layouts"].items())
+            print(f"  {name}: {figures}", file=sys.stderr, flush=True)
+    if args.json:
+        print(json.dumps({"engine": "ros", "layouts": layouts, "scenarios": rows}))
+        return 0
+    print("| scenario | sim s | " + " | ".join(f"{layout} x real time" for layout in layouts)
+          + " | offline, block path | plant waits (fastest layout) |")
+    print("|---|---:|" + "---:|" * len(layouts) + "---:|---:|")
+    for row in rows:
+        fastest = max(row["layouts"], key=lambda layout: row["layouts"][layout]["real_time_factor"])
+        cells = " | ".join(f"{row['layouts'][layout]['real_time_factor']:.2f}" for layout in layouts)
+        wait = row["layouts"][fastest]["plant_input_wait_share"]
+        print(f"| {row['scenario']} | {row['sim_seconds']:.3g} | {cells} | {row['offline_block_path']:.1f} | "
+              f"{wait:.0%} ({fastest}) |")
+    return 0
+
+
 def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, the floors, then the table
     from stage_cell.engine.layouts import LAYOUTS
     from stage_cell.engine.ros import CellOptions, RunError, cpu_sets, ensure_rclpy, is_commanded, run_ros
@@ -390,10 +439,12 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, th
     from stage_cell.launcher import CellError
 
     ensure_rclpy()
+    layouts = list(LAYOUTS) if args.layout == "all" else [args.layout]
+    if args.scenario == "all":
+        return _bench_table(args, layouts)
     scenario = _load(args.scenario)
     if scenario is None:
         return 2
-    layouts = list(LAYOUTS) if args.layout == "all" else [args.layout]
     # The cells run first, so that the first one's start-up counts from the command's start (imports included).
     root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="stagecell-bench-"))
     runs: dict[str, RosRun] = {}
