@@ -34,8 +34,9 @@ def test_sixty_queued_moves_leave_a_clean_bag_per_move_metrics_and_a_replayable_
     assert report["action_results_compared"] == 20
     # the move log replays through the offline engine to the recorded reference and truth
     assert report["replay_worst_relative"] <= 1e-12
-    assert set(report["peak_rss_kib"]) == {"bag_recorder", "plant_simulator", "trajectory_generator",
-                                           "ptc_feedforward", "feedback"}
+    # memory per process: the recorder's, and the one process of the default layout with its four nodes
+    cell = "+".join(("plant_simulator", "feedback", "trajectory_generator", "ptc_feedforward"))
+    assert set(report["peak_rss_kib"]) == {"bag_recorder", cell}
     assert all(abs(change) <= 0.10 for change in report["rss_change"].values())
 
     bag = Path(report["bag"])

@@ -13,8 +13,9 @@ and the soak checks:
 - the bag: no warning of the analysis (a gap, a tick sent twice with different data);
 - the plant's DONE line (printed when the open-ended run is stopped): ``late_inputs=0``, no late or
   duplicate input;
-- memory: every node's resident set (``/proc/PID/status`` VmRSS) at the end against after the
-  first 50 moves (within 10 %), and its peak (VmHWM);
+- memory: every process's resident set (``/proc/PID/status`` VmRSS) at the end against after the
+  first 50 moves (within 10 %), and its peak (VmHWM); a process is named by its node, or by the nodes
+  it hosts (``--layout single``: ``plant_simulator+feedback+...``);
 - per-move metrics for every accepted move (:mod:`stage_cell.move_analysis`), and the action
   results equal to the analysis' final error and settling time;
 - a replay of the recorded move log through the offline engine
@@ -91,6 +92,14 @@ class _Launch:
         except subprocess.TimeoutExpired:
             os.killpg(self.proc.pid, signal.SIGKILL)
             return self.proc.wait()
+
+
+def _by_process(pids: dict[str, int]) -> dict[str, int]:
+    """Node label -> pid as process name -> pid: a composed process is named by its nodes joined with '+'."""
+    nodes: dict[int, list[str]] = {}
+    for name, pid in pids.items():
+        nodes.setdefault(pid, []).append(name)
+    return {"+".join(names): pid for pid, names in nodes.items()}
 
 
 class _Sender:
@@ -179,6 +188,7 @@ def soak(scenario_name: str, moves: int, duration_s: float, step: float, out: Pa
     started = time.monotonic()
     try:
         pids, run_dir = launch.wait_ready(timeout_s * 2)
+        pids = _by_process(pids)
         sender = _Sender(generator_node(scenario, spec.name), timeout_s)
         rss_early: dict[str, int] = {}
         sent = {"service": 0, "action": 0, "topic": 0}

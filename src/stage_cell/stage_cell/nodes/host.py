@@ -20,11 +20,14 @@ lockstep, then the preview chain), round after round:
   of every receiver that yielded, with the SIGINT/SIGTERM guard, until data comes or the
   earliest deadline of a waiting body. The fallback is always there; it costs nothing while
   the rounds make progress.
-- Bodies whose work is callbacks (the trajectory generator: services, an action, ``/clock``)
-  yield :data:`~stage_cell.nodes.common.SPIN_CALLBACKS` once; their nodes go into one
-  executor of the process, spun without waiting whenever a round made no progress, at least
-  every ``CALLBACK_PERIOD_S`` of wall time, and in the host's waits (never longer than
-  ``CALLBACK_PERIOD_S`` while such nodes exist).
+- Bodies whose work is callbacks (the trajectory generator: services, an action, ``/clock``,
+  the truth) yield :data:`~stage_cell.nodes.common.SPIN_CALLBACKS` once; their nodes go into
+  one executor of the process. Where lockstep bodies share the process, a thread of its own
+  spins that executor (an empty ``spin_once`` of the generator's node costs about 170 us of
+  Python: spinning it between rounds took more time than the lockstep itself on a cell with
+  64-tick chunks); its callbacks only ever touch their own node's state and publish, and the
+  samples do not depend on when they run (every stream is by tick). Alone in a process, the
+  callback nodes are spun by the host's own thread, whose wait is then the executor's.
 
 Each hosted node writes its lines (``READY``, ``DONE``, ``ERROR``) to its own log: the host
 points ``sys.stdout`` and ``sys.stderr`` at the node's log while the node's body runs (one
@@ -48,6 +51,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import threading
 import time
 from collections.abc import Generator
 from contextlib import ExitStack
@@ -65,10 +69,9 @@ if TYPE_CHECKING:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
-#: Callback nodes are spun at least this often (wall seconds), and the host never waits longer while any exist.
+#: While a callback thread runs, the host's waits last at most this long (wall seconds): what a callback hands
+#: over inside the process (the bus) does not wake a DDS WaitSet.
 CALLBACK_PERIOD_S = 0.005
-#: When every lean body waits for data, the callbacks run again after at least this long (wall seconds).
-STALL_SPIN_S = 0.0005
 #: A body yields ``Wait(None, None)``: resume it after this long anyway (a bug would otherwise hang silently).
 _IDLE_S = 1.0
 
@@ -93,6 +96,8 @@ class HostedNode:
     stack: ExitStack
     out: TextIO | None = None  # None: the process's own stdout/stderr
     wait: Wait | None = None
+    busy_s: float = 0.0  # wall time inside its body after its first resume (its set-up): its work, publish, take
+    resumes: int = 0
     done: bool = False
     parked: bool = False  # its callbacks run in the host's executor
     code: int = 0
@@ -106,6 +111,7 @@ class NodeHost:
     nodes: list[HostedNode] = field(default_factory=list)
     rounds: int = 0
     waits: int = 0  # rounds that ended in a wait (no body took anything)
+    wait_s: float = 0.0  # wall time in those waits
 
     def __post_init__(self) -> None:
         from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -116,7 +122,9 @@ class NodeHost:
         self._executor: SingleThreadedExecutor | None = None
         self._receivers: dict[int, LeanReceiver] = {}
         self._wait_set: Any = None
-        self._last_spin = 0.0
+        self._spinner: threading.Thread | None = None
+        self._spinning = False
+        self._callback_error: Exception | None = None
 
     def add(self, label: str, node: Node, body: Generator[Any, None, int], stack: ExitStack,
             out: TextIO | None = None) -> None:
@@ -135,13 +143,10 @@ class NodeHost:
                     self._close_all()
                     print(f"FAILED {failed.label}", file=sys.__stderr__, flush=True)
                     return failed.code
-                if self._executor is not None:
-                    since = time.monotonic() - self._last_spin
-                    # the callbacks run every CALLBACK_PERIOD_S, and sooner when every lean body waits for data
-                    # (a preview chain that ran dry waits for the trajectory generator's next chunk)
-                    if since >= CALLBACK_PERIOD_S or (not progress and since >= STALL_SPIN_S and self._data_stall()):
-                        if self._spin_callbacks():
-                            continue
+                if self._callback_error is not None:
+                    error, self._callback_error = self._callback_error, None
+                    self._callback_failed(error)
+                    continue
                 if not progress:
                     self._wait()
             return max((n.code for n in self.nodes), default=0)
@@ -167,6 +172,7 @@ class NodeHost:
         saved = sys.stdout, sys.stderr
         if hosted.out is not None:
             sys.stdout = sys.stderr = hosted.out
+        started = time.perf_counter()
         try:
             yielded = hosted.body.throw(throw) if throw is not None else next(hosted.body)
         except StopIteration as stop:
@@ -182,6 +188,9 @@ class NodeHost:
                 raise  # a body saw the stop first (the signal shut the context down): stop them all
             return
         finally:
+            if hosted.resumes:
+                hosted.busy_s += time.perf_counter() - started
+            hosted.resumes += 1
             if hosted.out is not None:
                 hosted.out.flush()
             sys.stdout, sys.stderr = saved
@@ -202,28 +211,24 @@ class NodeHost:
             self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(hosted.node)
         hosted.parked = True
+        if self._spinner is None and any(not (n.done or n.parked) for n in self.nodes):
+            self._start_spinner()
 
-    def _spin_callbacks(self) -> bool:
-        """Run the callbacks that are ready now (at most a few); True if the round after them made progress."""
+    def _start_spinner(self) -> None:
+        """The callback nodes' executor in a thread of its own (lockstep bodies share the process)."""
+        self._spinning = True
+        self._spinner = threading.Thread(target=self._spin, name="callbacks", daemon=True)
+        self._spinner.start()
+
+    def _spin(self) -> None:
         assert self._executor is not None
-        self._last_spin = time.monotonic()
-        try:
-            self._executor.spin_once(timeout_sec=0)
-        except KeyboardInterrupt:
-            raise
-        except Exception as exc:  # noqa: BLE001 - a callback raised: its node (or the callback nodes) failed
-            if not self.context.ok():
-                raise KeyboardInterrupt from None
-            self._callback_failed(exc)
-            return True
-        if not self.context.ok():
-            raise KeyboardInterrupt
-        return self._round()
-
-    def _data_stall(self) -> bool:
-        """Every body that is not parked waits for data (none sleeps until a deadline, as a paced plant does)."""
-        waiting = [n for n in self.nodes if not (n.done or n.parked)]
-        return bool(waiting) and all(n.wait is not None and n.wait.receiver is not None for n in waiting)
+        while self._spinning and self.context.ok():
+            try:
+                self._executor.spin_once(timeout_sec=0.1)  # bounded: rclpy can lose a signal's wake-up
+            except Exception as exc:  # noqa: BLE001 - a callback raised: the host's thread fails its node
+                if self.context.ok():
+                    self._callback_error = exc
+                return
 
     def _callback_failed(self, exc: Exception) -> None:
         """A callback raised out of the executor: the node whose callback it was (the only callback node, or the
@@ -239,13 +244,23 @@ class NodeHost:
         """No body took anything: wait for data on any receiver, the stop guard or the earliest deadline."""
         self.waits += 1
         now = time.monotonic()
+        try:
+            self._wait_from(now)
+        finally:
+            self.wait_s += time.monotonic() - now
+
+    def summary(self) -> str:
+        """The ``HOST ... done:`` figures: rounds, waits, time waiting, in callbacks and in each body."""
+        busy = ",".join(f"{n.label}:{n.busy_s:.3f}" for n in self.nodes)
+        return f"rounds={self.rounds} waits={self.waits} wait_s={self.wait_s:.3f} busy_s={busy}"
+
+    def _wait_from(self, now: float) -> None:
         deadlines = [n.wait.deadline for n in self.nodes
                      if not (n.done or n.parked) and n.wait is not None and n.wait.deadline is not None]
         timeout = max(min(deadlines) - now if deadlines else _IDLE_S, 0.0)
-        if self._executor is not None and all(n.done or n.parked for n in self.nodes):
+        if self._executor is not None and self._spinner is None and all(n.done or n.parked for n in self.nodes):
             # only callback nodes are left (a trajectory generator in a process of its own): the executor's
             # wait is the wait (bounded: rclpy can lose the wake-up of a signal, see spin_until_stopped)
-            self._last_spin = time.monotonic()
             try:
                 self._executor.spin_once(timeout_sec=min(timeout, 0.25))
             except KeyboardInterrupt:
@@ -257,7 +272,7 @@ class NodeHost:
             if not self.context.ok():
                 raise KeyboardInterrupt
             return
-        if self._executor is not None:
+        if self._spinner is not None:
             timeout = min(timeout, CALLBACK_PERIOD_S)
         subscriptions = [s for r in self._receivers.values() for s in r.subscriptions]
         if self._wait_set is None:
@@ -309,6 +324,10 @@ class NodeHost:
                 hosted.stack.close()
             finally:
                 sys.stdout, sys.stderr = saved
+        if self._spinner is not None:
+            self._spinning = False
+            self._spinner.join(timeout=2.0)
+            self._spinner = None
         if self._executor is not None:
             self._executor.shutdown(timeout_sec=1.0)
             self._executor = None
@@ -431,7 +450,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"HOST {manifest.get('process', '')} nodes={','.join(e['label'] for e in manifest['nodes'])}",
               flush=True)
         code = host.run()
-        print(f"HOST {manifest.get('process', '')} done: rounds={host.rounds} waits={host.waits} "
+        print(f"HOST {manifest.get('process', '')} done: {host.summary()} "
               f"intra_process_samples={bus.local_samples if bus is not None else 0}", flush=True)
         return code
     except KeyboardInterrupt:
