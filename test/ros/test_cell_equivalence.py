@@ -72,10 +72,11 @@ def _assert_close(name: str, ros: np.ndarray, offline: np.ndarray) -> None:
     assert not bad.any(), f"{name}: {int(bad.sum())} samples differ, worst relative {worst:.3e}"
 
 
-def _compare_with_offline(bag: Path, scenario_name: str) -> None:
-    """Every topic of the graph is in the bag, complete, and equal to the offline engine's."""
+def _compare_with_offline(bag: Path, scenario_name: str, offline: object = None) -> None:
+    """Every topic of the graph is in the bag, complete, and equal to the offline engine's (``offline``: its run,
+    if the caller has it)."""
     scenario = load_scenario(scenario_name)
-    offline = run_offline(scenario)
+    offline = offline if offline is not None else run_offline(scenario)
     series = read_series(bag)
     total = scenario.duration_ticks
     expected = recorded_topics(scenario)
@@ -124,9 +125,9 @@ def test_ros_engine_equals_offline_engine(repo: Path, ros_env: dict[str, str], t
     assert summary["engine"] == "ros" and summary["scenario"] == scenario
     assert summary["real_time_factor"] > 0
     bag = Path(summary["bag"])
-    _compare_with_offline(bag, scenario)
     cell = load_scenario(scenario)
     offline_run = run_offline(cell)
+    _compare_with_offline(bag, scenario, offline_run)
     offline = {axis: m.as_dict() for axis, m in offline_run.metrics().items()}
     _assert_metrics(summary["metrics"], offline, "ROS vs offline")
     for axis, metrics in offline.items():  # 000 Table 4.3's figure, in both engines' --json
