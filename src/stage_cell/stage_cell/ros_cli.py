@@ -387,9 +387,10 @@ def _bench_table(args: argparse.Namespace, layouts: list[str]) -> int:
     """``--scenario all``: every shipped scenario's real-time factor per layout, as a Markdown table.
 
     Beside them, the offline engine's real-time factor with every block stepped by itself (the
-    same block code, no transport: what the computation alone allows) and, per composed layout,
-    the share of the plant's lockstep loop that its process spent waiting for inputs (the rest
-    is the nodes' own work in that process).
+    same block code, no transport: what the computation alone allows) and, for the fastest
+    layout, its busiest composed process: the share of the lockstep loop's wall time its bodies
+    ran (the host's ``busy_s``) and its two busiest nodes; a share near 100 % means that
+    process's own work bounds the cell, not the transport.
     """
     from stage_cell.engine.offline import run_offline
     from stage_cell.engine.ros import CellOptions, RunError, is_commanded, run_ros
@@ -408,11 +409,8 @@ def _bench_table(args: argparse.Namespace, layouts: list[str]) -> int:
                 run = run_ros(scenario, root, CellOptions(commanded=is_commanded(scenario), layout=layout))
             except (CellError, RunError) as exc:
                 return _cell_failure(exc, _latest_run_dir(root, name))
-            waits = [float(d.get("input_wait_s", 0.0)) / max(float(d.get("loop_wall_s", 1.0)), 1e-9)
-                     for d in run.plants.values()]
             row["layouts"][layout] = {"real_time_factor": run.real_time_factor,
-                                      "wall_per_step_s": run.wall_per_step_s,
-                                      "plant_input_wait_share": max(waits) if waits else 0.0}
+                                      "wall_per_step_s": run.wall_per_step_s, "busy": _busiest(run)}
         rows.append(row)
         if not args.json:
             figures = ", ".join(f"{layout} {f['real_time_factor']:.2f}" for layout, f in row["layouts"].items())
@@ -421,15 +419,61 @@ def _bench_table(args: argparse.Namespace, layouts: list[str]) -> int:
         print(json.dumps({"engine": "ros", "layouts": layouts, "scenarios": rows}))
         return 0
     print("| scenario | sim s | " + " | ".join(f"{layout} x real time" for layout in layouts)
-          + " | offline, block path | plant waits (fastest layout) |")
-    print("|---|---:|" + "---:|" * len(layouts) + "---:|---:|")
+          + " | offline block path x real time | fastest layout: its busiest process's work |")
+    print("|---|---:|" + "---:|" * len(layouts) + "---:|---|")
     for row in rows:
         fastest = max(row["layouts"], key=lambda layout: row["layouts"][layout]["real_time_factor"])
         cells = " | ".join(f"{row['layouts'][layout]['real_time_factor']:.2f}" for layout in layouts)
-        wait = row["layouts"][fastest]["plant_input_wait_share"]
+        busy = row["layouts"][fastest]["busy"]
+        what = f"{busy['share']:.0%} of the loop ({busy['nodes']})" if busy else "(per-node: not measured)"
         print(f"| {row['scenario']} | {row['sim_seconds']:.3g} | {cells} | {row['offline_block_path']:.1f} | "
-              f"{wait:.0%} ({fastest}) |")
+              f"{fastest}: {what} |")
     return 0
+
+
+def _busiest(run: RosRun) -> dict | None:
+    """The composed process whose bodies ran longest (``HOST ... busy_s=`` of its log), as a share of the loop."""
+    best = None
+    for log in (run.run_dir / "logs").glob("cell*.log"):
+        for line in log.read_text(errors="replace").splitlines():
+            if line.startswith("HOST ") and " done: " in line and "busy_s=" in line:
+                field = line.split("busy_s=", 1)[1].split()[0]
+                busy = {k: float(v) for k, v in (item.rsplit(":", 1) for item in field.split(","))}
+                total = sum(busy.values())
+                if best is None or total > best["busy_s"]:
+                    top = sorted(busy, key=busy.get, reverse=True)[:2]
+                    loop = max(run.wall_seconds, 1e-9)
+                    best = {"process": log.stem, "busy_s": total, "share": total / loop,
+                            "nodes": ", ".join(f"{n} {busy[n] / loop:.0%}" for n in top)}
+    return best
+
+
+def _print_bench(summary: dict, floors: dict, figures: dict, scenario: str, round_trips: int) -> None:
+    """The human-readable form of ``stagecell bench --engine ros``'s figures."""
+    command_startup_s = summary["command_startup_s"]
+    steps = next(iter(figures.values()))["steps"]
+    trips = ", ".join(f"{name} {f['mean_s'] * 1e3:.3f} ms" for name, f in floors.items())
+    print(f"bare rclpy round trips (mean of {round_trips}): {trips}")
+    if "composed/one_thread" in floors:
+        c = floors["composed/one_thread"]
+        print(f"inside one process: {c['missed_takes']} of {c['takes']} takes found nothing (0: delivery is "
+              f"synchronous)")
+    print(f"cell {scenario}, {steps} T_y steps, recorder in its own process:")
+    print(f"  {'layout':<10} {'ms/T_y':>8} {'floor ms':>9} {'ratio':>6} {'x real time':>11} {'startup s':>10} "
+          f"{'shutdown s':>11}")
+    for layout, f in figures.items():
+        print(f"  {layout:<10} {f['cell_wall_per_step_s'] * 1e3:8.3f} {f['floor_s'] * 1e3:9.3f} {f['ratio']:6.2f} "
+              f"{f['real_time_factor']:11.3f} {f['startup_s']:10.2f} {f['shutdown_s']:11.2f}")
+    if "single_through_dds" in summary:
+        f = summary["single_through_dds"]
+        print(f"  {'single, every sample through DDS (--through-dds)':<10}: {f['cell_wall_per_step_s'] * 1e3:.3f} ms "
+              f"per T_y, ratio {f['ratio']:.2f}, {f['real_time_factor']:.3f} x real time")
+    for layout, versus in summary.get("versus_per_node", {}).items():
+        print(f"  {layout} / per-node: time per T_y {versus['wall_per_step']:.3f}, start-up {versus['startup']:.3f}")
+    print(f"start-up: from the launch of the cell to its first tick (this command's own start to the first tick: "
+          f"{command_startup_s:.2f} s); shut-down: last tick to bag closed and analyzed")
+    for layout, f in figures.items():
+        print(f"bag ({layout}): {f['bag']}")
 
 
 def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, the floors, then the table
@@ -459,6 +503,14 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, th
         if not runs:
             command_startup_s = run.command_startup_s()
         runs[layout] = run
+    through_dds = None
+    if args.layout == "all":  # the other way of delivering inside a process, measured in the same command
+        try:
+            through_dds = run_ros(scenario, root, CellOptions(commanded=is_commanded(scenario), layout="single",
+                                                              intra_process=False))
+        except (CellError, RunError) as exc:
+            return _cell_failure(exc, _latest_run_dir(root, scenario.name))
+        dds_shutdown_s = through_dds.shutdown_s()
     # The floors: for one process per node, the fastest bare round trip between two processes (each waiting
     # style, free to run anywhere and both on the one core the cell gives its lockstep pair); for a composed
     # process, two nodes in one process and one thread, publishing and taking both ways.
@@ -481,6 +533,9 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, th
         figures[layout] = _layout_figures(run, pool[mode]["mean_s"], mode)
         figures[layout]["shutdown_s"] = shutdowns[layout]
     first = figures[layouts[0]]
+    if through_dds is not None:
+        figures_dds = _layout_figures(through_dds, floors["composed/one_thread"]["mean_s"], "composed/one_thread")
+        figures_dds["shutdown_s"] = dds_shutdown_s
     summary = {
         "scenario": scenario.name, "engine": "ros",
         "round_trips_s": {name: f["mean_s"] for name, f in floors.items()},
@@ -489,6 +544,8 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, th
     }
     if "composed/one_thread" in floors:
         summary["composed_missed_takes"] = floors["composed/one_thread"]["missed_takes"]
+    if through_dds is not None:
+        summary["single_through_dds"] = figures_dds
     if "per-node" in figures and len(figures) > 1:
         base = figures["per-node"]
         summary["versus_per_node"] = {
@@ -498,24 +555,7 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, th
     if args.json:
         print(json.dumps(summary))
         return 0
-    trips = ", ".join(f"{name} {f['mean_s'] * 1e3:.3f} ms" for name, f in floors.items())
-    print(f"bare rclpy round trips (mean of {args.round_trips}): {trips}")
-    if "composed/one_thread" in floors:
-        c = floors["composed/one_thread"]
-        print(f"inside one process: {c['missed_takes']} of {c['takes']} takes found nothing (0: delivery is "
-              f"synchronous)")
-    print(f"cell {scenario.name}, {run.steps} T_y steps, recorder in its own process:")
-    print(f"  {'layout':<10} {'ms/T_y':>8} {'floor ms':>9} {'ratio':>6} {'x real time':>11} {'startup s':>10} "
-          f"{'shutdown s':>11}")
-    for layout, f in figures.items():
-        print(f"  {layout:<10} {f['cell_wall_per_step_s'] * 1e3:8.3f} {f['floor_s'] * 1e3:9.3f} {f['ratio']:6.2f} "
-              f"{f['real_time_factor']:11.3f} {f['startup_s']:10.2f} {f['shutdown_s']:11.2f}")
-    for layout, versus in summary.get("versus_per_node", {}).items():
-        print(f"  {layout} / per-node: time per T_y {versus['wall_per_step']:.3f}, start-up {versus['startup']:.3f}")
-    print(f"start-up: from the launch of the cell to its first tick (this command's own start to the first tick: "
-          f"{command_startup_s:.2f} s); shut-down: last tick to bag closed and analyzed")
-    for layout, f in figures.items():
-        print(f"bag ({layout}): {f['bag']}")
+    _print_bench(summary, floors, figures, scenario.name, args.round_trips)
     return 0
 
 
