@@ -72,10 +72,10 @@ def _assert_close(name: str, ros: np.ndarray, offline: np.ndarray) -> None:
     assert not bad.any(), f"{name}: {int(bad.sum())} samples differ, worst relative {worst:.3e}"
 
 
-def _compare_with_offline(bag: Path, scenario_name: str, offline: object = None) -> None:
-    """Every topic of the graph is in the bag, complete, and equal to the offline engine's (``offline``: its run,
-    if the caller has it)."""
-    scenario = load_scenario(scenario_name)
+def _compare_with_offline(bag: Path, scenario_name: str, offline: object = None, scenario: object = None) -> None:
+    """Every topic of the graph is in the bag, complete, and equal to the offline engine's (``offline``, ``scenario``:
+    its run and the loaded scenario, if the caller has them)."""
+    scenario = scenario if scenario is not None else load_scenario(scenario_name)
     offline = offline if offline is not None else run_offline(scenario)
     series = read_series(bag)
     total = scenario.duration_ticks
@@ -127,7 +127,7 @@ def test_ros_engine_equals_offline_engine(repo: Path, ros_env: dict[str, str], t
     bag = Path(summary["bag"])
     cell = load_scenario(scenario)
     offline_run = run_offline(cell)
-    _compare_with_offline(bag, scenario, offline_run)
+    _compare_with_offline(bag, scenario, offline_run, cell)
     offline = {axis: m.as_dict() for axis, m in offline_run.metrics().items()}
     _assert_metrics(summary["metrics"], offline, "ROS vs offline")
     for axis, metrics in offline.items():  # 000 Table 4.3's figure, in both engines' --json
@@ -140,7 +140,7 @@ def test_ros_engine_equals_offline_engine(repo: Path, ros_env: dict[str, str], t
         if cell.of_kind("synchronizer"):  # Ver. 2 is two independent loops
             _assert_synchronizer_process(bag.parent, cell)
     if cell.of_kind("attitude_controller"):
-        _assert_attitude_process(bag, cell)
+        _assert_attitude_process(bag, cell, offline_run)
     if cell.of_kind("coordinate_servo"):
         _assert_coordinate_servo_process(bag, cell)
     peaks, warnings = input_summary(offline_run.run_data(cell))
@@ -159,7 +159,7 @@ def test_ros_engine_equals_offline_engine(repo: Path, ros_env: dict[str, str], t
                      float(np.max(np.abs(run.signals["outputs"][:, tracked]))))
         _assert_metrics(summary["metrics"], BEFORE_GRAPH[scenario], "ROS vs before the graph", 1e-12 * motion)
     params = sorted(p.name for p in (bag.parent / "params").glob("*.yaml"))
-    assert len(params) == len(load_scenario(scenario).blocks) + len(load_scenario(scenario).plants) + 1, params
+    assert len(params) == len(cell.blocks) + len(cell.plants) + 1, params
 
 
 def _assert_synchronizer_process(run_dir: Path, cell: object) -> None:
@@ -176,7 +176,7 @@ def _assert_synchronizer_process(run_dir: Path, cell: object) -> None:
     assert f"DONE synchronizer block=sync ticks={cell.duration_ticks}" in log.read_text(), log
 
 
-def _assert_attitude_process(bag: Path, cell: object) -> None:
+def _assert_attitude_process(bag: Path, cell: object, offline_run: object) -> None:
     """An attitude_controller process drives the leveling inputs in blocks of 16 ticks (T_y = 16 T_u)."""
     run_dir = bag.parent
     params = {p.stem: yaml.safe_load(p.read_text()) for p in (run_dir / "params").glob("*.yaml")}
@@ -191,7 +191,7 @@ def _assert_attitude_process(bag: Path, cell: object) -> None:
     series = read_series(bag, ["/stage/attitude/feedback_log", "/stage/scan_feedback/feedback_log"])
     # the attitude controller answers every 16 ticks (T_y = 16 T_u); its feedback log is at its own period
     # (a multirate feedback logs every T_r = 4 T_u), as the offline engine logs it
-    want = run_offline(cell).topics["/stage/attitude/feedback_log"].period_ticks
+    want = offline_run.topics["/stage/attitude/feedback_log"].period_ticks
     assert series["/stage/attitude/feedback_log"].period_ticks == want and 16 % want == 0
     assert series["/stage/scan_feedback/feedback_log"].period_ticks == 1
 
