@@ -28,6 +28,9 @@ from stage_cell.scenario import load_scenario
 RELATIVE_TO_OFFLINE = 1e-12
 REPRESENTATIVE = ("master_slave_ver4_disturbed", "aflv_vsptc", "nano2_ptc_decoupling", "graph_two_plants",
                   "graph_step_ty4")
+#: The long ones run their first second here (every node, port and period is in it; one process per node
+#: runs them at a third of real time): the whole runs are in test_cell_equivalence.py, in the default layout.
+SHORTENED_S = {"aflv_vsptc": 1.0, "nano2_ptc_decoupling": 1.0}
 
 
 def _run(repo: Path, env: dict[str, str], scenario: str, layout: str, out: Path) -> dict:
@@ -43,12 +46,18 @@ def _run(repo: Path, env: dict[str, str], scenario: str, layout: str, out: Path)
 def test_every_layout_records_the_same_samples_bit_for_bit(
     repo: Path, ros_env: dict[str, str], tmp_path: Path, scenario: str,
 ) -> None:
-    cell = load_scenario(scenario)
+    target = scenario
+    if scenario in SHORTENED_S:
+        data = yaml.safe_load((repo / "config" / "scenarios" / f"{scenario}.yaml").read_text())
+        data["duration_s"] = SHORTENED_S[scenario]
+        target = str(tmp_path / f"{scenario}_short.yaml")
+        Path(target).write_text(yaml.safe_dump(data, sort_keys=False))
+    cell = load_scenario(target)
     offline = run_offline(cell).topics
     total = cell.duration_ticks
     first: dict = {}
     for layout in LAYOUTS:
-        summary = _run(repo, ros_env, scenario, layout, tmp_path / layout)
+        summary = _run(repo, ros_env, target, layout, tmp_path / layout)
         run_dir = Path(summary["bag"]).parent
         series = read_series(Path(summary["bag"]))
         assert sorted(series) == sorted(offline), layout
