@@ -231,10 +231,11 @@ class NodeHost:
                 return
 
     def _callback_failed(self, exc: Exception) -> None:
-        """A callback raised out of the executor: the node whose callback it was (the only callback node, or the
-        one named in the traceback's frames) fails with the error."""
+        """A callback raised out of the executor: the node whose callback it was fails with the error (the callback
+        node whose object, or whose owner's ``node``, is ``self`` in a frame of the traceback; else the first)."""
         parked = [n for n in self.nodes if n.parked and not n.done]
-        frames = {id(f.f_locals.get("self")) for f, _ in _walk(exc.__traceback__)}
+        owners = [f.f_locals.get("self") for f, _ in _walk(exc.__traceback__)]
+        frames = {id(o) for o in owners} | {id(getattr(o, "node", None)) for o in owners}
         owner = next((n for n in parked if id(n.node) in frames), parked[0] if parked else self.nodes[0])
         message = f"{type(exc).__name__}: {exc} (in a callback)"
         print(f"ERROR {owner.node.get_name()}: {message}", file=owner.out or sys.stderr, flush=True)
@@ -250,7 +251,7 @@ class NodeHost:
             self.wait_s += time.monotonic() - now
 
     def summary(self) -> str:
-        """The ``HOST ... done:`` figures: rounds, waits, time waiting, in callbacks and in each body."""
+        """The ``HOST ... done:`` figures: rounds, waits, the time waiting and the time in each body."""
         busy = ",".join(f"{n.label}:{n.busy_s:.3f}" for n in self.nodes)
         return f"rounds={self.rounds} waits={self.waits} wait_s={self.wait_s:.3f} busy_s={busy}"
 
