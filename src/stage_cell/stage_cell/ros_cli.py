@@ -76,6 +76,9 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
     from stage_cell.launcher import CellError
 
     ensure_rclpy()
+    if args.through_dds and args.layout == "per-node":
+        return _error("--through-dds: with --layout per-node every sample goes through DDS already; it applies to "
+                      "the composed layouts (single, per-plant)")
     scenario = _load(args.scenario)
     if scenario is None:
         return 2

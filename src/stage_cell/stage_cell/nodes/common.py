@@ -217,9 +217,6 @@ class LeanReceiver:
             wait_set.wait(int(remaining * 1e9))
         return msg
 
-    def destroy(self) -> None:
-        """Nothing to release (kept for the bodies' exit stacks)."""
-
 
 def idle(receiver: LeanReceiver, drain: Callable[[], object] = lambda: None) -> Body:
     """After its last tick a lockstep node stays up until it is stopped, taking what still comes (``drain``).

@@ -99,7 +99,6 @@ def run_controller(node: Node, stack: ExitStack, kind: str = "feedback", node_na
         sub_target = node.create_subscription(SampleBlock, target_topic, lambda _m: None, qos)
         subscriptions.append(sub_target)
     receiver = LeanReceiver(node, subscriptions)
-    stack.callback(receiver.destroy)
     announce_ready(node.get_name())
     # the plant and every synchronizer that follows this plant read the input
     yield from wait_for_subscribers(node, [(pub_input, 1 + scenario.stream_readers(name)), (pub_log, log_subscribers)],

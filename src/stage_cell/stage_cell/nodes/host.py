@@ -53,6 +53,7 @@ import importlib
 import sys
 import threading
 import time
+import traceback
 from collections.abc import Generator
 from contextlib import ExitStack
 from dataclasses import dataclass, field
@@ -234,7 +235,7 @@ class NodeHost:
         """A callback raised out of the executor: the node whose callback it was fails with the error (the callback
         node whose object, or whose owner's ``node``, is ``self`` in a frame of the traceback; else the first)."""
         parked = [n for n in self.nodes if n.parked and not n.done]
-        owners = [f.f_locals.get("self") for f, _ in _walk(exc.__traceback__)]
+        owners = [f.f_locals.get("self") for f, _ in traceback.walk_tb(exc.__traceback__)]
         frames = {id(o) for o in owners} | {id(getattr(o, "node", None)) for o in owners}
         owner = next((n for n in parked if id(n.node) in frames), parked[0] if parked else self.nodes[0])
         message = f"{type(exc).__name__}: {exc} (in a callback)"
@@ -338,12 +339,6 @@ class NodeHost:
             pass
 
 
-def _walk(tb: Any) -> Generator[tuple[Any, int], None, None]:
-    import traceback
-
-    yield from traceback.walk_tb(tb)
-
-
 # -- a composed process -----------------------------------------------------------------------------
 
 
@@ -429,7 +424,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("manifest", type=Path, help="YAML: process, nodes[label, module, name, namespace, "
                                                     "params_file, log_file]")
     args, _ros_args = parser.parse_known_args(argv if argv is not None else sys.argv[1:])
-    manifest = read_manifest(args.manifest)
+    try:
+        manifest = read_manifest(args.manifest)
+    except (OSError, ValueError, yaml.YAMLError) as exc:
+        print(f"error: host manifest: {exc}", file=sys.stderr)
+        return 2
     import rclpy
 
     bus = LocalBus() if manifest.get("intra_process", True) else None

@@ -99,10 +99,6 @@ class BusPublisher:
     def __getattr__(self, name: str) -> Any:
         return getattr(self._publisher, name)
 
-    @property
-    def through_dds(self) -> bool:
-        return self._topic.through_dds
-
     def publish(self, msg: Any) -> None:
         topic = self._topic
         if not topic.through_dds and self._publisher.get_subscription_count() > len(topic.readers):

@@ -106,7 +106,6 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     subs = [node.create_subscription(SampleBlock, topic, lambda _m: None, qos) for topic in input_topics]
     expected_channels = [channels.input_channels(d.drives) for d in drivers]
     receiver = LeanReceiver(node, subs)
-    stack.callback(receiver.destroy)
     announce_ready(node.get_name())
     yield from wait_for_subscribers(
         node, [*((pub, count) for _, pub, _, count in pub_measurements),

@@ -84,7 +84,6 @@ def body(node: Node, stack: ExitStack) -> Body:
     pub = node.create_publisher(SampleBlock, feedforward_topic, qos)
     sub = node.create_subscription(SampleBlock, reference_topic, lambda _m: None, qos)
     receiver = LeanReceiver(node, [sub])
-    stack.callback(receiver.destroy)
     announce_ready(node.get_name())
     yield from wait_for_subscribers(node, [(pub, subscribers)], startup_timeout)
     chunk = 0
@@ -131,7 +130,6 @@ def _run_streamed(node: Node, stack: ExitStack, scenario: Scenario, spec: BlockS
     pub = node.create_publisher(SampleBlock, scenario.block_topic(spec.name), qos)
     sub = node.create_subscription(SampleBlock, reference_topic, lambda _m: None, qos)
     receiver = LeanReceiver(node, [sub])
-    stack.callback(receiver.destroy)
     announce_ready(node.get_name())
     yield from wait_for_subscribers(node, [(pub, subscribers)], startup_timeout)
     frames = 0

@@ -103,7 +103,6 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
         subscriptions.append(sub_ff)
         feedforward = _TickBuffer(ff_topic, len(layout), tuple(layout))
     receiver = LeanReceiver(node, subscriptions)
-    stack.callback(receiver.destroy)
     announce_ready(node.get_name())
     yield from wait_for_subscribers(node, [(pub, subscribers)], startup_timeout)
 
