@@ -22,13 +22,15 @@ setup(
             "stagecell = stage_cell.cli:main",
             "stagecell-demo-talker = stage_cell.demo_exchange:talker_main",
             "stagecell-demo-listener = stage_cell.demo_exchange:listener_main",
+            # the node host runs any nodes of any registered kind from a manifest (every layout); the
+            # entries below are aliases, one per node module (a new kind names one of them, and
+            # test_graph checks that every module the registry names is here)
+            "stagecell-host = stage_cell.nodes.host:main",
             "plant_simulator = stage_cell.nodes.plant_simulator:main",
             "trajectory_generator = stage_cell.nodes.trajectory_generator:main",
             "ptc_feedforward = stage_cell.nodes.ptc_feedforward:main",
             "feedback = stage_cell.nodes.feedback:main",
             "synchronizer = stage_cell.nodes.synchronizer:main",
-            "attitude_controller = stage_cell.nodes.attitude_controller:main",
-            "coordinate_servo = stage_cell.nodes.coordinate_servo:main",
             "bag_recorder = stage_cell.nodes.bag_recorder:main",
         ],
     },

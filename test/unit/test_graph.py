@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import ast
 import copy
 import dataclasses
+import importlib
 from pathlib import Path
 
 import numpy as np
@@ -41,19 +43,62 @@ def _load_error(tmp_path: Path, data: dict) -> ConfigError:
 
 
 def test_every_kind_is_a_typed_spec_a_builder_and_a_node() -> None:
-    assert set(KINDS) == {"trajectory", "feedforward", "feedback", "synchronizer", "attitude_controller",
-                          "coordinate_servo"}
+    assert KINDS, "the registry is empty"
     for name, kind in KINDS.items():
         assert kind.name == name
         assert dataclasses.is_dataclass(kind.spec_type) and issubclass(kind.spec_type, BlockSpec)
         assert kind.role in ("preview", "controller", "stream")
         assert kind.node_module.startswith("stage_cell.nodes.")
+        module = importlib.import_module(kind.node_module)
+        assert callable(module.body) and callable(module.main), kind.node_module
+        assert module.MODULE == kind.node_module  # what load_block matches the block's kind against
         assert kind.period_key.endswith("_s")
         assert kind.recorded_ports and callable(kind.node_parameters)
     with pytest.raises(ValueError, match="registered twice"):
         register(KINDS["feedback"])
     with pytest.raises(KeyError, match="kinds are"):
         kind_of("attitude")
+
+
+def _console_scripts() -> dict[str, str]:
+    """``name -> module:function`` of ``src/stage_cell/setup.py``'s console scripts (read, not run)."""
+    tree = ast.parse((REPO / "src" / "stage_cell" / "setup.py").read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.keyword) and node.arg == "entry_points":
+            entries = ast.literal_eval(node.value)["console_scripts"]
+            return dict(tuple(part.strip() for part in entry.split("=")) for entry in entries)
+    raise AssertionError("setup.py has no entry_points")
+
+
+def test_the_node_entry_points_come_from_the_registry() -> None:
+    """setup.py lists the node host and one alias per node module, none per kind.
+
+    The node modules are the ones the registry names, the plant simulator and the recorder:
+    a new kind that reuses a node module changes nothing here, and one that brings a new node
+    module fails this test until setup.py has its alias.
+    """
+    scripts = _console_scripts()
+    assert scripts["stagecell-host"] == "stage_cell.nodes.host:main"
+    node_modules = {kind.node_module for kind in KINDS.values()} | {
+        "stage_cell.nodes.plant_simulator", "stage_cell.nodes.bag_recorder"}
+    aliases = {target.split(":")[0] for name, target in scripts.items()
+               if target.startswith("stage_cell.nodes.") and name != "stagecell-host"}
+    assert aliases == node_modules
+    for name, target in scripts.items():
+        if target.startswith("stage_cell.nodes.") and name != "stagecell-host":
+            assert target == f"{target.split(':')[0]}:main" and name == target.split(":")[0].rsplit(".", 1)[1]
+
+
+def test_the_docs_list_every_registered_kind() -> None:
+    """The kinds table of the registry's docstring and of docs/ros_cell.md name every kind there is."""
+    import stage_cell.kinds
+
+    table = stage_cell.kinds.__doc__.replace("\n", " ")
+    docs = (REPO / "docs" / "ros_cell.md").read_text()
+    for name in KINDS:
+        first, _, rest = name.partition("_")
+        assert (name in table or (f"{first}_" in table and rest in table)), name
+        assert f"`{name}`" in docs, name
 
 
 def test_the_launcher_asks_the_kinds_and_names_none() -> None:

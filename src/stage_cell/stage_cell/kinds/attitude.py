@@ -215,7 +215,7 @@ def _preview(spec: AttitudeSpec, config: PlantConfig, axis: AttitudeAxis, output
 
 KIND = BlockKind(
     name="attitude_controller", spec_type=AttitudeSpec, role="controller", period_key="T_y_s", parse=_parse,
-    build=build, node_module="stage_cell.nodes.attitude_controller", node_name="attitude_controller",
+    build=build, node_module="stage_cell.nodes.feedback", node_name="attitude_controller",
     port=channels.PORT_INPUT, recorded_ports=(channels.PORT_FEEDBACK_LOG,),
     node_parameters=feedback_node_parameters,  # the same controller loop (stage_cell.nodes.feedback)
 )

@@ -193,6 +193,6 @@ def _hold_values(spec: CoordinateServoSpec, scenario: Scenario, axes: list[str])
 
 KIND = BlockKind(
     name="coordinate_servo", spec_type=CoordinateServoSpec, role="controller", period_key="T_y_s", parse=_parse,
-    build=build, node_module="stage_cell.nodes.coordinate_servo", node_name="coordinate_servo",
+    build=build, node_module="stage_cell.nodes.feedback", node_name="coordinate_servo",
     port=channels.PORT_INPUT, recorded_ports=(channels.PORT_FEEDBACK_LOG,), node_parameters=feedback_node_parameters,
 )

@@ -33,7 +33,8 @@ from contextlib import ExitStack
 from typing import TYPE_CHECKING
 
 from stage_cell.bag import MOVE_RECORD, RECORDED_TOPICS, SAMPLE_BLOCK, TOPIC_TRUTH, BagWriter, Completion
-from stage_cell.nodes.common import announce_ready, declare, fail, reliable_qos, run_node, spin_until_stopped
+from stage_cell.nodes.common import announce_ready, declare, fail, reliable_qos, spin_until_stopped
+from stage_cell.nodes.host import run_node
 
 if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
     from rclpy.node import Node

@@ -15,7 +15,6 @@ import sys
 import time
 from array import array
 from collections.abc import Callable, Generator, Sequence
-from contextlib import ExitStack
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any
@@ -291,53 +290,24 @@ def declare(node: Node, name: str, default: Any) -> Any:
     return node.declare_parameter(name, default).value
 
 
-def load_block(node: Node, kind: str) -> tuple[Scenario, BlockSpec]:
-    """The scenario (parameter ``scenario_file``) and this node's block of ``kind`` (parameter ``block``).
+def load_block(node: Node, module: str) -> tuple[Scenario, BlockSpec]:
+    """The scenario (parameter ``scenario_file``) and this node's block (parameter ``block``).
 
-    ``block`` may be left out when the scenario has one block of the kind. The scenario is
-    loaded without building its designs (the launcher checked the whole graph already).
+    ``module`` is the node module running the block; the block's kind must name it as its node
+    (:attr:`~stage_cell.kinds.base.BlockKind.node_module`), so one node module serves every kind that
+    registers it and never names one. ``block`` may be left out when the scenario has one block run
+    by ``module``. The scenario is loaded without building its designs (the launcher checked the
+    whole graph already).
     """
+    from stage_cell.kinds import kind_of
     from stage_cell.scenario import load_scenario
 
     scenario = load_scenario(declare(node, "scenario_file", ""), validate=False)
-    names = [spec.name for spec in scenario.of_kind(kind)]
+    names = [spec.name for spec in scenario.blocks.values() if kind_of(spec.kind).node_module == module]
     name = declare(node, "block", names[0] if len(names) == 1 else "")
     if name not in names:
-        raise NodeFailure(f"parameter block: {name!r} is not a {kind} block; they are {names}")
+        raise NodeFailure(f"parameter block: {name!r} is not a block run by {module}; they are {names}")
     return scenario, scenario.blocks[name]
-
-
-def run_node(name: str, body: Callable[[Node, ExitStack], Body | int], argv: list[str] | None = None) -> int:
-    """The life of a node in a process of its own: ``rclpy.init``, the node, its body, teardown.
-
-    A generator ``body`` (a lockstep node) is run by a :class:`~stage_cell.nodes.host.NodeHost` holding
-    this one node, exactly as a composed process runs several; a plain function (the recorder) is
-    called. Exit codes mean what :func:`stage_cell.nodes.host.exit_code` says: a SIGINT/SIGTERM is a
-    stop (0), a :class:`NodeFailure` or any other error is printed as ``ERROR <name>: ...`` (1).
-    """
-    import rclpy
-
-    from stage_cell.nodes.host import NodeHost, exit_code
-
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = rclpy.create_node(name)
-    host = NodeHost(node.context)
-    try:
-        with ExitStack() as stack:
-            result = body(node, stack)
-            if not isinstance(result, Generator):
-                return result
-            host.add(node.get_name(), node, result, stack)
-            return host.run()
-    except BaseException as exc:  # noqa: BLE001 - one place decides what an exit means
-        code = exit_code(node.context, exc)
-        if code:
-            fail(name, str(exc) if isinstance(exc, NodeFailure) else f"{type(exc).__name__}: {exc}")
-        return code
-    finally:
-        host.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
 
 
 def announce_ready(name: str) -> None:

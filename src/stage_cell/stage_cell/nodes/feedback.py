@@ -39,22 +39,23 @@ from stage_cell.nodes.common import (
     load_block,
     make_block,
     reliable_qos,
-    run_node,
     wait_for_subscribers,
 )
+from stage_cell.nodes.host import run_node
 
 if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
     from rclpy.node import Node
 
 NAME = "feedback"
+MODULE = "stage_cell.nodes.feedback"  # as the kinds name it (``__name__`` is ``__main__`` under -m)
 
 
-def run_controller(node: Node, stack: ExitStack, kind: str = "feedback", node_name: str = NAME) -> Body:  # noqa: C901, PLR0915 - the node's one loop
-    """The loop of a controller-role node: a block of ``kind`` between measurement, feedforward and input.
+def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the node's one loop
+    """The loop of a controller-role node: its block between measurement, feedforward and input.
 
-    The feedback node and the attitude controller node (:mod:`stage_cell.nodes.attitude_controller`)
-    run this loop; the block's kind builds the block, whose interface is
-    :class:`~stage_cell.blocks.feedback.FeedbackBlock`'s.
+    Every controller kind registers this node (feedback, ``attitude_controller``,
+    ``coordinate_servo``): the block's kind builds the block, whose interface is
+    :class:`~stage_cell.blocks.feedback.FeedbackBlock`'s, and names the DONE line.
     """
     import time
 
@@ -63,7 +64,8 @@ def run_controller(node: Node, stack: ExitStack, kind: str = "feedback", node_na
     from stage_cell.blocks.feedback import StreamError
     from stage_cell.kinds import kind_of
 
-    scenario, spec = load_block(node, kind)
+    scenario, spec = load_block(node, MODULE)
+    kind = kind_of(spec.kind)
     name = spec.name
     tick_s, n_y = scenario.tick_s, spec.period_ticks
     duration = declare(node, "duration_ticks", -1)
@@ -77,7 +79,7 @@ def run_controller(node: Node, stack: ExitStack, kind: str = "feedback", node_na
         ff_channels: tuple[str, ...] = ()
     else:
         ff_channels = declared or scenario.feedforward_channels(spec.feedforward)
-    block = kind_of(kind).build(spec, scenario, ff_channels)
+    block = kind.build(spec, scenario, ff_channels)
     outputs = scenario.plants[spec.plant].config.nominal.system.output_names
     p = len(outputs)
     width = len(ff_channels)
@@ -184,14 +186,10 @@ def run_controller(node: Node, stack: ExitStack, kind: str = "feedback", node_na
             log_first, log_rows = k, []
     if log_rows:
         pub_log.publish(make_block(log_first, log_period, log_channels, log_rows, tick_s))
-    print(f"DONE {node_name} block={name} ticks={k} late_measurements={late} "
+    print(f"DONE {kind.node_name} block={name} ticks={k} late_measurements={late} "
           f"loop_wall_s={time.perf_counter() - loop_start:.3f} wait_s={wait_s:.3f}", flush=True)
     # Stay up until stopped: the launcher treats a required node that exits as a failure.
     return (yield from idle(receiver, drain_feedforward))
-
-
-def body(node: Node, stack: ExitStack) -> Body:
-    return run_controller(node, stack)
 
 
 def main(argv: list[str] | None = None) -> int:

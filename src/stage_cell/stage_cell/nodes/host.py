@@ -42,8 +42,8 @@ SIGINT/SIGTERM is thrown into every body as ``KeyboardInterrupt`` (a plant print
 ``DONE ... stopped=1`` line), and the process exits 0.
 
 ``python -m stage_cell.nodes.host MANIFEST.yaml`` runs the nodes a manifest lists (the
-launcher writes it, :mod:`stage_cell.launch.process_group`); ``run_node`` in
-:mod:`stage_cell.nodes.common` runs one node in a process of its own through the same host.
+launcher writes it, :mod:`stage_cell.launch.process_group`); :func:`run_node` runs one node in a
+process of its own (``per-node``, and each node module's ``main``) through the same host.
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ import sys
 import threading
 import time
 import traceback
-from collections.abc import Generator
+from collections.abc import Callable, Generator
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -62,7 +62,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 import yaml
 
-from stage_cell.nodes.common import SPIN_CALLBACKS, LeanReceiver, NodeFailure, Wait
+from stage_cell.nodes.common import SPIN_CALLBACKS, Body, LeanReceiver, NodeFailure, Wait, fail
 from stage_cell.nodes.intra_process import BusPublisher, LocalBus
 
 if TYPE_CHECKING:
@@ -413,6 +413,37 @@ def read_manifest(path: Path) -> dict:
 def node_arguments(entry: dict) -> list[str]:
     """The ``--ros-args`` of one hosted node: its params file (keyed by its fully qualified name)."""
     return ["--ros-args", "--params-file", str(entry["params_file"])]
+
+
+def run_node(name: str, body: Callable[[Node, ExitStack], Body | int], argv: list[str] | None = None) -> int:
+    """The life of a node in a process of its own: ``rclpy.init``, the node, its body, teardown.
+
+    A generator ``body`` (a lockstep node) is run by a :class:`~stage_cell.nodes.host.NodeHost` holding
+    this one node, exactly as a composed process runs several; a plain function (the recorder) is
+    called. Exit codes mean what :func:`stage_cell.nodes.host.exit_code` says: a SIGINT/SIGTERM is a
+    stop (0), a :class:`NodeFailure` or any other error is printed as ``ERROR <name>: ...`` (1).
+    """
+    import rclpy
+
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = rclpy.create_node(name)
+    host = NodeHost(node.context)
+    try:
+        with ExitStack() as stack:
+            result = body(node, stack)
+            if not isinstance(result, Generator):
+                return result
+            host.add(node.get_name(), node, result, stack)
+            return host.run()
+    except BaseException as exc:  # noqa: BLE001 - one place decides what an exit means
+        code = exit_code(node.context, exc)
+        if code:
+            fail(name, str(exc) if isinstance(exc, NodeFailure) else f"{type(exc).__name__}: {exc}")
+        return code
+    finally:
+        host.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -46,11 +46,11 @@ from stage_cell.nodes.common import (
     idle,
     make_block,
     reliable_qos,
-    run_node,
     sleep_until,
     stamp_of,
     wait_for_subscribers,
 )
+from stage_cell.nodes.host import run_node
 
 if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
     from rclpy.node import Node

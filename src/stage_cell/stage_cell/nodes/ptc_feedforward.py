@@ -39,9 +39,9 @@ from stage_cell.nodes.common import (
     load_block,
     make_block,
     reliable_qos,
-    run_node,
     wait_for_subscribers,
 )
+from stage_cell.nodes.host import run_node
 
 if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
     from rclpy.node import Node
@@ -50,6 +50,7 @@ if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
     from stage_cell.scenario import Scenario
 
 NAME = "ptc_feedforward"
+MODULE = "stage_cell.nodes.ptc_feedforward"  # as the kinds name it (``__name__`` is ``__main__`` under -m)
 #: The preview chain waits this many lockstep timeouts between chunks (see the module docstring).
 PREVIEW_TIMEOUT_FACTOR = 2.0
 
@@ -60,7 +61,7 @@ def body(node: Node, stack: ExitStack) -> Body:
     from stage_cell.blocks.trajectory import TrajectoryBlock
     from stage_cell.kinds.feedforward import output_channels
 
-    scenario, spec = load_block(node, "feedforward")
+    scenario, spec = load_block(node, MODULE)
     if scenario.streamed(spec.name):
         return (yield from _run_streamed(node, stack, scenario, spec))
     name = spec.name

@@ -33,14 +33,15 @@ from stage_cell.nodes.common import (
     load_block,
     make_block,
     reliable_qos,
-    run_node,
     wait_for_subscribers,
 )
+from stage_cell.nodes.host import run_node
 
 if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
     from rclpy.node import Node
 
 NAME = "synchronizer"
+MODULE = "stage_cell.nodes.synchronizer"  # as the kinds name it (``__name__`` is ``__main__`` under -m)
 
 
 class _TickBuffer:
@@ -72,7 +73,7 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
 
     from stage_cell.kinds.synchronizer import master_driver, master_feedforward
 
-    scenario, spec = load_block(node, "synchronizer")
+    scenario, spec = load_block(node, MODULE)
     name = spec.name
     tick_s = scenario.tick_s
     duration = declare(node, "duration_ticks", -1)

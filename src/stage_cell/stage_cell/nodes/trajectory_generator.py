@@ -43,10 +43,10 @@ from stage_cell.nodes.common import (
     load_block,
     make_block,
     reliable_qos,
-    run_node,
     stamp_ns,
     wait_for_subscribers,
 )
+from stage_cell.nodes.host import run_node
 
 if TYPE_CHECKING:  # rclpy and the rosidl types are imported where they are used (DESIGN.md)
     from rclpy.action import GoalResponse
@@ -64,6 +64,7 @@ if TYPE_CHECKING:  # rclpy and the rosidl types are imported where they are used
     from stage_cell.scenario import Scenario
 
 NAME = "trajectory_generator"
+MODULE = "stage_cell.nodes.trajectory_generator"  # as the kinds name it (``__name__`` is ``__main__`` under -m)
 
 
 class TrajectoryGenerator:
@@ -278,7 +279,7 @@ class _GoalWatch:
 
 
 def body(node: Node, stack: ExitStack) -> Body:
-    scenario, spec = load_block(node, "trajectory")
+    scenario, spec = load_block(node, MODULE)
     generator = TrajectoryGenerator(node, scenario, spec, declare(node, "programmed", True))
     subscribers = declare(node, "reference_subscribers", 1)
     startup_timeout = declare(node, "startup_timeout_s", 60.0)
