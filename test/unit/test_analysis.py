@@ -30,9 +30,10 @@ from stage_cell.analysis import (
     write_plots,
     write_report,
 )
-from stage_cell.analysis_cli import jsonable, main
 from stage_cell.bag import TOPIC_FEEDFORWARD, TOPIC_REFERENCE, TOPIC_TRUTH, storage_files
+from stage_cell.cli.analysis import main
 from stage_cell.engine.offline import RunResult, run_offline
+from stage_cell.json_values import jsonable
 from stage_cell.scenario import Scenario, load_scenario
 
 SCENARIOS = ("gantry_multirate_vsptc", "xthy_mimo_ptc_22")
@@ -246,7 +247,7 @@ def test_json_form_of_infinities_and_none() -> None:
 
 def test_analyze_json_in_a_subprocess(gantry: Recorded) -> None:
     proc = subprocess.run(
-        [sys.executable, "-m", "stage_cell.analysis_cli", "analyze", str(gantry.bag), "--json"],
+        [sys.executable, "-m", "stage_cell.cli.analysis", "analyze", str(gantry.bag), "--json"],
         capture_output=True, text=True, timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
@@ -264,7 +265,7 @@ def test_analyze_json_in_a_subprocess(gantry: Recorded) -> None:
 def test_analyze_a_path_that_is_not_a_bag_exits_2(tmp_path: Path) -> None:
     (tmp_path / "notes.txt").write_text("hello")
     proc = subprocess.run(
-        [sys.executable, "-m", "stage_cell.analysis_cli", "analyze", str(tmp_path / "notes.txt")],
+        [sys.executable, "-m", "stage_cell.cli.analysis", "analyze", str(tmp_path / "notes.txt")],
         capture_output=True, text=True, timeout=120,
     )
     assert proc.returncode == 2 and proc.stderr.startswith("error: ") and "notes.txt" in proc.stderr

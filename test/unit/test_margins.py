@@ -22,7 +22,7 @@ from stage_cell.core.margins import (
     loop_margins,
     lti_loop_margins,
 )
-from stage_cell.design_cli import jsonable
+from stage_cell.json_values import jsonable
 
 KEYS = ["stable", "gain_margin_db", "gain_reduction_margin_db", "phase_margin_deg",
         "gain_crossover_hz", "phase_crossover_hz"]

@@ -19,8 +19,10 @@ import json
 import math
 import re
 import tempfile
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -35,7 +37,12 @@ from stage_cell.bag import (
     read_run_metadata,
     read_series,
 )
+from stage_cell.json_values import jsonable
 from stage_cell.metrics import tracking_metrics
+
+if TYPE_CHECKING:
+    from stage_cell.engine.offline import CellRun
+    from stage_cell.scenario import Scenario
 
 #: Topics without which no tracking metric can be computed.
 REQUIRED_TOPICS = (TOPIC_REFERENCE, TOPIC_TRUTH)
@@ -832,3 +839,58 @@ def write_report(runs: list[RunData], path: Path, plots_dir: Path | None = None)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text("\n".join(parts), encoding="utf-8")
     return path
+
+
+# --------------------------------------------------------------------------------------------
+# what `stagecell run` prints (both engines) and a sweep's worker collects
+
+
+def run_summary(scenario: Scenario) -> tuple[dict, CellRun]:
+    """``stagecell run --json``'s object for ``scenario`` through the offline engine, and the run.
+
+    A sweep's worker (:mod:`stage_cell.sweep.runner`) collects its figures from this object.
+    """
+    from stage_cell.engine.offline import run_offline  # which uses this module to make the run's RunData
+
+    started = time.perf_counter()
+    result = run_offline(scenario)
+    wall = time.perf_counter() - started
+    keys = RUN_METRIC_KEYS
+    metrics = {
+        axis: {k: jsonable(m.as_dict()[k]) for k in keys} for axis, m in result.metrics().items()
+    }
+    data = result.run_data(scenario)
+    peaks, warnings = input_summary(data)
+    summary = {
+        "scenario": scenario.name,
+        "engine": "offline",
+        "sim_seconds": result.sim_seconds,
+        "wall_seconds": wall,
+        "metrics": metrics,
+        "inputs": jsonable(peaks),
+        "warnings": warnings,
+    }
+    sync = sync_metrics(data)
+    if sync is not None:
+        summary["sync"] = {k: jsonable(sync[k]) for k in keys}
+    return summary, result
+
+
+#: The metrics ``stagecell run`` reports per tracked output (both engines): errors are reference
+#: minus output; ``three_sigma`` is 3 times the standard deviation of the error over the run (000 Table 4.3).
+RUN_METRIC_KEYS = ("max_error_at_frames", "max_error", "rms_error", "three_sigma", "settling_time")
+
+
+def metric_lines(metrics: dict[str, dict], sync: dict | None = None) -> list[str]:
+    """The run's metric table: one line per tracked output, and ``y_m - y_s`` of a master-slave pair."""
+    rows = dict(metrics)
+    if sync is not None:
+        rows["y_m - y_s"] = sync
+    width = max(10, *(len(name) for name in rows))
+    lines = [f"{'output':<{width}} {'max err @frames':>16} {'max err':>12} {'rms err':>12} {'3 sigma':>12} "
+             f"{'settling [s]':>13}"]
+    for axis, m in rows.items():
+        settle = "never" if m["settling_time"] is None else f"{m['settling_time']:.4f}"
+        lines.append(f"{axis:<{width}} {m['max_error_at_frames']:>16.3e} {m['max_error']:>12.3e} "
+                     f"{m['rms_error']:>12.3e} {m['three_sigma']:>12.3e} {settle:>13}")
+    return lines

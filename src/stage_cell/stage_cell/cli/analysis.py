@@ -1,7 +1,7 @@
 """``stagecell analyze``, ``compare`` and ``recover``: metrics, plots and HTML reports of recorded bags.
 
 :func:`add_subcommands` registers them on the ``stagecell`` parser; this module
-also runs on its own: ``python -m stage_cell.analysis_cli analyze BAG``.
+also runs on its own: ``python -m stage_cell.cli.analysis analyze BAG``.
 """
 
 from __future__ import annotations
@@ -302,7 +302,7 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="python -m stage_cell.analysis_cli",
+        prog="python -m stage_cell.cli.analysis",
         description="Analyze bags recorded by the stage cell: metrics, plots, HTML reports.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

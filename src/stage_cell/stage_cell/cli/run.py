@@ -1,51 +1,22 @@
-"""``stagecell``: the command-line entry point of the stage cell."""
+"""``stagecell run`` and ``stagecell bench``: a scenario through the offline engine, its metrics or its speed.
+
+With ``--engine ros`` both hand over to :mod:`stage_cell.cli.ros`; what ``run`` prints is
+:func:`stage_cell.analysis.run_summary` and :func:`stage_cell.analysis.metric_lines`, which a sweep's
+worker uses too.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import sys
 import time
-
-# One BLAS thread per process, set before numpy loads (the user's own setting wins): the cell's matrices
-# are small (a few dozen rows), where OpenBLAS's thread pool costs more than it brings (about 10 % of
-# the offline engine's time), and the cell already runs one process per node and a sweep one per core.
-# The nodes, the sweep's workers and the design tools inherit it.
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from stage_cell.engine.layouts import LAYOUTS, add_intra_process_argument, add_layout_argument
-from stage_cell.json_values import jsonable
-
-if TYPE_CHECKING:
-    from stage_cell.engine.offline import CellRun
-    from stage_cell.scenario import Scenario
 
 BENCH_SCENARIO = "gantry_multirate_vsptc"
-
-
-def _scenario_list() -> str:
-    try:
-        from stage_cell.scenario import scenario_names
-
-        return ", ".join(scenario_names())
-    except Exception:  # noqa: BLE001 - help text must never fail
-        return "(config/scenarios not found)"
-
-
-def _cmd_exchange(args: argparse.Namespace) -> int:
-    from stage_cell.demo_exchange import run_demo
-
-    return run_demo(blocks=args.blocks, timeout_s=args.timeout)
-
-
-def _cmd_demo(args: argparse.Namespace) -> int:
-    from stage_cell.ros_cli import cmd_demo
-
-    return cmd_demo(args)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -64,7 +35,7 @@ def _run_one(args: argparse.Namespace) -> int:
     from stage_cell.scenario import load_scenario
 
     if args.engine == "ros":
-        from stage_cell.ros_cli import cmd_run_ros
+        from stage_cell.cli.ros import cmd_run_ros
 
         return cmd_run_ros(args)
     try:
@@ -72,9 +43,10 @@ def _run_one(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    from stage_cell.analysis import input_lines, metric_lines, run_summary
+
     summary, result = run_summary(scenario)
     metrics, peaks, warnings, wall = summary["metrics"], summary["inputs"], summary["warnings"], summary["wall_seconds"]
-    from stage_cell.analysis import input_lines
 
     if args.out:
         out = Path(args.out)
@@ -95,65 +67,13 @@ def _run_one(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_summary(scenario: Scenario) -> tuple[dict, CellRun]:
-    """``stagecell run --json``'s object for ``scenario`` through the offline engine, and the run.
-
-    A sweep's worker (:mod:`stage_cell.sweep.runner`) collects its figures from this object.
-    """
-    from stage_cell.analysis import input_summary, sync_metrics
-    from stage_cell.engine.offline import run_offline
-
-    started = time.perf_counter()
-    result = run_offline(scenario)
-    wall = time.perf_counter() - started
-    keys = RUN_METRIC_KEYS
-    metrics = {
-        axis: {k: jsonable(m.as_dict()[k]) for k in keys} for axis, m in result.metrics().items()
-    }
-    data = result.run_data(scenario)
-    peaks, warnings = input_summary(data)
-    summary = {
-        "scenario": scenario.name,
-        "engine": "offline",
-        "sim_seconds": result.sim_seconds,
-        "wall_seconds": wall,
-        "metrics": metrics,
-        "inputs": jsonable(peaks),
-        "warnings": warnings,
-    }
-    sync = sync_metrics(data)
-    if sync is not None:
-        summary["sync"] = {k: jsonable(sync[k]) for k in keys}
-    return summary, result
-
-
-#: The metrics ``stagecell run`` reports per tracked output (both engines): errors are reference
-#: minus output; ``three_sigma`` is 3 times the standard deviation of the error over the run (000 Table 4.3).
-RUN_METRIC_KEYS = ("max_error_at_frames", "max_error", "rms_error", "three_sigma", "settling_time")
-
-
-def metric_lines(metrics: dict[str, dict], sync: dict | None = None) -> list[str]:
-    """The run's metric table: one line per tracked output, and ``y_m - y_s`` of a master-slave pair."""
-    rows = dict(metrics)
-    if sync is not None:
-        rows["y_m - y_s"] = sync
-    width = max(10, *(len(name) for name in rows))
-    lines = [f"{'output':<{width}} {'max err @frames':>16} {'max err':>12} {'rms err':>12} {'3 sigma':>12} "
-             f"{'settling [s]':>13}"]
-    for axis, m in rows.items():
-        settle = "never" if m["settling_time"] is None else f"{m['settling_time']:.4f}"
-        lines.append(f"{axis:<{width}} {m['max_error_at_frames']:>16.3e} {m['max_error']:>12.3e} "
-                     f"{m['rms_error']:>12.3e} {m['three_sigma']:>12.3e} {settle:>13}")
-    return lines
-
-
 def _cmd_bench(args: argparse.Namespace) -> int:
     from stage_cell.config import ConfigError
     from stage_cell.engine.offline import run_offline
     from stage_cell.scenario import load_scenario
 
     if args.engine == "ros":
-        from stage_cell.ros_cli import cmd_bench_ros
+        from stage_cell.cli.ros import cmd_bench_ros
 
         return cmd_bench_ros(args)
     if args.repeat < 1:
@@ -201,39 +121,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="stagecell",
-        description="Multirate precision-stage cell on ROS 2 Jazzy.",
-    )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
-    demo = sub.add_parser(
-        "demo",
-        help="both gantry scans through the ROS cell and a comparison report (make demo)",
-        description=(
-            "Run gantry_conventional and gantry_multirate_vsptc through the ROS cell (its nodes in the "
-            "processes of --layout, recorded to a bag each), then write one HTML report comparing them under "
-            "--out/<stamp>-demo/ and print the metric table and the report's path."
-        ),
-    )
-    demo.add_argument("--out", metavar="DIR", help="root of the run folders (default runs/)")
-    add_layout_argument(demo)
-    demo.set_defaults(func=_cmd_demo)
-
-    exchange = sub.add_parser(
-        "exchange",
-        help="check the DDS set-up: two processes exchange stage_interfaces messages",
-        description=(
-            "Start a plant process and a controller process that exchange "
-            "stage_interfaces SampleBlock messages in lockstep and one Move service "
-            "call over DDS, checking every field; prints what was exchanged."
-        ),
-    )
-    exchange.add_argument("--blocks", type=int, default=5, help="measurement blocks to exchange (default 5)")
-    exchange.add_argument("--timeout", type=float, default=20.0, help="seconds to wait for the peer (default 20)")
-    exchange.set_defaults(func=_cmd_exchange)
-
+def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None:
+    """Register ``run`` and ``bench``; ``scenario_list`` is the list of scenarios ``run --help`` shows."""
     run = sub.add_parser(
         "run",
         help="run a scenario and print its tracking metrics",
@@ -248,7 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
             "scenario (000 Ch. 3) adds the line y_m - y_s (JSON: \"sync\"), the master's true position\n"
             "minus the slave's, with the same keys, at the slave's frames. Several scenarios run one\n"
             "after the other (--json: one object per line), e.g. master_slave_ver{1,2,3,4}_disturbed.\n\n"
-            f"Scenarios: {_scenario_list()}"
+            f"Scenarios: {scenario_list}"
         ),
     )
     run.add_argument("scenario", metavar="SCENARIO", nargs="+",
@@ -294,20 +183,3 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     add_layout_argument(bench, (*LAYOUTS, "all"))
     bench.set_defaults(func=_cmd_bench)
-
-    from stage_cell import analysis_cli, design_cli, ros_cli, sweep_cli
-
-    ros_cli.add_subcommands(sub, _scenario_list())
-    analysis_cli.add_subcommands(sub)
-    design_cli.add_subcommands(sub)
-    sweep_cli.add_subcommands(sub)
-    return parser
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    return int(args.func(args))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

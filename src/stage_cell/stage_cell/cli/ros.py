@@ -1,4 +1,5 @@
-"""The ROS-side commands of ``stagecell``: ``run --engine ros``, ``launch``, ``move``, ``bench --engine ros``.
+"""The ROS-side commands of ``stagecell``: ``demo``, ``exchange``, ``launch``, ``move``, ``soak``,
+``run --engine ros`` and ``bench --engine ros``.
 
 Every command here imports rclpy before it starts a process (the wheels
 re-execute the interpreter at import; see :func:`stage_cell.engine.ros.ensure_rclpy`).
@@ -101,7 +102,7 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
         return 130
     if show:
         sys.stderr.write("\n")
-    from stage_cell.cli import RUN_METRIC_KEYS
+    from stage_cell.analysis import RUN_METRIC_KEYS
 
     keys = RUN_METRIC_KEYS
     summary = {
@@ -131,8 +132,7 @@ def _print_run(scenario: Scenario, run: RosRun) -> None:
     print(f"engine ros, {run.sim_seconds:.4g} s simulated; lockstep loop {run.wall_seconds:.3g} s "
           f"({run.real_time_factor:.3f} x real time, {run.wall_per_step_s * 1e3:.3f} ms per T_y); "
           f"{run.total_wall_seconds:.3g} s from launch to bag closed")
-    from stage_cell.analysis import input_lines
-    from stage_cell.cli import metric_lines
+    from stage_cell.analysis import input_lines, metric_lines
 
     for line in metric_lines(run.metrics, run.sync):
         print(line)
@@ -674,7 +674,7 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
     soak.set_defaults(func=cmd_soak)
 
 
-# ---- demo ---------------------------------------------------------------------------------------
+# ---- demo and exchange --------------------------------------------------------------------------
 
 DEMO_SCENARIOS = ("gantry_conventional", "gantry_multirate_vsptc")
 
@@ -684,7 +684,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from datetime import datetime
 
     from stage_cell.analysis import BagError, load_run, write_report
-    from stage_cell.analysis_cli import metric_table
+    from stage_cell.cli.analysis import metric_table
     from stage_cell.engine.ros import CellOptions, RunError, ensure_rclpy, is_commanded, print_progress_line, run_ros
     from stage_cell.launcher import CellError
 
@@ -725,3 +725,38 @@ def cmd_demo(args: argparse.Namespace) -> int:
               f"multirate PTC {multirate:.3f} s ({conventional / multirate:.1f} x faster)")
     print(f"report: {report}")
     return 0
+
+
+def cmd_exchange(args: argparse.Namespace) -> int:
+    from stage_cell.demo_exchange import run_demo
+
+    return run_demo(blocks=args.blocks, timeout_s=args.timeout)
+
+
+def add_demo_subcommands(sub: argparse._SubParsersAction) -> None:
+    """Register ``demo`` and ``exchange`` (the first commands ``stagecell --help`` lists)."""
+    demo = sub.add_parser(
+        "demo",
+        help="both gantry scans through the ROS cell and a comparison report (make demo)",
+        description=(
+            "Run gantry_conventional and gantry_multirate_vsptc through the ROS cell (its nodes in the "
+            "processes of --layout, recorded to a bag each), then write one HTML report comparing them under "
+            "--out/<stamp>-demo/ and print the metric table and the report's path."
+        ),
+    )
+    demo.add_argument("--out", metavar="DIR", help="root of the run folders (default runs/)")
+    add_layout_argument(demo)
+    demo.set_defaults(func=cmd_demo)
+
+    exchange = sub.add_parser(
+        "exchange",
+        help="check the DDS set-up: two processes exchange stage_interfaces messages",
+        description=(
+            "Start a plant process and a controller process that exchange "
+            "stage_interfaces SampleBlock messages in lockstep and one Move service "
+            "call over DDS, checking every field; prints what was exchanged."
+        ),
+    )
+    exchange.add_argument("--blocks", type=int, default=5, help="measurement blocks to exchange (default 5)")
+    exchange.add_argument("--timeout", type=float, default=20.0, help="seconds to wait for the peer (default 20)")
+    exchange.set_defaults(func=cmd_exchange)

@@ -1,0 +1,64 @@
+"""``stagecell``: the command-line entry point of the stage cell.
+
+One module per group of commands, each with an ``add_subcommands`` that registers its commands on
+the parser (``set_defaults(func=...)``):
+
+- :mod:`stage_cell.cli.run`: ``run`` and ``bench`` (the offline engine; ``--engine ros`` hands over to
+  :mod:`stage_cell.cli.ros`);
+- :mod:`stage_cell.cli.ros`: ``demo``, ``exchange``, ``launch``, ``move``, ``soak`` and the ROS side of
+  ``run`` and ``bench``;
+- :mod:`stage_cell.cli.analysis`: ``analyze``, ``compare``, ``recover`` (recorded bags);
+- :mod:`stage_cell.cli.design`: ``design``;
+- :mod:`stage_cell.cli.sweep`: ``sweep``.
+
+What the commands print about a run (its summary, the metric table) is :mod:`stage_cell.analysis`'s,
+so that the sweep and the ROS engine use it without importing the command line. Nothing outside
+this package imports it (test/unit/test_import_graph.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+# One BLAS thread per process, set before numpy loads (the user's own setting wins): the cell's matrices
+# are small (a few dozen rows), where OpenBLAS's thread pool costs more than it brings (about 10 % of
+# the offline engine's time), and the cell already runs one process per node and a sweep one per core.
+# The nodes, the sweep's workers and the design tools inherit it. Every module of this package runs
+# this first (Python imports a package before its modules).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+def _scenario_list() -> str:
+    try:
+        from stage_cell.scenario import scenario_names
+
+        return ", ".join(scenario_names())
+    except Exception:  # noqa: BLE001 - help text must never fail
+        return "(config/scenarios not found)"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    # the command modules are imported here, not at the top, so that `python -m stage_cell.cli.analysis`
+    # runs that module as __main__ without importing it a second time
+    from stage_cell.cli import analysis, design, ros, run, sweep
+
+    parser = argparse.ArgumentParser(
+        prog="stagecell",
+        description="Multirate precision-stage cell on ROS 2 Jazzy.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    scenarios = _scenario_list()
+    ros.add_demo_subcommands(sub)
+    run.add_subcommands(sub, scenarios)
+    ros.add_subcommands(sub, scenarios)
+    analysis.add_subcommands(sub)
+    design.add_subcommands(sub)
+    sweep.add_subcommands(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args))
