@@ -107,7 +107,7 @@ def _variant(tmp_path: Path, change: dict, name: str = "variant", scan_start: fl
 
 
 @pytest.mark.parametrize(("change", "message"), [
-    ({"preview": "scan_trajectory"}, "is not a feedforward block on plant stage"),
+    ({"preview": "scan_trajectory"}, "'scan_trajectory' is a trajectory block and publishes no feedforward"),
     ({"T_r_s": "3/3000"}, "T_y = 16 T_u is not a multiple of T_r = 3 T_u"),
     ({"axes": ["pitch_rad", "x_m"]}, "'x_m' is not an attitude output"),
     ({"feedback": "pid"}, "feedback"),

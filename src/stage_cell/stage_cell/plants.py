@@ -16,6 +16,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from fractions import Fraction
 
+import numpy as np
+
 from stage_cell.blocks.plant import CoulombFriction, PeriodicDisturbance, StepDisturbance, TruthModel
 from stage_cell.config import ConfigError, Section, load_yaml, resolve
 from stage_cell.core.aflv import Asperity, SurfaceShape
@@ -392,3 +394,40 @@ def truth_model(plant: PlantConfig, tick_s: Fraction, initial_state: tuple[float
         quantization=tuple(spec.quantization.items()), noise_std=tuple(spec.noise.items()),
         noise_seed=spec.noise_seed, periodic=tuple(periodic), initial_state=tuple(initial_state), surface=surface,
     )
+
+
+@dataclass(frozen=True)
+class PlantInstance:
+    """One mechanical system of the cell: a plant file, its truth model at T_u, its ROS namespace.
+
+    ``rest_state`` and ``rest_input`` are the nominal model's state and (holding) input at rest at
+    the start of its trajectories (:func:`stage_cell.core.lti.rest_state`); the truth model starts at
+    rest there too (its own rest state), unless the scenario gives an ``initial_state``.
+    """
+
+    name: str
+    config: PlantConfig
+    truth: TruthModel
+    tick_s: Fraction
+    namespace: str
+    rest_state: tuple[float, ...] = ()
+    rest_input: tuple[float, ...] = ()
+    explicit_initial_state: bool = False
+    #: the controllers' design model in their own axes (a ``coordinates`` file, 000 eq. (9.2)-(9.3));
+    #: None: they work in the plant's inputs and outputs
+    coordinates: PlantModel | None = None
+
+    @property
+    def design(self) -> PlantModel:
+        """The model the controllers of this plant design on: the coordinates' model, else the nominal one."""
+        return self.coordinates if self.coordinates is not None else self.config.nominal
+
+    @property
+    def design_rest_input(self) -> tuple[float, ...]:
+        """``rest_input`` in the design model's inputs (through the transform's pseudo-inverse)."""
+        if self.coordinates is None or not self.rest_input:
+            return self.rest_input
+        transform = self.coordinates.transform
+        columns = [self.config.nominal.system.input_names.index(n) for n in transform.actuator_names]
+        u0 = np.asarray(self.rest_input)[columns]
+        return tuple(float(v) for v in np.linalg.lstsq(transform.input_matrix, u0, rcond=None)[0])

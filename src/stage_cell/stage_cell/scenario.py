@@ -38,22 +38,21 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from stage_cell import channels
 from stage_cell.blocks.lockstep import Driver, InputAssembler
 from stage_cell.blocks.plant import PlantBlock, TruthModel
 from stage_cell.config import ConfigError, Section, load_yaml, resolve, ticks_of
 from stage_cell.core import trajectory as tj
 from stage_cell.core.lti import rest_state
-from stage_cell.core.models import PlantModel, siso_channel
+from stage_cell.core.models import siso_channel
 from stage_cell.kinds import KINDS, kind_of
 from stage_cell.kinds.base import BlockSpec, ParseContext
 from stage_cell.kinds.feedback import FeedbackSpec, parse_law
 from stage_cell.kinds.feedforward import FeedforwardSpec, parse_method
 from stage_cell.kinds.synchronizer import SynchronizerSpec
 from stage_cell.kinds.trajectory import TrajectorySpec, make_spec, parse_profile, parse_tolerances
-from stage_cell.plants import PlantConfig, load_coordinates, load_plant, truth_additions, truth_model
+from stage_cell.plants import PlantConfig, PlantInstance, load_coordinates, load_plant, truth_additions, truth_model
+from stage_cell.schedule import PortError, Schedule
 
 __all__ = [
     "Periods", "PlantConfig", "PlantInstance", "Scenario", "build_blocks", "build_feedforward", "build_servo",
@@ -80,43 +79,6 @@ class Periods:
     @property
     def T_r(self) -> float:
         return float(self.tick_s * self.n_r)
-
-
-@dataclass(frozen=True)
-class PlantInstance:
-    """One mechanical system of the cell: a plant file, its truth model at T_u, its ROS namespace.
-
-    ``rest_state`` and ``rest_input`` are the nominal model's state and (holding) input at rest at
-    the start of its trajectories (:func:`stage_cell.core.lti.rest_state`); the truth model starts at
-    rest there too (its own rest state), unless the scenario gives an ``initial_state``.
-    """
-
-    name: str
-    config: PlantConfig
-    truth: TruthModel
-    tick_s: Fraction
-    namespace: str
-    rest_state: tuple[float, ...] = ()
-    rest_input: tuple[float, ...] = ()
-    explicit_initial_state: bool = False
-    #: the controllers' design model in their own axes (a ``coordinates`` file, 000 eq. (9.2)-(9.3));
-    #: None: they work in the plant's inputs and outputs
-    coordinates: PlantModel | None = None
-
-    @property
-    def design(self) -> PlantModel:
-        """The model the controllers of this plant design on: the coordinates' model, else the nominal one."""
-        return self.coordinates if self.coordinates is not None else self.config.nominal
-
-    @property
-    def design_rest_input(self) -> tuple[float, ...]:
-        """``rest_input`` in the design model's inputs (through the transform's pseudo-inverse)."""
-        if self.coordinates is None or not self.rest_input:
-            return self.rest_input
-        transform = self.coordinates.transform
-        columns = [self.config.nominal.system.input_names.index(n) for n in transform.actuator_names]
-        u0 = np.asarray(self.rest_input)[columns]
-        return tuple(float(v) for v in np.linalg.lstsq(transform.input_matrix, u0, rcond=None)[0])
 
 
 @dataclass(frozen=True)
@@ -160,55 +122,31 @@ class Scenario:
         return len(self.plants) > 1
 
     def of_kind(self, kind: str, plant: str | None = None) -> list[BlockSpec]:
-        """The blocks of ``kind`` (on ``plant``), in file order."""
+        """The blocks of ``kind`` (on ``plant``), in file order (for the scenario's users; the engines ask
+        :attr:`schedule` by role and edge)."""
         return [b for b in self.blocks.values() if b.kind == kind and (plant is None or b.plant == plant)]
 
-    def consumers_of(self, name: str) -> list[FeedbackSpec]:
-        """The controller blocks (feedback, attitude controller) reading the feedforward block ``name``."""
-        return [b for b in self.blocks.values()
-                if kind_of(b.kind).role == "controller" and getattr(b, "feedforward", "") == name]
+    @cached_property
+    def schedule(self) -> Schedule:
+        """The edges, topics, subscriber counts and tick order derived from the blocks' declared ports."""
+        return Schedule.of(self)
 
-    def drivers_of(self, plant: str) -> list[FeedbackSpec]:
-        """The controller blocks driving inputs of ``plant``."""
+    def drivers_of(self, plant: str) -> list[BlockSpec]:
+        """The controller blocks driving inputs of ``plant``, in file order."""
         return [b for b in self.blocks.values() if kind_of(b.kind).role == "controller" and b.plant == plant]
 
     def start_values(self, name: str) -> dict[str, float]:
-        """Where the reference of block ``name`` (a trajectory or a synchronizer) starts, per axis."""
+        """Where the reference of block ``name`` (a trajectory, or a stream that follows a master) starts, per axis."""
         spec = self.blocks[name]
-        if spec.kind == "synchronizer":
-            master = {axis: value for t in self.of_kind("trajectory", spec.master)
-                      for axis, value in self.start_values(t.name).items()}
+        if kind_of(spec.kind).role == "stream":
+            master = {axis: value for t in self.schedule.references(spec.master)
+                      for axis, value in self.start_values(t).items()}
             return {spec.output: master.get(spec.master_output, 0.0)}
         return {axis: float(spec.trajectories[axis].start_value) for axis in spec.axes}
 
-    def streamed(self, name: str) -> bool:
-        """Whether feedforward block ``name`` reads a synchronizer's stream (frame by frame in the tick)."""
-        return self.blocks[self.blocks[name].reference].kind == "synchronizer"
-
-    def synchronizers_following(self, plant: str) -> list[SynchronizerSpec]:
-        """The synchronizers whose master is ``plant`` (they read its measurement, input and feedforward)."""
-        return [s for s in self.of_kind("synchronizer") if s.master == plant]
-
-    def stream_readers(self, name: str) -> int:
-        """How many synchronizer nodes read block ``name``'s stream (a master's feedback input or feedforward)."""
-        from stage_cell.kinds.synchronizer import master_driver
-
-        count = 0
-        for spec in self.of_kind("synchronizer"):
-            driver = master_driver(spec, self)
-            count += name in (driver.name, driver.feedforward)
-        return count
-
     def plant_order(self) -> list[str]:
-        """The plants in the order a tick runs them: a synchronizer's master before its slave."""
-        after = {p: {s.master for s in self.of_kind("synchronizer", p)} for p in self.plants}
-        order: list[str] = []
-        while len(order) < len(after):
-            ready = [p for p in after if p not in order and after[p] <= set(order)]
-            if not ready:
-                raise ValueError(f"the synchronizers form a cycle among plants {sorted(set(after) - set(order))}")
-            order.extend(ready)
-        return order
+        """The plants in the order a tick runs them (:attr:`Schedule.ticks`): a synchronizer's master first."""
+        return self.schedule.plant_order()
 
     def input_assembler(self, plant: str) -> InputAssembler:
         instance = self.plants[plant]
@@ -245,7 +183,7 @@ class Scenario:
         """
         return [
             (spec, axis, channels.qualified_name(spec.plant, axis, self.several_plants))
-            for spec in self.of_kind("trajectory") for axis in spec.axes
+            for spec in (self.blocks[name] for name in self.schedule.references()) for axis in spec.axes
         ]
 
     def namespace(self, plant: str) -> str:
@@ -603,15 +541,22 @@ def _check_wiring(scenario: Scenario, root: Section) -> None:
             if not readers:
                 raise ConfigError(file, key(spec.name, "method"), "no block reads this synchronizer: name it as the "
                                                                   "reference of a slave feedforward or feedback block")
-    try:
-        scenario.plant_order()
-    except ValueError as exc:
-        raise ConfigError(file, "blocks", str(exc)) from None
+    _check_schedule(scenario, file, key)
     for plant in scenario.plants:
         try:
             scenario.input_assembler(plant)
         except ValueError as exc:
             raise ConfigError(file, "blocks" if not scenario.short_form else "feedback", str(exc)) from None
+
+
+def _check_schedule(scenario: Scenario, file: str, key: Any) -> None:
+    """The schedule derives: every declared input reads a declared output, the plants order without a cycle."""
+    try:
+        scenario.schedule  # noqa: B018 - derived here, once, to check it
+    except PortError as exc:
+        raise ConfigError(file, key(exc.block, exc.key), str(exc)) from None
+    except ValueError as exc:
+        raise ConfigError(file, "blocks", str(exc)) from None
 
 
 def _check_feedforward(spec: FeedforwardSpec, blocks: dict[str, BlockSpec], file: str, key: Any) -> None:

@@ -16,7 +16,7 @@ and the soak checks:
 - memory: every process's resident set (``/proc/PID/status`` VmRSS) at the end against after the
   first 50 moves (within 10 %), and its peak (VmHWM); a process is named by its node, or by the nodes
   it hosts (``--layout single``: ``plant_simulator+feedback+...``);
-- per-move metrics for every accepted move (:mod:`stage_cell.move_analysis`), and the action
+- per-move metrics for every accepted move (:mod:`stage_cell.analysis.moves`), and the action
   results equal to the analysis' final error and settling time;
 - a replay of the recorded move log through the offline engine
   (:func:`stage_cell.blocks.moves.replay_scenario`): the same reference and truth samples
@@ -236,8 +236,8 @@ def _check(scenario: Any, run_dir: Path, moves: int, rejected: list[str], result
            failures: list[str]) -> dict[str, Any]:
     """The bag, the plant's log, the move log against the action results, memory and the replay."""
     from stage_cell.analysis import load_run
+    from stage_cell.analysis.moves import move_results, move_summary
     from stage_cell.bag import read_moves
-    from stage_cell.move_analysis import move_results, move_summary
 
     bag = run_dir / "bag"
     run = load_run(bag)
@@ -295,7 +295,7 @@ def _replay(scenario: Any, logged: list, run: Any, failures: list[str]) -> float
         failures.append(f"replay: {exc}")
         return float("nan")
     worst = 0.0
-    topics = [scenario.block_topic(s.name) for s in scenario.of_kind("trajectory")]
+    topics = [scenario.block_topic(name) for name in scenario.schedule.references()]
     topics += [scenario.plant_topic(p, channels.PORT_TRUTH) for p in scenario.plants]
     for topic in topics:
         recorded, offline = run.series[topic], replay.topics[topic]

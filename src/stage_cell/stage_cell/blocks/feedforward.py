@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stage_cell import channels
 from stage_cell.core.feedforward import FeedforwardFrame
 
 
@@ -50,6 +51,11 @@ class FeedforwardBlock:
         self.nominal_names: tuple[str, ...] = tuple(method.nominal_names)
         self.frames_done = 0
         self.offset = None if offset is None or offset.is_zero else offset
+
+    @property
+    def channel_names(self) -> tuple[str, ...]:
+        """The layout of its stream: ``u_o`` of each input, then each nominal signal (:mod:`stage_cell.channels`)."""
+        return channels.feedforward_channels(self.input_names, self.nominal_names)
 
     def reset(self) -> None:
         self.method.reset()

@@ -254,7 +254,7 @@ def replay_scenario(scenario: Scenario, moves: Sequence[MoveLogEntry], duration_
     from stage_cell.channels import PORT_MOVE_LOG
 
     blocks = dict(scenario.blocks)
-    for spec in scenario.of_kind("trajectory"):
+    for spec in (scenario.blocks[name] for name in scenario.schedule.references()):
         topic = scenario.block_topic(spec.name, PORT_MOVE_LOG)
         scheduler = MoveScheduler(spec, programmed=False)
         for move in (m for m in moves if m.topic == topic):

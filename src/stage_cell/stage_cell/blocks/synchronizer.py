@@ -90,6 +90,9 @@ class SynchronizerBlock:
         self.feedforward_ticks = prediction.feedforward_ticks if prediction is not None else 0
         self.reads_nominal_output = method == "measured_deviation"
         self.input_lead_ticks = input_lead_ticks
+        #: ``(u_o column, y_o column)`` of ``u_om`` and ``y_om`` in the master's feedforward stream, when the
+        #: method reads it (the kind sets it from the stream's layout)
+        self.master_feedforward_columns: tuple[int, int] | None = None
         self._initial_state = np.asarray(initial_state, dtype=float)
         self._initial_input = float(initial_input)
         self.reset()

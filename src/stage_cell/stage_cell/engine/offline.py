@@ -30,7 +30,6 @@ from stage_cell.bag import Series
 from stage_cell.blocks.feedforward import StreamedFeedforward
 from stage_cell.blocks.trajectory import TrajectoryBlock
 from stage_cell.engine.fused_loop import fusable, run_fused
-from stage_cell.kinds.feedforward import output_channels
 from stage_cell.metrics import TrackingMetrics, tracking_metrics
 from stage_cell.scenario import Scenario
 
@@ -252,26 +251,27 @@ def run_offline(scenario: Scenario, fuse: bool = True) -> CellRun:
     """
     started = time.perf_counter()
     total = scenario.duration_ticks
+    schedule = scenario.schedule
     built = {name: scenario.build(name) for name in scenario.blocks}
     chains: dict[str, Any] = {}
     streams: dict[str, list[StreamedFeedforward]] = {}
-    for spec in scenario.of_kind("feedforward"):
-        consumers = [built[c.name] for c in scenario.consumers_of(spec.name)]
-        if scenario.streamed(spec.name):
-            streamed = StreamedFeedforward(built[spec.name], scenario.blocks[spec.reference].axes[0])
-            streams.setdefault(spec.reference, []).append(streamed)
-            chains[spec.name] = _StreamChain(streamed, consumers)
+    for chain in schedule.chains:
+        consumers = [built[c] for c in chain.consumers]
+        if chain.streamed:
+            streamed = StreamedFeedforward(built[chain.block], scenario.blocks[chain.reference].axes[0])
+            streams.setdefault(chain.reference, []).append(streamed)
+            chains[chain.block] = _StreamChain(streamed, consumers)
         else:
-            chains[spec.name] = _PreviewChain(built[spec.reference], built[spec.name], consumers)
+            chains[chain.block] = _PreviewChain(built[chain.reference], built[chain.block], consumers)
+    # the schedule's order of a tick: per plant, measure, its controllers answer, advance, its streams
     loops: dict[str, _PlantLoop] = {}
-    for plant_name in scenario.plant_order():
-        plant = scenario.plant_block(plant_name)
-        assembler = scenario.input_assembler(plant_name)
-        drivers = scenario.drivers_of(plant_name)
-        loops[plant_name] = _PlantLoop(plant_name, plant, assembler, [built[d.name] for d in drivers],
-                                       [chains.get(d.feedforward) for d in drivers], [d.name for d in drivers])
-    syncs = [_synchronization(scenario, spec, built, loops, chains, streams)
-             for spec in scenario.of_kind("synchronizer")]
+    for step in schedule.ticks:
+        feedforward = [_feedforward_of(schedule, name) for name in step.controllers]
+        loops[step.plant] = _PlantLoop(step.plant, scenario.plant_block(step.plant),
+                                       scenario.input_assembler(step.plant), [built[n] for n in step.controllers],
+                                       [chains.get(f) for f in feedforward], list(step.controllers), feedforward)
+    syncs = [_synchronization(scenario, name, built, loops, chains, streams)
+             for step in schedule.ticks for name in step.streams]
     if not syncs:
         # Plants not coupled by streams: each runs its lockstep to the end in turn.
         for loop in loops.values():
@@ -279,7 +279,7 @@ def run_offline(scenario: Scenario, fuse: bool = True) -> CellRun:
     else:
         for sync in syncs:
             sync.deliver(sync.block.initial_samples())
-        hooks = {name: [s for s in syncs if s.spec.master == name] for name in loops}
+        hooks = {step.plant: [s for s in syncs if s.spec.name in step.streams] for step in schedule.ticks}
         order = list(loops.values())
         step = math.gcd(*(loop.assembler.step_ticks for loop in order))
         for k in range(0, total, step):
@@ -294,18 +294,23 @@ def run_offline(scenario: Scenario, fuse: bool = True) -> CellRun:
                    lambda: _topics(scenario, list(loops.values()), built, chains, syncs, total), wall)
 
 
-def _synchronization(scenario: Scenario, spec: Any, built: dict, loops: dict[str, _PlantLoop], chains: dict,
-                     streams: dict[str, list[StreamedFeedforward]]) -> _Synchronization:
-    master = loops[spec.master]
-    inputs = master.plant.input_names
-    index = inputs.index(spec.master_input)
-    targets = [built[b.name] for b in scenario.of_kind("feedback") if b.reference == spec.name]
-    sync = _Synchronization(spec, built[spec.name], master, index, streams.get(spec.name, []), targets)
-    if sync.block.feedforward_ticks or sync.block.reads_nominal_output:
-        from stage_cell.kinds.synchronizer import master_feedforward
+def _feedforward_of(schedule: Any, name: str) -> str:
+    """The preview block whose stream block ``name`` reads as its feedforward ("" if none)."""
+    return next((e.writer for e in schedule.inputs_of(name) if e.input == channels.PORT_FEEDFORWARD), "")
 
-        ff_name, sync.u_column, sync.y_column = master_feedforward(spec, scenario)
-        chain = chains[ff_name]
+
+def _synchronization(scenario: Scenario, name: str, built: dict, loops: dict[str, _PlantLoop], chains: dict,
+                     streams: dict[str, list[StreamedFeedforward]]) -> _Synchronization:
+    """A stream block in its master's step: it reads the master's measurement, input (and feedforward) of the tick."""
+    schedule, spec = scenario.schedule, scenario.blocks[name]
+    edges = {e.input: e for e in schedule.inputs_of(name)}
+    master = loops[next(step.plant for step in schedule.ticks if name in step.streams)]
+    index = master.plant.input_names.index(spec.master_input)
+    targets = [built[reader] for reader in schedule.stream_targets(name)]
+    sync = _Synchronization(spec, built[name], master, index, streams.get(name, []), targets)
+    if sync.block.master_feedforward_columns is not None:
+        sync.u_column, sync.y_column = sync.block.master_feedforward_columns
+        chain = chains[edges["master_feedforward"].writer]
 
         def rows(ticks: list[int]) -> np.ndarray:
             # the master's feedforward stream as its nodes publish it, chunk by chunk
@@ -321,13 +326,14 @@ class _PlantLoop:
     """One plant and the controllers driving it, stepped in lockstep (see the module docstring)."""
 
     def __init__(self, name: str, plant: Any, assembler: Any, controllers: list[Any], chains: list[Any],
-                 controller_names: list[str]) -> None:
+                 controller_names: list[str], feedforward_names: list[str]) -> None:
         self.name = name
         self.plant = plant
         self.assembler = assembler
         self.controllers = controllers
         self.chains = chains
         self.controller_names = controller_names
+        self.feedforward_names = feedforward_names  # the preview block each controller reads ("" if none)
         self.states: list[tuple[float, ...]] = []
         self.applied: list[tuple[float, ...]] = []
         self.inputs: list[tuple[float, ...]] = []
@@ -408,7 +414,7 @@ def _plant_result(scenario: Scenario, loop: _PlantLoop, built: dict, chains: dic
     plant = loop.plant
     states = _to_array(loop.states, plant.n_states)
     inputs = _to_array(loop.inputs, plant.n_inputs)
-    trajectories = scenario.of_kind("trajectory", loop.name)
+    trajectories = [scenario.blocks[name] for name in scenario.schedule.references(loop.name)]
     axes = tuple(axis for spec in trajectories for axis in spec.axes)
     reference = (np.hstack([_reference_positions(built[spec.name], chains, total) for spec in trajectories])
                  if trajectories else np.zeros((total, 0)))
@@ -417,17 +423,17 @@ def _plant_result(scenario: Scenario, loop: _PlantLoop, built: dict, chains: dic
     nominal_names: list[str] = []
     nominal_columns: list[np.ndarray] = []
     seen: set[str] = set()
-    for controller, spec in zip(loop.controllers, scenario.drivers_of(loop.name), strict=True):
-        if not spec.feedforward:
+    for controller, ff_name in zip(loop.controllers, loop.feedforward_names, strict=True):
+        if not ff_name:
             continue
-        chain = chains[spec.feedforward]
+        chain = chains[ff_name]
         rows = np.vstack(chain.feedforward_chunks)[:total] if chain.feedforward_chunks else np.zeros((0, 0))
-        ff = built[spec.feedforward]
+        ff = built[ff_name]
         for i in controller.driven:
             if plant.input_names[i] in ff.input_names:  # not an attitude controller's leveling input
                 ff_inputs[:, i] = rows[:, ff.input_names.index(plant.input_names[i])]
-        if spec.feedforward not in seen:
-            seen.add(spec.feedforward)
+        if ff_name not in seen:
+            seen.add(ff_name)
             nominal_names.extend(ff.nominal_names)
             nominal_columns.append(rows[:, len(ff.input_names):])
     nominal = np.hstack(nominal_columns) if nominal_columns else np.zeros((total, 0))
@@ -515,14 +521,14 @@ def _topics(scenario: Scenario, loops: list[_PlantLoop], built: dict, chains: di
         stride = sync.block.stride_ticks
         data = np.array([row for _, row in kept], dtype=float).reshape(len(kept), len(sync.spec.channels))
         topics[name] = _series(name, sync.spec.channels, 0, stride, data, T_u)
-    for ff_name, chain in chains.items():
-        spec = scenario.blocks[ff_name]
-        trajectory_spec = scenario.blocks[spec.reference]
-        name = scenario.block_topic(spec.reference)
+    for preview in scenario.schedule.chains:
+        chain, reference = chains[preview.block], scenario.blocks[preview.reference]
+        name = scenario.block_topic(preview.reference)
         if name not in topics:
-            topics[name] = _chunks_series(name, trajectory_spec.channels, chain.reference_chunks, chain.chunk_ticks,
+            topics[name] = _chunks_series(name, reference.channels, chain.reference_chunks, chain.chunk_ticks,
                                           total, T_u)
-        name = scenario.block_topic(ff_name)
-        topics[name] = _chunks_series(name, output_channels(built[ff_name]), chain.feedforward_chunks,
-                                      chain.chunk_ticks, total, T_u)
+        block = built[preview.block]
+        name = scenario.block_topic(preview.block)
+        topics[name] = _chunks_series(name, block.channel_names,
+                                      chain.feedforward_chunks, chain.chunk_ticks, total, T_u)
     return topics

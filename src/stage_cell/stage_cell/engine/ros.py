@@ -111,20 +111,12 @@ def cpu_sets(pin: bool, pairs: int = 1) -> tuple[list[tuple[int, ...] | None], t
 def recorded_topics(scenario: Scenario) -> list[str]:
     """Every evaluation topic of the graph: per plant truth and measurement log; reference, feedforward and
     feedback log per block."""
-    topics = []
-    for plant in scenario.plants:
-        topics += [scenario.plant_topic(plant, channels.PORT_TRUTH),
-                   scenario.plant_topic(plant, channels.PORT_MEASUREMENT_LOG)]
-    from stage_cell.kinds import kind_of
-
-    for name, spec in scenario.blocks.items():
-        topics += [scenario.block_topic(name, port) for port in kind_of(spec.kind).recorded_ports]
-    return topics
+    return list(scenario.schedule.recorded)
 
 
 def move_log_topics(scenario: Scenario) -> list[str]:
     """The move log of every trajectory block (stage_interfaces/MoveRecord, one message per accepted move)."""
-    return [scenario.block_topic(spec.name, channels.PORT_MOVE_LOG) for spec in scenario.of_kind("trajectory")]
+    return [scenario.block_topic(name, channels.PORT_MOVE_LOG) for name in scenario.schedule.references()]
 
 
 def run_metadata(scenario: Scenario, duration_ticks: int | None, engine: str = "ros") -> dict:
@@ -159,13 +151,13 @@ def run_metadata(scenario: Scenario, duration_ticks: int | None, engine: str = "
             "states": list(system.state_names), "step_ticks": scenario.input_assembler(name).step_ticks,
             "actuator_limits": dict(instance.config.actuator_limits),
         }
-    first = scenario.of_kind("trajectory")[0]
+    first = scenario.blocks[scenario.schedule.references()[0]]
     first_plant = plants[first.plant]
     sync = None
     pair = scenario.sync_pair
     if pair is not None:
         several = scenario.several_plants
-        master_trajectories = scenario.of_kind("trajectory", pair.master)
+        master_trajectories = [scenario.blocks[name] for name in scenario.schedule.references(pair.master)]
         sync = {
             "master": channels.qualified_name(pair.master, pair.master_output, several),
             "slave": channels.qualified_name(pair.slave, pair.slave_output, several),
@@ -196,7 +188,7 @@ def run_metadata(scenario: Scenario, duration_ticks: int | None, engine: str = "
 
 def commanded_blocks(scenario: Scenario) -> list[str]:
     """Trajectory blocks whose profile ``stagecell run --engine ros`` sends as moves over ``~/move``."""
-    return [spec.name for spec in scenario.of_kind("trajectory")
+    return [spec.name for spec in (scenario.blocks[name] for name in scenario.schedule.references())
             if spec.profile.kind in COMMANDED_KINDS and requests_for_trajectory(spec)]
 
 
@@ -233,6 +225,7 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
         for track in metadata["tracks"]:
             track["settle_start_tick"] = 0
     commanded = set(commanded_blocks(scenario)) if options.commanded else set()
+    subscribers = scenario.schedule.subscribers
     nodes = [NodeSpec("bag_recorder", RECORDER_MODULE, {
         "bag_path": str(bag_path), "run_metadata": json.dumps(metadata), "use_sim_time": True,
         "topics": recorded_topics(scenario),
@@ -244,7 +237,8 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
             **common, **timeouts, "plant": plant, "input_timeout_s": options.timeout_s,
             "max_real_time_factor": float(options.max_real_time_factor),
             # the recorder and each trajectory generator of the plant (action feedback) take the truth
-            "truth_subscribers": 1 + len(scenario.of_kind("trajectory", plant)), "log_subscribers": 1,
+            "truth_subscribers": subscribers(scenario.plant_topic(plant, channels.PORT_TRUTH)),
+            "log_subscribers": subscribers(scenario.plant_topic(plant, channels.PORT_MEASUREMENT_LOG)),
         }, cpus=group_of[plant], namespace=scenario.node_namespace(plant)))
     node_options = NodeOptions(options.timeout_s, options.interactive, options.commanded, frozenset(commanded))
     for name, spec in scenario.blocks.items():
@@ -266,14 +260,13 @@ def compose(scenario: Scenario, nodes: list[NodeSpec], layout: str, intra_proces
     """
     from dataclasses import replace
 
-    from stage_cell.kinds import kind_of
-
     process_of(layout, "")  # checks the name
     if layout == "per-node":
         return nodes
     recorder = [n for n in nodes if n.stop_last]
     plant_nodes = {n.namespace: n for n in nodes if n.module == PLANT_MODULE}
-    order = {plant: i for i, plant in enumerate(scenario.plant_order())}
+    plant_order = scenario.schedule.plant_order()
+    order = {plant: i for i, plant in enumerate(plant_order)}
     placed = []
     for n in nodes:
         if n.stop_last:
@@ -282,8 +275,8 @@ def compose(scenario: Scenario, nodes: list[NodeSpec], layout: str, intra_proces
             plant, rank = n.parameters["plant"], 0
         else:
             spec = scenario.blocks[n.parameters["block"]]
-            plant, rank = spec.plant, ROLE_ORDER[kind_of(spec.kind).role]
-        first = plant_nodes[scenario.node_namespace(plant if layout == "per-plant" else scenario.plant_order()[0])]
+            plant, rank = spec.plant, ROLE_ORDER[scenario.schedule.role(spec.name)]
+        first = plant_nodes[scenario.node_namespace(plant if layout == "per-plant" else plant_order[0])]
         process = order[plant] if layout == "per-plant" else 0
         # a process's plants and controllers first (in plant order), then its streams, then its previews
         key = (process, 0 if rank <= 1 else rank, order[plant], rank)
@@ -554,7 +547,7 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
     run_dir = make_run_dir(Path(runs_root), scenario.name)
     bag = run_dir / "bag"
     commanded = commanded_blocks(scenario) if options.commanded else []
-    generators = [generator_node(scenario, spec.name) for spec in scenario.of_kind("trajectory")]
+    generators = [generator_node(scenario, name) for name in scenario.schedule.references()]
     started, launched_boot = time.monotonic(), time.clock_gettime(time.CLOCK_BOOTTIME)
     tick_s = scenario.T_u
     labels = plant_labels(scenario)

@@ -22,24 +22,7 @@ servo                     CoordinateServoSpec``                  ``coordinate_se
 from __future__ import annotations
 
 from stage_cell.kinds import attitude, coordinate_servo, feedback, feedforward, synchronizer, trajectory
-from stage_cell.kinds.base import BlockKind, BlockSpec, ParseContext
-
-KINDS: dict[str, BlockKind] = {}
-
-
-def register(kind: BlockKind) -> None:
-    """Add ``kind`` to the registry (its name must be new)."""
-    if kind.name in KINDS:
-        raise ValueError(f"block kind {kind.name!r} is registered twice")
-    KINDS[kind.name] = kind
-
-
-def kind_of(name: str) -> BlockKind:
-    try:
-        return KINDS[name]
-    except KeyError:
-        raise KeyError(f"no block kind {name!r}; kinds are {sorted(KINDS)}") from None
-
+from stage_cell.kinds.base import KINDS, BlockKind, BlockSpec, ParseContext, Port, Ports, kind_of, register
 
 register(trajectory.KIND)
 register(feedforward.KIND)
@@ -48,4 +31,4 @@ register(synchronizer.KIND)
 register(attitude.KIND)
 register(coordinate_servo.KIND)
 
-__all__ = ["KINDS", "BlockKind", "BlockSpec", "ParseContext", "kind_of", "register"]
+__all__ = ["KINDS", "BlockKind", "BlockSpec", "ParseContext", "Port", "Ports", "kind_of", "register"]

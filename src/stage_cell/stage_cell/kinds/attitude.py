@@ -31,13 +31,12 @@ import numpy as np
 from stage_cell import channels
 from stage_cell.blocks.attitude import AttitudeBlock, AxisFeedback, AxisLoop, AxisPreview
 from stage_cell.config import ConfigError, Section
-from stage_cell.kinds.base import BlockKind, BlockSpec, ParseContext
+from stage_cell.kinds.base import BlockKind, BlockSpec, Graph, ParseContext, controller_ports
 from stage_cell.kinds.feedback import node_parameters as feedback_node_parameters
 
 if TYPE_CHECKING:
     from stage_cell.core.aflv import AttitudeAxis, SurfaceShape
     from stage_cell.plants import PlantConfig
-    from stage_cell.scenario import Scenario
 
 FEEDBACK_LAWS = ("none", "pi", "multirate", "singlerate_tustin")
 
@@ -105,7 +104,7 @@ def _parse(section: Section, name: str, plant: str, period_ticks: int, context: 
     )
 
 
-def build(spec: AttitudeSpec, scenario: Scenario, feedforward_channels: tuple[str, ...] | None = None) -> AttitudeBlock:
+def build(spec: AttitudeSpec, scenario: Graph, feedforward_channels: tuple[str, ...] | None = None) -> AttitudeBlock:
     """The block of ``spec``; ``feedforward_channels`` is the layout of the preview stream (else built)."""
     try:
         return _build(spec, scenario, feedforward_channels)
@@ -115,7 +114,7 @@ def build(spec: AttitudeSpec, scenario: Scenario, feedforward_channels: tuple[st
         raise ConfigError(spec.file, spec.key, str(exc)) from None
 
 
-def _build(spec: AttitudeSpec, scenario: Scenario, feedforward_channels: tuple[str, ...] | None) -> AttitudeBlock:
+def _build(spec: AttitudeSpec, scenario: Graph, feedforward_channels: tuple[str, ...] | None) -> AttitudeBlock:
     from stage_cell.core import aflv
 
     instance = scenario.plants[spec.plant]
@@ -154,7 +153,7 @@ def _build(spec: AttitudeSpec, scenario: Scenario, feedforward_channels: tuple[s
                          thrust_column, position_column, len(feedforward_channels) if spec.feedforward else 0)
 
 
-def _surfaces(spec: AttitudeSpec, scenario: Scenario) -> dict[str, SurfaceShape]:
+def _surfaces(spec: AttitudeSpec, scenario: Graph) -> dict[str, SurfaceShape]:
     """The surface maps of the axes, checked against the preview: along its position, zero at the start."""
     config = scenario.plants[spec.plant].config
     surfaces = {shape.output: shape for shape in config.surface if shape.output in spec.axes}
@@ -216,6 +215,7 @@ def _preview(spec: AttitudeSpec, config: PlantConfig, axis: AttitudeAxis, output
 KIND = BlockKind(
     name="attitude_controller", spec_type=AttitudeSpec, role="controller", period_key="T_y_s", parse=_parse,
     build=build, node_module="stage_cell.nodes.feedback", node_name="attitude_controller",
-    port=channels.PORT_INPUT, recorded_ports=(channels.PORT_FEEDBACK_LOG,),
+    port=channels.PORT_INPUT, ports=lambda spec, graph: controller_ports(spec, graph, "preview"),
+    recorded_ports=(channels.PORT_FEEDBACK_LOG,),
     node_parameters=feedback_node_parameters,  # the same controller loop (stage_cell.nodes.feedback)
 )

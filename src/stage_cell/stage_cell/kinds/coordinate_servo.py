@@ -34,12 +34,12 @@ from stage_cell.blocks.servo import ServoBlock
 from stage_cell.config import ConfigError, Section
 from stage_cell.core.feedforward import decoupling_term
 from stage_cell.core.models import PlantModel
-from stage_cell.kinds.base import BlockKind, BlockSpec, ParseContext, config_error
+from stage_cell.kinds.base import BlockKind, BlockSpec, Graph, ParseContext, config_error, controller_ports
 from stage_cell.kinds.feedback import FeedbackSpec, build_servo, parse_law
 from stage_cell.kinds.feedback import node_parameters as feedback_node_parameters
 
 if TYPE_CHECKING:
-    from stage_cell.scenario import PlantInstance, Scenario
+    from stage_cell.plants import PlantInstance
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,7 @@ def _parse(section: Section, name: str, plant: str, period_ticks: int, context: 
     )
 
 
-def build(spec: CoordinateServoSpec, scenario: Scenario,
+def build(spec: CoordinateServoSpec, scenario: Graph,
           feedforward_channels: tuple[str, ...] | None = None) -> FeedbackBlock:
     """The block of ``spec``; ``feedforward_channels`` is the layout of the stream it reads (else built)."""
     try:
@@ -137,7 +137,7 @@ def build(spec: CoordinateServoSpec, scenario: Scenario,
         raise config_error(spec.file, spec.key, exc) from None
 
 
-def _build(spec: CoordinateServoSpec, scenario: Scenario,
+def _build(spec: CoordinateServoSpec, scenario: Graph,
            feedforward_channels: tuple[str, ...] | None) -> FeedbackBlock:
     instance = scenario.plants[spec.plant]
     view = axis_view(instance)
@@ -176,7 +176,7 @@ def _build(spec: CoordinateServoSpec, scenario: Scenario,
                          tuple(range(len(u_o_names))), len(u_o_names), len(feedforward_channels))
 
 
-def _hold_values(spec: CoordinateServoSpec, scenario: Scenario, axes: list[str]) -> dict[str, float]:
+def _hold_values(spec: CoordinateServoSpec, scenario: Graph, axes: list[str]) -> dict[str, float]:
     """The constant references of the axes the feedforward gives no nominal signal for; else ConfigError."""
     reference = scenario.blocks[spec.feedforward].reference
     trajectories = getattr(scenario.blocks[reference], "trajectories", {})
@@ -194,5 +194,6 @@ def _hold_values(spec: CoordinateServoSpec, scenario: Scenario, axes: list[str])
 KIND = BlockKind(
     name="coordinate_servo", spec_type=CoordinateServoSpec, role="controller", period_key="T_y_s", parse=_parse,
     build=build, node_module="stage_cell.nodes.feedback", node_name="coordinate_servo",
-    port=channels.PORT_INPUT, recorded_ports=(channels.PORT_FEEDBACK_LOG,), node_parameters=feedback_node_parameters,
+    port=channels.PORT_INPUT, ports=controller_ports, recorded_ports=(channels.PORT_FEEDBACK_LOG,),
+    node_parameters=feedback_node_parameters,
 )

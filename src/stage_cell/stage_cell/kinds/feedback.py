@@ -39,11 +39,10 @@ from stage_cell.blocks.servo import FeedbackLoop, ServoBlock, VelocityEstimate
 from stage_cell.config import ConfigError, Section, ticks_of
 from stage_cell.core import feedback as fb
 from stage_cell.core.discretize import zoh
-from stage_cell.kinds.base import BlockKind, BlockSpec, NodeOptions, ParseContext
+from stage_cell.kinds.base import BlockKind, BlockSpec, Graph, NodeOptions, ParseContext, controller_ports
 
 if TYPE_CHECKING:
-    from stage_cell.plants import PlantConfig
-    from stage_cell.scenario import PlantInstance, Scenario
+    from stage_cell.plants import PlantConfig, PlantInstance
 
 LAWS = ("none", "pppi", "pid", "i_pd", "observer_regulator", "pid_notch", "src_simo")
 
@@ -350,7 +349,7 @@ def _parse(section: Section, name: str, plant: str, period_ticks: int, context: 
 
 
 def build(
-    spec: FeedbackSpec, scenario: Scenario, feedforward_channels: tuple[str, ...] | None = None,
+    spec: FeedbackSpec, scenario: Graph, feedforward_channels: tuple[str, ...] | None = None,
 ) -> FeedbackBlock:
     """The block of ``spec``; ``feedforward_channels`` is the layout of the stream it reads.
 
@@ -390,7 +389,7 @@ def build(
     )
 
 
-def build_servo(spec: FeedbackSpec, scenario: Scenario, nominal_names: tuple[str, ...],
+def build_servo(spec: FeedbackSpec, scenario: Graph, nominal_names: tuple[str, ...],
                 instance: PlantInstance | None = None) -> ServoBlock:
     """The servo of ``spec`` at its T_y: loops on ``nominal - measured`` (000 Fig. 2.1 / 2.12).
 
@@ -503,12 +502,13 @@ def _src_controller(
     return design.discrete(period_s), [plant.nominal.system.output_names.index(aux)], [nominal_aux]
 
 
-def node_parameters(spec: FeedbackSpec, scenario, options: NodeOptions) -> dict:  # noqa: ANN001 - Scenario
+def node_parameters(spec: FeedbackSpec, scenario: Graph, options: NodeOptions) -> dict:
     """The node gets its feedforward stream's channel layout, so it builds no feedforward design.
 
     Any controller-role spec with a ``feedforward`` (an attitude controller's preview too).
     """
-    return {"timeout_s": options.timeout_s, "log_subscribers": 1,
+    log_topic = scenario.block_topic(spec.name, channels.PORT_FEEDBACK_LOG)
+    return {"timeout_s": options.timeout_s, "log_subscribers": scenario.schedule.subscribers(log_topic),
             "feedforward_channels": list(scenario.feedforward_channels(spec.feedforward)) if spec.feedforward
             else [""]}
 
@@ -516,5 +516,5 @@ def node_parameters(spec: FeedbackSpec, scenario, options: NodeOptions) -> dict:
 KIND = BlockKind(
     name="feedback", spec_type=FeedbackSpec, role="controller", period_key="T_y_s", parse=_parse, build=build,
     node_module="stage_cell.nodes.feedback", node_name="feedback", port=channels.PORT_INPUT,
-    recorded_ports=(channels.PORT_FEEDBACK_LOG,), node_parameters=node_parameters,
+    ports=controller_ports, recorded_ports=(channels.PORT_FEEDBACK_LOG,), node_parameters=node_parameters,
 )

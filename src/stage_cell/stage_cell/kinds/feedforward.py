@@ -27,7 +27,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -38,10 +37,7 @@ from stage_cell.core import feedforward as ffm
 from stage_cell.core.lifting import LiftingError
 from stage_cell.core.lti import StateSpace
 from stage_cell.core.models import PlantModel
-from stage_cell.kinds.base import BlockKind, BlockSpec, NodeOptions, ParseContext
-
-if TYPE_CHECKING:
-    from stage_cell.scenario import Scenario
+from stage_cell.kinds.base import BlockKind, BlockSpec, Graph, NodeOptions, ParseContext, Port, Ports, kind_of, role_of
 
 METHODS = (
     "none", "conventional", "singlerate_vsptc", "multirate_vsptc", "mimo_ptc",
@@ -144,7 +140,7 @@ def _path(model: PlantModel, output: str, input_name: str, which: str = "plant")
     return ffm.SisoPath(output, input_name, num, den)
 
 
-def build(spec: FeedforwardSpec, scenario: Scenario) -> FeedforwardBlock:
+def build(spec: FeedforwardSpec, scenario: Graph) -> FeedforwardBlock:
     """The feedforward block of ``spec`` on its plant's nominal model (000 Ch. 2, 002 Sec. 2)."""
     try:
         return _build(spec, scenario)
@@ -160,7 +156,7 @@ def _check_streamed(streamed: bool, method: str) -> None:
                          f"not {method}")
 
 
-def _build(spec: FeedforwardSpec, scenario: Scenario) -> FeedforwardBlock:
+def _build(spec: FeedforwardSpec, scenario: Graph) -> FeedforwardBlock:
     instance = scenario.plants[spec.plant]
     trajectory = scenario.blocks[spec.reference]  # a trajectory or a synchronizer: axes, max_order
     streamed = trajectory.kind == "synchronizer"
@@ -179,7 +175,10 @@ def _build(spec: FeedforwardSpec, scenario: Scenario) -> FeedforwardBlock:
         vel = velocity.get(axis)
         extras = [_path(nominal, vel, input_name, spec.model)] if vel else []
         # nominal signals a feedback block asks for (src_simo: the carriage X_1, 000 Sec. 8.4.2)
-        wanted = [name for block in scenario.consumers_of(spec.name) for name in block.nominal_outputs]
+        # (the blocks' own fields, not the schedule: the wiring is checked after the designs are built)
+        wanted = [name for block in scenario.blocks.values()
+                  if role_of(block) == "controller" and getattr(block, "feedforward", "") == spec.name
+                  for name in block.nominal_outputs]
         extras += [_path(nominal, name, input_name)
                    for name in dict.fromkeys(wanted) if name not in (axis, vel)]
         if method in ("none", "conventional"):
@@ -267,16 +266,28 @@ def rest_offset(instance, starts: Mapping[str, float], input_names: Sequence[str
 
 
 def output_channels(block: FeedforwardBlock) -> tuple[str, ...]:
-    return channels.feedforward_channels(block.input_names, block.nominal_names)
+    return block.channel_names
 
 
-def node_parameters(spec: FeedforwardSpec, scenario, options: NodeOptions) -> dict:  # noqa: ANN001 - Scenario
-    readers = 1 + len(scenario.consumers_of(spec.name)) + scenario.stream_readers(spec.name)
+def node_parameters(spec: FeedforwardSpec, scenario: Graph, options: NodeOptions) -> dict:
+    readers = scenario.schedule.subscribers(scenario.block_topic(spec.name))
     return {"timeout_s": options.timeout_s, "feedforward_subscribers": readers}
+
+
+def ports(spec: FeedforwardSpec, graph: Graph) -> Ports:
+    """In: its ``reference``, a trajectory's chunks (read ahead) or a synchronizer's stream (feedthrough:
+    each frame is computed when the stream's sample for its end arrives, 000 Ch. 3 Ver. 4). Out: its
+    stream of ``u_o`` and nominal signals, every T_u sample (the layout comes from the design)."""
+    source = graph.blocks[spec.reference]
+    kind = kind_of(source.kind)
+    streamed = kind.role == "stream"
+    reference = Port(channels.PORT_REFERENCE, source.period_ticks if streamed else 1, source=spec.reference,
+                     source_port=kind.port, feedthrough=streamed, key="reference")
+    return Ports((reference,), (Port(channels.PORT_FEEDFORWARD, 1),))
 
 
 KIND = BlockKind(
     name="feedforward", spec_type=FeedforwardSpec, role="preview", period_key="T_r_s", parse=_parse, build=build,
     node_module="stage_cell.nodes.ptc_feedforward", node_name="ptc_feedforward", port=channels.PORT_FEEDFORWARD,
-    recorded_ports=(channels.PORT_FEEDFORWARD,), node_parameters=node_parameters,
+    ports=ports, recorded_ports=(channels.PORT_FEEDFORWARD,), node_parameters=node_parameters,
 )

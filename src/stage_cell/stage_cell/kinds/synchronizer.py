@@ -39,7 +39,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -47,10 +46,17 @@ from stage_cell import channels
 from stage_cell.blocks.synchronizer import METHODS, Prediction, SynchronizerBlock
 from stage_cell.config import ConfigError, Section
 from stage_cell.core import synchronizer as sync
-from stage_cell.kinds.base import BlockKind, BlockSpec, NodeOptions, ParseContext
-
-if TYPE_CHECKING:
-    from stage_cell.scenario import Scenario
+from stage_cell.kinds.base import (
+    PLANT_SOURCE,
+    BlockKind,
+    BlockSpec,
+    Graph,
+    NodeOptions,
+    ParseContext,
+    Port,
+    Ports,
+    role_of,
+)
 
 PORT = "sync_reference"
 
@@ -124,7 +130,7 @@ def _parse(section: Section, name: str, plant: str, period_ticks: int, context: 
     return spec
 
 
-def master_model(spec: SynchronizerSpec, scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
+def master_model(spec: SynchronizerSpec, scenario: Graph) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
     """``(A_cm, b_cm, c_cm, state names)`` of 000 eq. (3.3)-(3.4): the master's nominal model with its disturbance.
 
     With ``disturbance_model: step`` the disturbance is ``x_dm' = 0``, ``d_m = x_dm`` (eq. (3.2)) and
@@ -142,17 +148,27 @@ def master_model(spec: SynchronizerSpec, scenario: Scenario) -> tuple[np.ndarray
     return A, b, c, names
 
 
-def frame_ticks(spec: SynchronizerSpec, scenario: Scenario) -> int:
+def frame_ticks(spec: SynchronizerSpec, scenario: Graph) -> int:
     """n_s: the frame of the slave PTC that reads the stream (every consumer must agree)."""
-    frames = {b.period_ticks for b in scenario.of_kind("feedforward") if b.reference == spec.name}
+    frames = {b.period_ticks for b in scenario.blocks.values()
+              if role_of(b) == "preview" and getattr(b, "reference", "") == spec.name}
     if len(frames) != 1:
         raise ConfigError(spec.file, spec.key, f"the dead-time observer's stream is the target of one slave PTC "
                                                f"frame; the feedforward blocks reading it have frames {sorted(frames)}")
     return frames.pop()
 
 
-def build(spec: SynchronizerSpec, scenario: Scenario) -> SynchronizerBlock:
-    """The block of ``spec``: the observer and prediction on the master's nominal model (000 Sec. 3.4)."""
+def build(spec: SynchronizerSpec, scenario: Graph) -> SynchronizerBlock:
+    """The block of ``spec``, with the columns of the master's feedforward stream it reads (if it reads it)."""
+    block = _block(spec, scenario)
+    if block.feedforward_ticks or block.reads_nominal_output:
+        _, u_column, y_column = master_feedforward(spec, scenario)
+        block.master_feedforward_columns = (u_column, y_column)
+    return block
+
+
+def _block(spec: SynchronizerSpec, scenario: Graph) -> SynchronizerBlock:
+    """The observer and prediction on the master's nominal model (000 Sec. 3.4)."""
     master = scenario.plants[spec.master]
     system = master.config.nominal.system
     measured = system.output_names.index(spec.master_output)
@@ -186,15 +202,15 @@ def build(spec: SynchronizerSpec, scenario: Scenario) -> SynchronizerBlock:
                              driver.feedforward_lead_ticks)
 
 
-def master_driver(spec: SynchronizerSpec, scenario: Scenario) -> BlockSpec:
+def master_driver(spec: SynchronizerSpec, scenario: Graph) -> BlockSpec:
     """The master's feedback block that drives ``master_input`` (its input is ``u_m``)."""
-    for driver in scenario.drivers_of(spec.master):
-        if spec.master_input in driver.drives:
+    for driver in scenario.blocks.values():
+        if driver.plant == spec.master and role_of(driver) == "controller" and spec.master_input in driver.drives:
             return driver
     raise ConfigError(spec.file, spec.key, f"no feedback block drives {spec.master_input} of {spec.master}")
 
 
-def master_feedforward(spec: SynchronizerSpec, scenario: Scenario) -> tuple[str, int, int]:
+def master_feedforward(spec: SynchronizerSpec, scenario: Graph) -> tuple[str, int, int]:
     """``(block, u_o column, y_o column)``: the master's feedforward stream the block reads ``u_om``, ``y_om`` from."""
     driver = master_driver(spec, scenario)
     if not driver.feedforward:
@@ -208,19 +224,29 @@ def master_feedforward(spec: SynchronizerSpec, scenario: Scenario) -> tuple[str,
     return driver.feedforward, layout.index(u_name), layout.index(y_name)
 
 
-def node_parameters(spec: SynchronizerSpec, scenario, options: NodeOptions) -> dict:  # noqa: ANN001 - Scenario
-    return {"timeout_s": options.timeout_s, "reference_subscribers": 1 + len(consumers(spec, scenario))}
+def node_parameters(spec: SynchronizerSpec, scenario: Graph, options: NodeOptions) -> dict:
+    return {"timeout_s": options.timeout_s,
+            "reference_subscribers": scenario.schedule.subscribers(scenario.block_topic(spec.name))}
 
 
-def consumers(spec: SynchronizerSpec, scenario: Scenario) -> list[BlockSpec]:
-    """The blocks reading the stream: slave feedforward (Ver. 4) or feedback (Ver. 1, 3) blocks."""
-    return [b for b in scenario.blocks.values()
-            if b.kind in ("feedforward", "feedback") and getattr(b, "reference", None) == spec.name]
+def ports(spec: SynchronizerSpec, graph: Graph) -> Ports:
+    """In: the master's measurement, the input its feedback sets and (when it has one) its feedforward, all
+    of the same tick (feedthrough: the stream's sample of tick ``k`` is made in the master's step ``k``).
+    Out: the stream of the slave's reference, every ``period_ticks`` (000 Ch. 3, Fig. 3.1)."""
+    driver = master_driver(spec, graph)
+    step = graph.input_assembler(spec.master).step_ticks
+    inputs = [Port(channels.PORT_MEASUREMENT, step, source=PLANT_SOURCE + spec.master,
+                   source_port=channels.PORT_MEASUREMENT, feedthrough=True),
+              Port("master_input", driver.period_ticks, source=driver.name, source_port=channels.PORT_INPUT,
+                   feedthrough=True)]
+    if driver.feedforward:  # its node subscribes whatever the method reads (docs/ros_cell.md)
+        inputs.append(Port("master_feedforward", 1, source=driver.feedforward, source_port=channels.PORT_FEEDFORWARD))
+    return Ports(tuple(inputs), (Port(PORT, spec.period_ticks, spec.channels),))
 
 
 KIND = BlockKind(
     name="synchronizer", spec_type=SynchronizerSpec, role="stream", period_key="T_y_s", parse=_parse, build=build,
     node_module="stage_cell.nodes.synchronizer", node_name="synchronizer", port=PORT,
-    recorded_ports=(PORT,), node_parameters=node_parameters,
+    ports=ports, recorded_ports=(PORT,), node_parameters=node_parameters,
 )
 

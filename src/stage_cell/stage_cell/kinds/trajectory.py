@@ -26,7 +26,17 @@ from stage_cell import channels
 from stage_cell.blocks.trajectory import TrajectoryBlock
 from stage_cell.config import ConfigError, Section
 from stage_cell.core import trajectory as tj
-from stage_cell.kinds.base import BlockKind, BlockSpec, NodeOptions, ParseContext, config_error
+from stage_cell.kinds.base import (
+    PLANT_SOURCE,
+    BlockKind,
+    BlockSpec,
+    Graph,
+    NodeOptions,
+    ParseContext,
+    Port,
+    Ports,
+    config_error,
+)
 from stage_cell.plants import PlantConfig
 
 PROFILE_KINDS = ("point_to_point", "accel_cruise_decel", "back_and_forth", "scan", "sequence", "hold")
@@ -204,18 +214,25 @@ def build(spec: TrajectorySpec, scenario: object) -> TrajectoryBlock:
     return TrajectoryBlock(spec.trajectories, spec.tick_s, spec.period_ticks, spec.max_order)
 
 
-def node_parameters(spec: TrajectorySpec, scenario, options: NodeOptions) -> dict:  # noqa: ANN001 - Scenario
+def node_parameters(spec: TrajectorySpec, scenario: Graph, options: NodeOptions) -> dict:
     """The generator holds until moves come (``programmed`` false) when its profile is commanded or the
     cell is interactive; it waits for ``~/start`` when the run sends moves."""
     return {
         "programmed": not (spec.name in options.commanded_blocks or options.interactive),
         "autostart": not options.commanded,
-        "reference_subscribers": 1 + sum(1 for f in scenario.of_kind("feedforward") if f.reference == spec.name),
+        "reference_subscribers": scenario.schedule.subscribers(scenario.block_topic(spec.name)),
     }
+
+
+def ports(spec: TrajectorySpec, graph: Graph) -> Ports:
+    """In: its plant's truth (the move action's feedback). Out: the reference (every T_u, in chunks), the move log."""
+    truth = Port(channels.PORT_TRUTH, 1, source=PLANT_SOURCE + spec.plant, source_port=channels.PORT_TRUTH)
+    return Ports((truth,), (Port(channels.PORT_REFERENCE, 1, spec.channels), Port(channels.PORT_MOVE_LOG, 1)))
 
 
 KIND = BlockKind(
     name="trajectory", spec_type=TrajectorySpec, role="preview", period_key="T_r_s", parse=_parse, build=build,
     node_module="stage_cell.nodes.trajectory_generator", node_name="trajectory_generator",
-    port=channels.PORT_REFERENCE, recorded_ports=(channels.PORT_REFERENCE,), node_parameters=node_parameters,
+    port=channels.PORT_REFERENCE, ports=ports, recorded_ports=(channels.PORT_REFERENCE,),
+    node_parameters=node_parameters,
 )

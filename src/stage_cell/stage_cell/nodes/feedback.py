@@ -103,7 +103,8 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     receiver = LeanReceiver(node, subscriptions)
     announce_ready(node.get_name())
     # the plant and every synchronizer that follows this plant read the input
-    yield from wait_for_subscribers(node, [(pub_input, 1 + scenario.stream_readers(name)), (pub_log, log_subscribers)],
+    yield from wait_for_subscribers(node, [(pub_input, scenario.schedule.subscribers(input_topic)),
+                                           (pub_log, log_subscribers)],
                          startup_timeout)
 
     def drain_target() -> None:

@@ -91,9 +91,7 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     meas_channels = channels.measurement_log_channels(outputs)
     qos = reliable_qos()
     # one measurement topic per reader period (Scenario.measurement_topic): the plant's step and each slower one
-    readers = {step: len(scenario.synchronizers_following(plant_name))}
-    for driver in drivers:
-        readers[driver.period_ticks] = readers.get(driver.period_ticks, 0) + 1
+    readers = scenario.schedule.measurement_periods(plant_name)
     pub_measurements = [
         (period, node.create_publisher(SampleBlock, scenario.measurement_topic(plant_name, period), qos),
          BlockWriter(outputs, period, tick_s), count)

@@ -59,10 +59,9 @@ def body(node: Node, stack: ExitStack) -> Body:
     from stage_interfaces.msg import SampleBlock
 
     from stage_cell.blocks.trajectory import TrajectoryBlock
-    from stage_cell.kinds.feedforward import output_channels
 
     scenario, spec = load_block(node, MODULE)
-    if scenario.streamed(spec.name):
+    if scenario.schedule.chain(spec.name).streamed:
         return (yield from _run_streamed(node, stack, scenario, spec))
     name = spec.name
     trajectory = scenario.blocks[spec.reference]
@@ -78,7 +77,7 @@ def body(node: Node, stack: ExitStack) -> Body:
     axes = trajectory.axes
     order = trajectory.max_order
     reference_channels = trajectory.channels
-    channels = output_channels(feedforward)
+    channels = feedforward.channel_names
     reference_topic = scenario.block_topic(spec.reference)
     feedforward_topic = scenario.block_topic(name)
     qos = reliable_qos()
@@ -115,7 +114,6 @@ def _run_streamed(node: Node, stack: ExitStack, scenario: Scenario, spec: BlockS
     from stage_interfaces.msg import SampleBlock
 
     from stage_cell.blocks.feedforward import StreamedFeedforward
-    from stage_cell.kinds.feedforward import output_channels
 
     source = scenario.blocks[spec.reference]
     duration = declare(node, "duration_ticks", -1)
@@ -125,7 +123,7 @@ def _run_streamed(node: Node, stack: ExitStack, scenario: Scenario, spec: BlockS
     subscribers = declare(node, "feedforward_subscribers", 1)
     block = scenario.build(spec.name)
     streamed = StreamedFeedforward(block, source.axes[0])
-    layout = output_channels(block)
+    layout = block.channel_names
     reference_topic = scenario.block_topic(spec.reference)
     qos = reliable_qos()
     pub = node.create_publisher(SampleBlock, scenario.block_topic(spec.name), qos)

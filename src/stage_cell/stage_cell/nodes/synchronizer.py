@@ -71,8 +71,6 @@ class _TickBuffer:
 def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the node's one loop
     from stage_interfaces.msg import SampleBlock
 
-    from stage_cell.kinds.synchronizer import master_driver, master_feedforward
-
     scenario, spec = load_block(node, MODULE)
     name = spec.name
     tick_s = scenario.tick_s
@@ -83,10 +81,13 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     subscribers = declare(node, "reference_subscribers", 1)
     block = scenario.build(name)
     master = scenario.plants[spec.master].config.nominal.system
-    driver = master_driver(spec, scenario)
+    # its declared inputs, joined by the schedule: the master's measurement, the input its feedback sets, and
+    # (when that feedback has one) its feedforward
+    edges = {edge.input: edge for edge in scenario.schedule.inputs_of(name)}
+    driver = scenario.blocks[edges["master_input"].writer]
     input_column = driver.drives.index(spec.master_input)
-    measurement_topic = scenario.plant_topic(spec.master, channels.PORT_MEASUREMENT)
-    input_topic = scenario.block_topic(driver.name)
+    measurement_topic = edges[channels.PORT_MEASUREMENT].topic
+    input_topic = edges["master_input"].topic
     reference_topic = scenario.block_topic(name)
     qos = reliable_qos()
     pub = node.create_publisher(SampleBlock, reference_topic, qos)
@@ -96,10 +97,10 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     measured = _TickBuffer(measurement_topic, master.n_outputs)
     inputs = _TickBuffer(input_topic, len(driver.drives), channels.input_channels(driver.drives))
     feedforward = None
-    if driver.feedforward:  # subscribed always, so its publisher counts this node whatever the method
-        ff_name, u_column, y_column = master_feedforward(spec, scenario)
+    if "master_feedforward" in edges:  # subscribed always, so its publisher counts this node whatever the method
+        ff_name, ff_topic = edges["master_feedforward"].writer, edges["master_feedforward"].topic
+        u_column, y_column = block.master_feedforward_columns or (0, 0)  # read only when the method reads them
         layout = scenario.feedforward_channels(ff_name)
-        ff_topic = scenario.block_topic(ff_name)
         sub_ff = node.create_subscription(SampleBlock, ff_topic, lambda _m: None, qos)
         subscriptions.append(sub_ff)
         feedforward = _TickBuffer(ff_topic, len(layout), tuple(layout))
