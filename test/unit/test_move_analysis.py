@@ -1,4 +1,4 @@
-"""Per-move metrics of a run (stage_cell.move_analysis), on an offline run with a move log of its own."""
+"""Per-move metrics of a run (stage_cell.analysis.moves), on an offline run with a move log of its own."""
 
 from __future__ import annotations
 
@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from stage_cell.analysis.moves import move_lines, move_results, move_summary
 from stage_cell.bag import MoveLogEntry
 from stage_cell.blocks.moves import MoveRequest, MoveScheduler, replay_scenario
 from stage_cell.engine.offline import run_offline
 from stage_cell.metrics import settling_time
-from stage_cell.move_analysis import move_lines, move_results, move_summary
 from stage_cell.scenario import load_scenario
 
 

@@ -32,38 +32,10 @@ _METRICS_HELP = (
 )
 
 
-def metric_table(metrics: dict[str, dict]) -> list[str]:
-    """Tracking metrics as a plain-text table, one row per axis, for the terminal.
-
-    Parameters
-    ----------
-    metrics : dict of str to dict
-        Per-axis metrics as returned by :func:`stage_cell.analysis.run_metrics` (or the ``metrics``
-        of a run result), keyed by axis name.
-
-    Returns
-    -------
-    list of str
-        A header line followed by one line per axis, in the order of ``metrics``; the columns are
-        :data:`stage_cell.analysis.METRIC_COLUMNS`, formatted by
-        :func:`stage_cell.analysis.metric_cells` and right-aligned.
-    """
-    from stage_cell.analysis import METRIC_COLUMNS, metric_cells
-
-    width = max([len("axis"), *(len(axis) for axis in metrics)])
-    columns = [max(len(title), 11) for _, title in METRIC_COLUMNS]
-    lines = [f"{'axis':<{width}} " + " ".join(f"{t:>{w}}" for (_, t), w in zip(METRIC_COLUMNS, columns, strict=True))]
-    for axis, values in metrics.items():
-        cells = metric_cells(values)
-        lines.append(f"{axis:<{width}} " + " ".join(f"{c:>{w}}" for c, w in zip(cells, columns, strict=True)))
-    return lines
-
-
 def _moves(run: RunData) -> tuple[list[dict], dict] | None:
     """Per-move results and their summary when the bag has a move log with moves; else None."""
-    from stage_cell.analysis import BagError
+    from stage_cell.analysis import BagError, move_results, move_summary
     from stage_cell.bag import read_moves
-    from stage_cell.move_analysis import move_results, move_summary
 
     try:
         moves = read_moves(run.bag)
@@ -106,6 +78,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         error_lines,
         input_lines,
         input_summary,
+        metric_table,
         run_metrics,
         sync_metrics,
         write_plots,
@@ -149,7 +122,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
             *metric_table({**metrics, **({SYNC_NAME: sync} if sync is not None else {})}),
             *input_lines(peaks, warnings), *_line_text(lines, args.lines_above_hz)]
     if moves is not None:
-        from stage_cell.move_analysis import move_lines
+        from stage_cell.analysis import move_lines
 
         text += move_lines(*moves, show_moves)
     if run.problems:
@@ -162,7 +135,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:  # noqa: C901 - load, plot, report, print: each may fail on its own
-    from stage_cell.analysis import SYNC_NAME, BagError, compare, run_metrics, sync_metrics, write_report
+    from stage_cell.analysis import SYNC_NAME, BagError, compare, metric_table, run_metrics, sync_metrics, write_report
 
     if len(args.bags) < 2:
         print("error: compare needs at least two bags", file=sys.stderr)

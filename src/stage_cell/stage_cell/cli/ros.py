@@ -683,8 +683,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     """``make demo``: both gantry scans through the ROS cell, then one comparison report."""
     from datetime import datetime
 
-    from stage_cell.analysis import BagError, load_run, write_report
-    from stage_cell.cli.analysis import metric_table
+    from stage_cell.analysis import BagError, load_run, metric_table, write_report
     from stage_cell.engine.ros import CellOptions, RunError, ensure_rclpy, is_commanded, print_progress_line, run_ros
     from stage_cell.launcher import CellError
 

@@ -1,7 +1,7 @@
 """``stagecell run`` and ``stagecell bench``: a scenario through the offline engine, its metrics or its speed.
 
 With ``--engine ros`` both hand over to :mod:`stage_cell.cli.ros`; what ``run`` prints is
-:func:`stage_cell.analysis.run_summary` and :func:`stage_cell.analysis.metric_lines`, which a sweep's
+:func:`stage_cell.analysis.summary.run_summary` and :func:`stage_cell.analysis.metric_lines`, which a sweep's
 worker uses too.
 """
 
@@ -43,7 +43,8 @@ def _run_one(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    from stage_cell.analysis import input_lines, metric_lines, run_summary
+    from stage_cell.analysis import input_lines, metric_lines
+    from stage_cell.analysis.summary import run_summary
 
     summary, result = run_summary(scenario)
     metrics, peaks, warnings, wall = summary["metrics"], summary["inputs"], summary["warnings"], summary["wall_seconds"]

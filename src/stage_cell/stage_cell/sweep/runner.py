@@ -80,7 +80,7 @@ def _current_worker() -> str:
 def _run_scenario(path: Path, task: PointTask, folder: Path, worker: str) -> tuple[dict, dict]:
     """``stagecell run --json``'s object for the materialized scenario, and the run's context."""
     if task.engine == "offline":
-        from stage_cell.analysis import run_summary
+        from stage_cell.analysis.summary import run_summary
         from stage_cell.scenario import load_scenario
 
         summary, _ = run_summary(load_scenario(str(path)))

@@ -29,7 +29,7 @@ import numpy as np
 from stage_cell.blocks.evaluation import MoveEvaluator
 
 if TYPE_CHECKING:
-    from stage_cell.analysis import RunData
+    from stage_cell.analysis.loading import RunData
     from stage_cell.bag import MoveLogEntry
 
 
