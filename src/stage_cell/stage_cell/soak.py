@@ -295,7 +295,7 @@ def _replay(scenario: Any, logged: list, run: Any, failures: list[str]) -> float
         failures.append(f"replay: {exc}")
         return float("nan")
     worst = 0.0
-    topics = [scenario.block_topic(s.name) for s in scenario.of_kind("trajectory")]
+    topics = [scenario.block_topic(name) for name in scenario.schedule.references()]
     topics += [scenario.plant_topic(p, channels.PORT_TRUTH) for p in scenario.plants]
     for topic in topics:
         recorded, offline = run.series[topic], replay.topics[topic]
