@@ -1,4 +1,4 @@
-"""The offline engine's fused plant-servo loop gives the block path's run bit for bit."""
+"""The offline engine's fused plant-servo loop gives the block path's run bit for bit, on every shipped scenario."""
 
 from __future__ import annotations
 
@@ -12,43 +12,87 @@ import yaml
 import stage_cell.engine.offline as offline
 from stage_cell.blocks.servo import ServoBlock
 from stage_cell.engine.fused_loop import compile_servo_loop, fusable, rounded_expression
-from stage_cell.scenario import load_scenario
+from stage_cell.scenario import load_scenario, scenario_names
 
 ROOT = Path(__file__).resolve().parents[2]
 
+#: Regression pin: the plants that take the fused path, per shipped scenario (every other
+#: scenario and plant keeps the block path). Derived once by running every scenario; a plant
+#: that silently leaves the fused path (a block declaring no straight-line step where it did,
+#: shapes that no longer agree) or joins it fails here. Change it knowingly, with the reason.
+#: The step stage and XY-theta scenarios fuse with a feedforward-only servo (no loops).
+FUSED_PLANTS: dict[str, tuple[str, ...]] = {
+    "gantry_conventional": ("stage",),
+    "gantry_multirate_vsptc": ("stage",),
+    "graph_two_plants": ("gantry",),  # the step stage: a disturbance and a disturbance observer
+    "master_slave_ver2": ("slave",),  # the master: its dead time and the feedforward lead
+    "master_slave_ver2_disturbed": ("slave",),
+    "step_stage_multirate_vsptc": ("stage",),
+    "step_stage_singlerate_vsptc": ("stage",),
+    "xthy_conventional_1": ("stage",),
+    "xthy_conventional_2": ("stage",),
+    "xthy_mimo_ptc_22": ("stage",),
+    "xthy_mimo_ptc_31": ("stage",),
+    "xthy_mimo_ptc_40": ("stage",),
+}
 
-def _runs(scenario: object, monkeypatch: pytest.MonkeyPatch) -> tuple[offline.CellRun, offline.CellRun, int]:
-    """(fused run, block-path run, number of loops that ran fused)."""
-    fused_calls = []
-    real = offline.run_fused
+
+def _runs(scenario: object, monkeypatch: pytest.MonkeyPatch) -> tuple[offline.CellRun, offline.CellRun, list[str]]:
+    """(fused run, block-path run, the plants that ran fused, in the order they ran)."""
+    running: list[str] = []
+    fused_plants: list[str] = []
+    real_run, real_fused = offline._PlantLoop.run, offline.run_fused
+
+    def run(self: offline._PlantLoop, total: int, fuse: bool = True) -> None:
+        running.append(self.name)
+        try:
+            real_run(self, total, fuse)
+        finally:
+            running.pop()
 
     def spy(*args: object) -> None:
-        fused_calls.append(1)
-        real(*args)
+        fused_plants.append(running[-1])
+        real_fused(*args)
 
+    monkeypatch.setattr(offline._PlantLoop, "run", run)
     monkeypatch.setattr(offline, "run_fused", spy)
     fused = offline.run_offline(scenario)
     blocks = offline.run_offline(scenario, fuse=False)
-    return fused, blocks, len(fused_calls)
+    assert len(fused_plants) == len(set(fused_plants))
+    return fused, blocks, fused_plants
+
+
+def _assert_same_bits(a: np.ndarray, b: np.ndarray, what: str) -> None:
+    """Equal shape, dtype and bytes (so NaN payloads and the sign of zero too)."""
+    assert a.shape == b.shape and a.dtype == b.dtype, what
+    assert np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"), what
+    assert a.tobytes() == b.tobytes(), what
 
 
 def _assert_identical(a: offline.CellRun, b: offline.CellRun) -> None:
+    assert set(a.plants) == set(b.plants)
     for plant in a.plants:
-        for key, value in a.plants[plant].signals.items():
-            other = b.plants[plant].signals[key]
-            assert value.shape == other.shape and value.tobytes() == other.tobytes(), f"{plant} {key}"
+        signals, other = a.plants[plant].signals, b.plants[plant].signals
+        assert set(signals) == set(other), plant
+        for key, value in signals.items():
+            _assert_same_bits(value, other[key], f"{plant} {key}")
     assert set(a.topics) == set(b.topics)
     for topic, series in a.topics.items():
-        other = b.topics[topic]
-        assert np.array_equal(series.ticks, other.ticks), topic
-        assert series.data.tobytes() == other.data.tobytes(), topic
+        other_series = b.topics[topic]
+        assert series.channels == other_series.channels, topic
+        _assert_same_bits(series.ticks, other_series.ticks, f"{topic} ticks")
+        _assert_same_bits(series.data, other_series.data, f"{topic} data")
 
 
-@pytest.mark.parametrize("name", ["gantry_multirate_vsptc", "gantry_conventional", "master_slave_ver2"])
-def test_fused_loop_equals_the_block_path(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
-    fused, blocks, calls = _runs(load_scenario(name), monkeypatch)
-    assert calls == 1
+@pytest.mark.parametrize("name", scenario_names())
+def test_the_fused_loop_equals_the_block_path(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    fused, blocks, fused_plants = _runs(load_scenario(name), monkeypatch)
     _assert_identical(fused, blocks)
+    assert tuple(fused_plants) == FUSED_PLANTS.get(name, ())
+
+
+def test_the_pinned_scenarios_are_shipped() -> None:
+    assert set(FUSED_PLANTS) <= set(scenario_names())
 
 
 def _variant(tmp_path: Path) -> Path:
@@ -67,9 +111,10 @@ def test_fused_loop_with_a_slower_servo_and_noise_equals_the_block_path(
     scenario = load_scenario(str(_variant(tmp_path)))
     plant = scenario.plant_block("gantry")
     controller = scenario.build(scenario.drivers_of("gantry")[0].name)
-    assert controller.period_ticks == 4 and plant._noise and plant._quantization
-    fused, blocks, calls = _runs(scenario, monkeypatch)
-    assert calls == 1  # the gantry; the step stage has a disturbance observer and keeps the block path
+    step = plant.linear_step()
+    assert controller.period_ticks == 4 and step is not None and step.noise and step.quantization
+    fused, blocks, fused_plants = _runs(scenario, monkeypatch)
+    assert fused_plants == ["gantry"]  # the step stage has a disturbance observer and keeps the block path
     _assert_identical(fused, blocks)
     # the noise reached the measurement (a noise-free run would quantize to the same 0.5 nm grid)
     measured = fused.plants["gantry"].signals["measured"][:, plant.output_names.index("X2")]
@@ -81,7 +126,7 @@ def test_non_finite_state_raises_as_the_block_path_does(monkeypatch: pytest.Monk
 
     def nan_reset(self: ServoBlock) -> None:  # a NaN in the controller: the input, then the plant state
         reset(self)
-        self._fused[0][1] = (math.nan,) * len(self._fused[0][1])
+        self.loop_states = [(math.nan,) * len(state) for state in self.loop_states]
 
     monkeypatch.setattr(ServoBlock, "reset", nan_reset)
     scenario = load_scenario("gantry_multirate_vsptc")
@@ -93,13 +138,48 @@ def test_non_finite_state_raises_as_the_block_path_does(monkeypatch: pytest.Monk
     assert messages[0] == messages[1]
 
 
-def test_plants_the_loop_does_not_cover_are_refused() -> None:
-    scenario = load_scenario("graph_two_plants")
-    step_plant = scenario.plant_block("step")
-    step_servo = scenario.build(scenario.drivers_of("step")[0].name)
-    assert not fusable(step_plant, step_servo)  # its servo has a disturbance observer
+def test_blocks_without_a_straight_line_step_declare_none() -> None:
+    graph = load_scenario("graph_two_plants")
+    step_plant = graph.plant_block("step")
+    step_servo = graph.build(graph.drivers_of("step")[0].name)
+    assert step_plant.linear_step() is None  # a step disturbance on its input
+    assert step_servo.linear_law() is None  # a disturbance observer
+    assert not fusable(step_plant, step_servo)
     with pytest.raises(ValueError, match="block path"):
         compile_servo_loop(step_plant, step_servo)
+    lssco = load_scenario("lssco_nano_stage_fb")  # dead time; a velocity estimate in the servo
+    assert lssco.plant_block("stage").linear_step() is None
+    assert lssco.build(lssco.drivers_of("stage")[0].name).linear_law() is None
+    nano = load_scenario("nano2_ptc")  # loops between the stage's sensor and actuator transforms
+    assert nano.build(nano.drivers_of("stage")[0].name).linear_law() is None
+    aflv = load_scenario("aflv_pi")  # the surface the image sensor sees; an attitude controller
+    assert aflv.plant_block("stage").linear_step() is None
+    assert all(aflv.build(spec.name).linear_law() is None
+               for spec in aflv.drivers_of("stage") if spec.kind == "attitude_controller")
+
+
+def test_declarations_whose_shapes_disagree_are_not_fused() -> None:
+    scenario = load_scenario("gantry_multirate_vsptc")
+    plant, controller = scenario.plant_block("stage"), scenario.build(scenario.drivers_of("stage")[0].name)
+    assert fusable(plant, controller)
+    other = load_scenario("xthy_conventional_1")  # two inputs against the gantry's one
+    assert not fusable(other.plant_block("stage"), controller)
+    assert not fusable(plant, other.build(other.drivers_of("stage")[0].name))
+
+
+def test_the_state_handed_over_is_the_blocks_state() -> None:
+    scenario = load_scenario("gantry_multirate_vsptc")
+    plant, controller = scenario.plant_block("stage"), scenario.build(scenario.drivers_of("stage")[0].name)
+    state = tuple(float(j) for j in range(plant.n_states))
+    plant.set_state(state, 12)
+    assert plant.state == state and plant.tick == 12
+    with pytest.raises(ValueError, match="values"):
+        plant.set_state(state[:-1], 0)
+    loops = tuple((0.5,) * len(s) for s in controller.loop_states)
+    controller.loop_states = loops
+    assert controller.loop_states == loops == controller.servo.loop_states
+    controller.last_feedback = [0.25]
+    assert controller.servo.last_feedback == [0.25]
 
 
 def test_the_rounding_expression_is_round_half_to_even() -> None:

@@ -169,6 +169,10 @@ class AttitudeBlock:
         self.last_feedback = [0.0] * self.n_inputs
         self.feedback_rows: list[list[float]] = []
 
+    def linear_law(self) -> None:
+        """``None``: the held sub-inputs and the disturbance preview (000 Sec. 4.4-4.5) are no straight-line law."""
+        return None
+
     def feedforward_needed(self, tick: int) -> int:
         """One past the last tick of the scan axis's stream the step at ``tick`` reads (0: none)."""
         return tick + self.period_ticks + self.PREVIEW_MARGIN_TICKS if self.has_feedforward else 0

@@ -78,6 +78,10 @@ class CoordinateServo:
         ]
         self.last_feedback = [0.0] * self.n_inputs
 
+    def linear_law(self) -> None:
+        """``None``: the transforms and decoupling terms (000 Fig. 9.6) are no straight-line law of the loops."""
+        return None
+
     def step(
         self, measurement: Sequence[float], ff_inputs: Sequence[Sequence[float]], ff_nominal: Sequence[float]
     ) -> list[tuple[float, ...]]:

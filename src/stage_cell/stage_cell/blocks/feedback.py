@@ -26,7 +26,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from stage_cell.blocks.servo import ServoBlock
+from stage_cell.blocks.servo import LinearLaw, ServoBlock
 
 
 class StreamError(ValueError):
@@ -170,10 +170,53 @@ class FeedbackBlock:
             nominal[column] = nominal[column] + value if self.target_adds else value
         return self.servo.step(measurement, inputs, nominal)
 
+    def linear_law(self) -> LinearLaw | None:
+        """The servo's :class:`~stage_cell.blocks.servo.LinearLaw` on the streamed feedforward, or ``None``.
+
+        Declared when each step is exactly the servo's law on the rows held by tick
+        (:attr:`feedforward_inputs` and :attr:`feedforward_nominal` of the step's tick, its
+        input rows as the servo returns them); ``None`` without a feedforward stream, with a
+        lead or a target stream, or when the servo itself declares no straight-line law.
+        """
+        if not self.has_feedforward or self.lead_ticks or self.has_target:
+            return None
+        return self.servo.linear_law()
+
+    @property
+    def loop_states(self) -> tuple[tuple[float, ...], ...]:
+        """The servo's loop states (:attr:`ServoBlock.loop_states`); with a declared :meth:`linear_law`."""
+        return self.servo.loop_states
+
+    @loop_states.setter
+    def loop_states(self, states: Sequence[Sequence[float]]) -> None:
+        self.servo.loop_states = states
+
+    @property
+    def feedforward_start(self) -> int:
+        """The tick of the first feedforward row held (earlier ones are trimmed now and then)."""
+        return self._first
+
+    @property
+    def feedforward_inputs(self) -> list[list[float]]:
+        """The ``u_o`` rows of the driven inputs held, row ``i`` of tick :attr:`feedforward_start` ``+ i``.
+
+        The block's own buffer, not a copy: read it, and read it again after a chunk is added.
+        """
+        return self._inputs
+
+    @property
+    def feedforward_nominal(self) -> list[list[float]]:
+        """The nominal-signal rows held (``y_o``, ``omega_o``, ...), indexed as :attr:`feedforward_inputs`."""
+        return self._nominal
+
     @property
     def last_feedback(self) -> list[float]:
         """The feedback part of the last input block (held over the block), per driven input."""
         return self.servo.last_feedback
+
+    @last_feedback.setter
+    def last_feedback(self, feedback: list[float]) -> None:
+        self.servo.last_feedback = feedback
 
     @property
     def log_period_ticks(self) -> int:

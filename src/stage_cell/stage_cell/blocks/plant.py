@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -82,6 +82,51 @@ class TruthModel:
     surface: tuple[tuple[int, tuple[float, ...], SurfaceShape], ...] = ()
 
 
+@dataclass(frozen=True, eq=False)
+class LinearStep:
+    """A plant's tick as a straight line, as :meth:`PlantBlock.linear_step` declares it.
+
+    At tick ``k`` the plant measures ``y = C x[k]``, adds ``std * standard_normal()`` to each
+    output of ``noise`` in that order, then rounds each output of ``quantization`` in that order
+    to its step (``round(y / step) * step``, half to even); over the tick it steps
+    ``x[k+1] = [A_s B_s] [x[k]; u[k]]`` with the input ``u[k]`` as commanded (ZOH-exact,
+    000 eq. (2.1)). Each product is evaluated as :func:`stage_cell.core.straightline.row_expression`
+    writes it.
+
+    Attributes
+    ----------
+    output_matrix : ndarray, shape (n_outputs, n_states)
+        ``C``.
+    step_matrix : ndarray, shape (n_states, n_states + n_inputs)
+        ``[A_s B_s]``, the truth model held-input exact over T_u.
+    noise : tuple of (int, float)
+        ``(output index, std)`` of the white measurement noise, in the order it is added.
+    quantization : tuple of (int, float)
+        ``(output index, step)`` of the encoder resolution, applied after the noise, in order.
+    standard_normal : callable
+        The draw the noise uses: the plant's generator seeded with ``TruthModel.noise_seed``,
+        in its current position (a :meth:`PlantBlock.reset` starts a new one).
+    """
+
+    output_matrix: np.ndarray
+    step_matrix: np.ndarray
+    noise: tuple[tuple[int, float], ...]
+    quantization: tuple[tuple[int, float], ...]
+    standard_normal: Callable[[], float]
+
+    @property
+    def n_states(self) -> int:
+        return self.step_matrix.shape[0]
+
+    @property
+    def n_inputs(self) -> int:
+        return self.step_matrix.shape[1] - self.step_matrix.shape[0]
+
+    @property
+    def n_outputs(self) -> int:
+        return self.output_matrix.shape[0]
+
+
 class PlantBlock:
     """Integrates the truth model at T_u; measures at the current tick.
 
@@ -140,9 +185,39 @@ class PlantBlock:
         for index, terms, shape in self._surface:
             y[index] += shape.value(sum(c * x[i] for i, c in terms))
 
+    def linear_step(self) -> LinearStep | None:
+        """This plant's tick as a :class:`LinearStep`, or ``None`` if it is not one.
+
+        ``None`` when the applied input differs from the commanded one (dead time,
+        disturbances, friction: :attr:`modifies_input`) or an output is a function of the
+        position (a surface, 000 Sec. 4.3); a loop written from the declaration then gives
+        :meth:`measure` and :meth:`advance` bit for bit. Its ``standard_normal`` is this
+        generator's: valid until the next :meth:`reset`.
+        """
+        if self._modifies_input or self._surface:
+            return None
+        return LinearStep(self.output_matrix, self.step_matrix, self._noise, self._quantization,
+                          self._rng.standard_normal)
+
     @property
     def state(self) -> tuple[float, ...]:
+        """The state ``x`` at the current tick :attr:`tick`."""
         return self._x
+
+    def set_state(self, state: Sequence[float], tick: int) -> None:
+        """Hand the plant its state at ``tick`` (a loop that stepped it outside :meth:`advance`).
+
+        Parameters
+        ----------
+        state : sequence of float
+            ``x`` at ``tick``, ``n_states`` values.
+        tick : int
+            The tick that state belongs to; the next :meth:`measure` is that tick's.
+        """
+        if len(state) != self.n_states:
+            raise ValueError(f"plant state must have {self.n_states} values, got {len(state)}")
+        self._x = state if isinstance(state, tuple) else tuple(float(v) for v in state)
+        self.tick = tick
 
     def true_outputs(self) -> tuple[float, ...]:
         if not self.truth.surface:

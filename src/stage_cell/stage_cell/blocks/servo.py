@@ -65,6 +65,50 @@ def loop_errors(loop: FeedbackLoop) -> list[tuple[int, int]]:
     return list(zip(loop.nominal_index, loop.measured_index, strict=True))
 
 
+@dataclass(frozen=True, eq=False)
+class LinearLoop:
+    """One loop of a :class:`LinearLaw`: ``[o; x[k+1]] = matrix [x[k]; e[k]]``, ``o`` added to input ``input_index``.
+
+    Attributes
+    ----------
+    matrix : ndarray, shape (1 + n_states, n_states + len(errors))
+        ``[[C, D], [A, B]]`` of the loop's controller (:func:`loop_matrix`).
+    errors : tuple of (int, int)
+        ``(nominal index, measured index)`` of each error ``e_j = y_o[i] - y[k]`` (:func:`loop_errors`).
+    input_index : int
+        The servo input the loop's output ``o`` is added to.
+    n_states : int
+        The controller's state count (its state is :attr:`ServoBlock.loop_states`).
+    """
+
+    matrix: np.ndarray
+    errors: tuple[tuple[int, int], ...]
+    input_index: int
+    n_states: int
+
+
+@dataclass(frozen=True, eq=False)
+class LinearLaw:
+    """A servo's law as a straight line, as :meth:`ServoBlock.linear_law` declares it.
+
+    At each of its ticks (000 Fig. 2.1: ``u = u_o + C_2[z] (y_o - y)``) the loops run in order,
+    each ``[o; x[k+1]] = [[C, D], [A, B]] [x[k]; e[k]]`` evaluated as
+    :func:`stage_cell.core.straightline.row_expression` writes it; the feedback of each input
+    is ``0.0`` plus the outputs of its loops in that order, held over the block; every input
+    row of the block is ``u_o + feedback``, input by input.
+
+    Attributes
+    ----------
+    loops : tuple of LinearLoop
+        The loops, in the order they are evaluated and summed.
+    n_inputs : int
+        The number of inputs the feedback has (the loops' ``input_index`` range).
+    """
+
+    loops: tuple[LinearLoop, ...]
+    n_inputs: int
+
+
 class ServoBlock:
     """Computes the input block for ticks ``k .. k + n_y - 1`` from the measurement at ``k``."""
 
@@ -108,6 +152,33 @@ class ServoBlock:
             link = self.velocity_estimate
             link.estimator.reset(link.initial_measurement, link.initial_input)
         self.last_state_estimate: tuple[float, ...] = ()
+
+    def linear_law(self) -> LinearLaw | None:
+        """This servo's law as a :class:`LinearLaw`, or ``None`` if it is not one.
+
+        ``None`` with a disturbance observer (000 eq. (2.18)-(2.20)) or a velocity estimate
+        (000 Ch. 7); otherwise a loop written from the declaration gives :meth:`step` bit for
+        bit (same matrices, same order of the sums).
+        """
+        if self.observer is not None or self.velocity_estimate is not None:
+            return None
+        loops = tuple(LinearLoop(loop_matrix(loop), tuple(loop_errors(loop)), loop.input_index,
+                                 loop.controller.n_states) for loop in self.loops)
+        return LinearLaw(loops, self.n_inputs)
+
+    @property
+    def loop_states(self) -> tuple[tuple[float, ...], ...]:
+        """Each loop's controller state ``x[k]`` before its next step, in the order of :attr:`loops`."""
+        return tuple(fused[1] for fused in self._fused)
+
+    @loop_states.setter
+    def loop_states(self, states: Sequence[Sequence[float]]) -> None:
+        if len(states) != len(self._fused):
+            raise ValueError(f"{len(self._fused)} loop states expected, got {len(states)}")
+        for fused, loop, state in zip(self._fused, self.loops, states, strict=True):
+            if len(state) != loop.controller.n_states:
+                raise ValueError(f"loop state must have {loop.controller.n_states} values, got {len(state)}")
+            fused[1] = state if isinstance(state, tuple) else tuple(float(v) for v in state)
 
     def step(
         self, measurement: Sequence[float], ff_inputs: Sequence[Sequence[float]], ff_nominal: Sequence[float]

@@ -14,10 +14,17 @@ Bit for bit the same run: every expression is the one
 :func:`stage_cell.core.straightline.row_expression` generates for the blocks, in the same
 order (output, noise then quantization, errors, the law, ``u_o + feedback``, the ZOH step),
 so the samples equal those of :meth:`_PlantLoop.step_at` (``test_fused_loop`` compares both
-paths; the ROS cell, which steps the blocks, gives the same samples). The loop reads and
-writes the blocks' state directly, as their second implementation. A cell the loop does not
-cover (dead time, disturbances, friction, a surface, an observer in the servo, a lead or a
-target stream) keeps the block path.
+paths on every shipped scenario; the ROS cell, which steps the blocks, gives the same samples).
+
+The loop is written only from what the blocks declare: the plant's
+:meth:`~stage_cell.blocks.plant.PlantBlock.linear_step` (``C``, ``[A_s B_s]``, the noise and
+quantization in the order it measures, its normal draw) and the controller's
+:meth:`~stage_cell.blocks.feedback.FeedbackBlock.linear_law` (each loop's matrix, errors, input
+and state count); it takes the state over and hands it back through their public state
+(``state`` / ``set_state``, ``loop_states``, ``last_feedback``) and reads the feedforward rows
+the controller holds. A block whose tick is not such a straight line (dead time, disturbances,
+friction, a surface, an observer, a velocity estimate, a lead or a target stream, or whatever
+it gets later) declares ``None`` itself, and its cell keeps the block path.
 """
 
 from __future__ import annotations
@@ -25,9 +32,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from stage_cell.blocks.feedback import FeedbackBlock
-from stage_cell.blocks.plant import PlantBlock
-from stage_cell.blocks.servo import ServoBlock, loop_errors, loop_matrix
+from stage_cell.blocks.plant import LinearStep
+from stage_cell.blocks.servo import LinearLaw
 from stage_cell.core.straightline import define, row_expression
 
 _ROUNDER = 1.5 * 2.0**52
@@ -44,22 +50,31 @@ def rounded_expression(name: str) -> str:
     return f"(({name} + {_ROUNDER!r}) - {_ROUNDER!r} if {-_ROUNDABLE!r} < {name} < {_ROUNDABLE!r} else round({name}))"
 
 
-def fusable(plant: Any, controller: Any) -> bool:
-    """Whether :func:`compile_servo_loop` covers this plant and its one controller."""
-    if type(plant) is not PlantBlock or type(controller) is not FeedbackBlock:
-        return False
-    servo = controller.servo
-    return (
-        not plant.modifies_input and not plant.truth.surface
-        and type(servo) is ServoBlock and servo.observer is None and servo.velocity_estimate is None
-        and controller.has_feedforward and not controller.lead_ticks and not controller.has_target
-        and servo.n_inputs == plant.n_inputs and bool(servo.loops)
+def declared_steps(plant: Any, controller: Any) -> tuple[LinearStep, LinearLaw] | None:
+    """The plant's :class:`LinearStep` and the controller's :class:`LinearLaw` if both declare one and they fit.
+
+    They fit when the law's inputs are the plant's and the controller's (one controller driving
+    every input, its input rows going to the plant as they are) and every loop reads a plant
+    output and drives one of those inputs. ``None`` otherwise.
+    """
+    step, law = plant.linear_step(), controller.linear_law()
+    if step is None or law is None:
+        return None
+    n_u, n_y = step.n_inputs, step.n_outputs
+    fits = law.n_inputs == n_u == controller.n_inputs and all(
+        0 <= loop.input_index < n_u and all(0 <= measured < n_y for _, measured in loop.errors)
+        for loop in law.loops
     )
+    return (step, law) if fits else None
 
 
-def _source(plant: PlantBlock, controller: FeedbackBlock) -> str:
-    servo = controller.servo
-    n_x, n_u, n = plant.n_states, plant.n_inputs, controller.period_ticks
+def fusable(plant: Any, controller: Any) -> bool:
+    """Whether both blocks declare a straight-line step and their shapes agree (:func:`declared_steps`)."""
+    return declared_steps(plant, controller) is not None
+
+
+def _source(step: LinearStep, law: LinearLaw, n: int) -> str:
+    n_x, n_u = step.n_states, step.n_inputs
     x = [f"x{j}" for j in range(n_x)]
     u = [f"u{j}" for j in range(n_u)]
     f = [f"f{j}" for j in range(n_u)]
@@ -69,8 +84,8 @@ def _source(plant: PlantBlock, controller: FeedbackBlock) -> str:
         f"    {', '.join(x)}, = state = x",
     ]
     controller_states = []
-    for index, loop in enumerate(servo.loops):
-        names = [f"c{index}_{j}" for j in range(loop.controller.n_states)]
+    for index, loop in enumerate(law.loops):
+        names = [f"c{index}_{j}" for j in range(loop.n_states)]
         controller_states.append(names)
         if names:
             lines.append(f"    {', '.join(names)}, = c[{index}]")
@@ -83,20 +98,21 @@ def _source(plant: PlantBlock, controller: FeedbackBlock) -> str:
                   "        nominal = ff_nominal[i]"]
     lines += [
         # PlantBlock.measure: C x, then the noise, then the quantization, in that order
-        f"        y = [{', '.join(row_expression(row, x) for row in plant.output_matrix)}]",
+        f"        y = [{', '.join(row_expression(row, x) for row in step.output_matrix)}]",
     ]
-    for output, std in plant._noise:
+    for output, std in step.noise:
         lines.append(f"        y[{output}] += {std!r} * float(rng_normal())")
-    for output, step in plant._quantization:
-        lines += [f"        v = y[{output}] / {step!r}", f"        y[{output}] = {rounded_expression('v')} * {step!r}"]
+    for output, quantum in step.quantization:
+        lines += [f"        v = y[{output}] / {quantum!r}",
+                  f"        y[{output}] = {rounded_expression('v')} * {quantum!r}"]
     lines.append("        measured_append(y)")
     # ServoBlock.step: each loop's [u; x[k+1]] from [x[k]; e[k]], summed into the feedback from 0.0
     summed: set[int] = set()
-    for index, loop in enumerate(servo.loops):
-        errors = [f"e{index}_{j}" for j in range(loop.controller.n_inputs)]
-        for name, (i, k) in zip(errors, loop_errors(loop), strict=True):
+    for index, loop in enumerate(law.loops):
+        errors = [f"e{index}_{j}" for j in range(len(loop.errors))]
+        for name, (i, k) in zip(errors, loop.errors, strict=True):
             lines.append(f"        {name} = nominal[{i}] - y[{k}]")
-        rows = ", ".join(row_expression(row, controller_states[index] + errors) for row in loop_matrix(loop))
+        rows = ", ".join(row_expression(row, controller_states[index] + errors) for row in loop.matrix)
         targets = ", ".join([f"o{index}", *controller_states[index]])
         lines.append(f"        {targets}, = ({rows},)")
         target = f"f{loop.input_index}"
@@ -111,7 +127,7 @@ def _source(plant: PlantBlock, controller: FeedbackBlock) -> str:
             "states_append(state)",
             f"inputs_append(({', '.join(u)},))",
             # one tuple per tick: the next state, recorded at the next tick
-            f"{', '.join(x)}, = state = ({', '.join(row_expression(row, x + u) for row in plant.step_matrix)},)"]
+            f"{', '.join(x)}, = state = ({', '.join(row_expression(row, x + u) for row in step.step_matrix)},)"]
     if n == 1:
         lines += [f"        {line}" for line in body]
     else:
@@ -128,21 +144,28 @@ def _source(plant: PlantBlock, controller: FeedbackBlock) -> str:
     return "\n".join(lines) + "\n"
 
 
-def compile_servo_loop(plant: PlantBlock, controller: FeedbackBlock) -> Callable[..., tuple]:
+def _declared_or_raise(plant: Any, controller: Any) -> tuple[LinearStep, LinearLaw]:
+    declared = declared_steps(plant, controller)
+    if declared is None:
+        raise ValueError("compile_servo_loop: this plant and controller need the block path")
+    return declared
+
+
+def compile_servo_loop(plant: Any, controller: Any) -> Callable[..., tuple]:
     """The generated loop over the ticks of ``plant`` driven by ``controller`` (see the module docstring).
 
     ``f(start, stop, x, c, first, ff_inputs, ff_nominal, states_append, inputs_append,
     measured_append, log_append, rng_normal)`` runs the controller's ticks ``start, start +
     n_y, ... < stop`` and returns ``(next tick, plant state, loop states, last feedback)``;
     at a non-finite state it returns the block's first tick and ``None`` for the last two.
-    Generated from the blocks' matrices (floats) and fixed text only.
+    Generated from the blocks' declared matrices (floats) and fixed text only; ``ValueError``
+    unless :func:`fusable`.
     """
-    if not fusable(plant, controller):
-        raise ValueError("compile_servo_loop: this plant and controller need the block path")
-    return define(_source(plant, controller), "fused_servo_loop", "<fused_servo_loop>")
+    step, law = _declared_or_raise(plant, controller)
+    return define(_source(step, law, controller.period_ticks), "fused_servo_loop", "<fused_servo_loop>")
 
 
-def run_fused(plant: PlantBlock, controller: FeedbackBlock, chain: Any, total: int, states: list, inputs: list,
+def run_fused(plant: Any, controller: Any, chain: Any, total: int, states: list, inputs: list,
               measured: list, log: list) -> None:
     """Run ticks ``0 .. total - 1`` of the loop, pulling feedforward chunks from ``chain`` as they are needed.
 
@@ -150,12 +173,13 @@ def run_fused(plant: PlantBlock, controller: FeedbackBlock, chain: Any, total: i
     next tick, loop states, last feedback). A non-finite state raises the ``ValueError``
     :meth:`PlantBlock.advance` raises, with the plant's state as before that block.
     """
-    loop = compile_servo_loop(plant, controller)
-    servo, n = controller.servo, controller.period_ticks
+    step, law = _declared_or_raise(plant, controller)
+    n = controller.period_ticks
+    loop = define(_source(step, law, n), "fused_servo_loop", "<fused_servo_loop>")
     x = plant.state
-    c = [fused[1] for fused in servo._fused]
-    feedback = servo.last_feedback
-    rng_normal = plant._rng.standard_normal
+    c = list(controller.loop_states)
+    feedback = controller.last_feedback
+    rng_normal = step.standard_normal
     k = 0
     while k < total:
         controller.next_tick = k  # a new chunk trims the ticks served so far
@@ -163,17 +187,16 @@ def run_fused(plant: PlantBlock, controller: FeedbackBlock, chain: Any, total: i
             chain.next_chunk()
         stop = min(total, controller.feedforward_end - n + 1)
         k, x_next, c_next, feedback_next = loop(
-            k, stop, x, c, controller._first, controller._inputs, controller._nominal,
-            states.append, inputs.append, measured.append, log.append, rng_normal)
+            k, stop, x, c, controller.feedforward_start, controller.feedforward_inputs,
+            controller.feedforward_nominal, states.append, inputs.append, measured.append, log.append, rng_normal)
         if feedback_next is None:
             # as if the block path had stopped in PlantBlock.advance at the block of tick k
-            plant._x, plant.tick = states[len(states) - n], k
+            plant.set_state(states[len(states) - n], k)
             bad = inputs[len(inputs) - n:]
             del states[len(states) - n:], inputs[len(inputs) - n:], measured[-1], log[-1]
             raise ValueError(f"non-finite plant input or state in ticks {k} .. {k + n - 1}: inputs {bad}")
         x, c, feedback = x_next, c_next, feedback_next
-    plant._x, plant.tick = x, k
+    plant.set_state(x, k)
     controller.next_tick = k
-    for fused, state in zip(servo._fused, c, strict=True):
-        fused[1] = state
-    servo.last_feedback = feedback
+    controller.loop_states = c
+    controller.last_feedback = feedback
