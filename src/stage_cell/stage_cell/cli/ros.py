@@ -185,8 +185,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
             pids = ", ".join(f"{name} {pid}" for name, pid in cell.pids.items())
             print(f"all nodes ready (pids: {pids})", flush=True)
             if args.interactive:
-                trajectories = scenario.of_kind("trajectory")
-                for spec in trajectories:
+                for spec in (scenario.blocks[name] for name in scenario.schedule.references()):
                     where = "" if scenario.short_form else f" --generator {generator_node(scenario, spec.name)}"
                     print(f"cell running at {rtf:g} x real time; axes {', '.join(spec.axes)}. Send moves with e.g.\n"
                           f"  stagecell move --domain {lease.domain} {spec.axes[0]}=<target> --duration <s>{where}",

@@ -20,7 +20,6 @@ from stage_cell.config import ConfigError, Section, ticks_of
 if TYPE_CHECKING:
     from stage_cell.blocks.lockstep import InputAssembler
     from stage_cell.plants import PlantInstance
-    from stage_cell.schedule import Schedule
 
 #: ``preview``: produces a tick-tagged stream in chunks ahead of the plant (trajectory,
 #: feedforward); ``controller``: answers the plant's measurement at its period with a block
@@ -67,6 +66,12 @@ class Ports:
     outputs: tuple[Port, ...]
 
 
+class SubscriberCounts(Protocol):
+    """What a kind asks the schedule (:class:`stage_cell.schedule.Schedule` is one): a topic's subscriptions."""
+
+    def subscribers(self, topic: str) -> int: ...
+
+
 class Graph(Protocol):
     """What a kind reads of the cell's graph (:class:`stage_cell.scenario.Scenario` is one).
 
@@ -79,7 +84,7 @@ class Graph(Protocol):
     blocks: Mapping[str, BlockSpec]
 
     @property
-    def schedule(self) -> Schedule: ...
+    def schedule(self) -> SubscriberCounts: ...
 
     def input_assembler(self, plant: str) -> InputAssembler: ...
 
