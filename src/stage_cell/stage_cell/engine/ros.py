@@ -303,6 +303,7 @@ class CellClient:
             from rosgraph_msgs.msg import Clock
 
             self.node.create_subscription(Clock, "/clock", self._on_clock, 10)
+        self._clients: dict[tuple[type, str], Client] = {}
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self.node)
         self._running = True
@@ -320,8 +321,20 @@ class CellClient:
         self.sim_time_s = msg.clock.sec + msg.clock.nanosec * 1e-9
 
     def _wait_service(self, client: Client, name: str, timeout_s: float) -> None:
-        if not client.wait_for_service(timeout_sec=timeout_s):
+        # rclpy's wait_for_service sleeps 0.25 s between looks (rclpy#58); a move waits only for discovery
+        if not _wait_until(client.service_is_ready, timeout_s):
             raise RunError(f"service {name} not available within {timeout_s:g} s (is the cell running?)")
+
+    def _client(self, service_type: type, name: str) -> Client:
+        """One client per service for the client's life: a new one would have to be discovered again."""
+        key = (service_type, name)
+        if key not in self._clients:
+            self._clients[key] = self.node.create_client(service_type, name)
+        return self._clients[key]
+
+    def expect_service(self, service_type: type, name: str) -> None:
+        """Create the client of ``name`` now, so that it is discovered while the cell starts."""
+        self._client(service_type, name)
 
     def _call(self, client: Client, request: object, name: str, timeout_s: float) -> Any:
         self._wait_service(client, name, timeout_s)
@@ -337,13 +350,9 @@ class CellClient:
         from stage_interfaces.srv import Move
 
         service = f"{generator}/move"
-        client = self.node.create_client(Move, service)
-        try:
-            msg = Move.Request()
-            _fill_move(msg, request)
-            return self._call(client, msg, service, timeout_s)
-        finally:
-            self.node.destroy_client(client)
+        msg = Move.Request()
+        _fill_move(msg, request)
+        return self._call(self._client(Move, service), msg, service, timeout_s)
 
     def move_goal(self, request: MoveRequest, timeout_s: float = 10.0, generator: str = GENERATOR) -> None:
         """Publish a fire-and-forget ``MoveGoal`` (waits until the generator has matched the topic)."""
@@ -403,11 +412,7 @@ class CellClient:
         from std_srvs.srv import Trigger
 
         service = f"{generator}/start"
-        client = self.node.create_client(Trigger, service)
-        try:
-            response = self._call(client, Trigger.Request(), service, timeout_s)
-        finally:
-            self.node.destroy_client(client)
+        response = self._call(self._client(Trigger, service), Trigger.Request(), service, timeout_s)
         if not response.success:
             raise RunError(f"{service}: {response.message}")
 
@@ -422,12 +427,12 @@ class CellClient:
             rclpy.try_shutdown()
 
 
-def _wait_until(condition: Callable[[], bool], timeout_s: float) -> bool:
+def _wait_until(condition: Callable[[], bool], timeout_s: float, poll_s: float = 0.002) -> bool:
     deadline = time.monotonic() + timeout_s
     while not condition():
         if time.monotonic() > deadline:
             return False
-        time.sleep(0.01)
+        time.sleep(poll_s)
     return True
 
 
@@ -526,6 +531,20 @@ def wait_recorded(cell: Cell, timeout_s: float = 30.0) -> str:
                        f"after the plants finished") from None
 
 
+def _client_before_start(tick_s: float, watch_clock: bool, generators: list[str], start: bool) -> CellClient:
+    """The run's client, made before the cell starts: its DDS discovery of the generators' services (``~/move``,
+    ``~/start``) then overlaps their start-up instead of following it (measured: 1.5 s per service after)."""
+    from stage_interfaces.srv import Move
+    from std_srvs.srv import Trigger
+
+    client = CellClient(tick_s, watch_clock=watch_clock)
+    for generator in generators:
+        client.expect_service(Move, f"{generator}/move")
+        if start:
+            client.expect_service(Trigger, f"{generator}/start")
+    return client
+
+
 def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for every plant, stop, analyze
     scenario: Scenario,
     runs_root: Path,
@@ -559,9 +578,9 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
     if lease.exposed:
         print(lease.describe(), file=sys.stderr, flush=True)
     try:
+        if commanded or options.commanded or progress is not None:
+            client = _client_before_start(tick_s, progress is not None, generators, options.commanded)
         with Cell(cell_nodes(scenario, bag, options), run_dir, ready_timeout_s=options.startup_timeout_s) as cell:
-            if commanded or options.commanded or progress is not None:
-                client = CellClient(tick_s, watch_clock=progress is not None)
             ends: list[int] = []
             for name in commanded:
                 generator = generator_node(scenario, name)

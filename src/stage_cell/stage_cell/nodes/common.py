@@ -290,6 +290,25 @@ def declare(node: Node, name: str, default: Any) -> Any:
     return node.declare_parameter(name, default).value
 
 
+def cell_scenario(node: Node) -> Scenario:
+    """The scenario of parameter ``scenario_file``, without building its designs (the launcher checked it).
+
+    The nodes of a composed process share one scenario object per file (the host's ``node.scenarios``):
+    its graph, schedule and stream layouts are derived once per process; each node still builds its own
+    block (:meth:`~stage_cell.scenario.Scenario.build` makes a fresh one).
+    """
+    from stage_cell.scenario import load_scenario
+
+    path = declare(node, "scenario_file", "")
+    shared = getattr(node, "scenarios", None)
+    if shared is not None and path in shared:
+        return shared[path]
+    scenario = load_scenario(path, validate=False)
+    if shared is not None:
+        shared[path] = scenario
+    return scenario
+
+
 def load_block(node: Node, module: str) -> tuple[Scenario, BlockSpec]:
     """The scenario (parameter ``scenario_file``) and this node's block (parameter ``block``).
 
@@ -300,9 +319,8 @@ def load_block(node: Node, module: str) -> tuple[Scenario, BlockSpec]:
     whole graph already).
     """
     from stage_cell.kinds import kind_of
-    from stage_cell.scenario import load_scenario
 
-    scenario = load_scenario(declare(node, "scenario_file", ""), validate=False)
+    scenario = cell_scenario(node)
     names = [spec.name for spec in scenario.blocks.values() if kind_of(spec.kind).node_module == module]
     name = declare(node, "block", names[0] if len(names) == 1 else "")
     if name not in names:

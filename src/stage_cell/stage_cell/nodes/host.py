@@ -379,10 +379,12 @@ class _TeeLogger:
         return self._tee(self._logger.fatal(message, **kwargs), "FATAL", message)
 
 
-def hosted_node(name: str, namespace: str, cli_args: list[str], out: TextIO, bus: LocalBus | None) -> Node:
+def hosted_node(name: str, namespace: str, cli_args: list[str], out: TextIO, bus: LocalBus | None,
+                scenarios: dict | None = None) -> Node:
     """An rclpy node of a composed process: its own name, namespace and arguments; its logger tees to ``out``;
     with a ``bus``, its SampleBlock publishers and lockstep readers deliver inside the process
-    (:mod:`stage_cell.nodes.intra_process`)."""
+    (:mod:`stage_cell.nodes.intra_process`); ``scenarios`` is the process's scenarios by file, loaded once and
+    shared by its nodes (:func:`stage_cell.nodes.common.cell_scenario`)."""
     from rclpy.node import Node
     from stage_interfaces.msg import SampleBlock
 
@@ -397,6 +399,7 @@ def hosted_node(name: str, namespace: str, cli_args: list[str], out: TextIO, bus
     node = _HostedRosNode(name, namespace=namespace or None, cli_args=cli_args, use_global_arguments=False)
     node._tee = _TeeLogger(Node.get_logger(node), out)
     node.intra_process = bus
+    node.scenarios = scenarios if scenarios is not None else {}
     return node
 
 
@@ -463,6 +466,7 @@ def main(argv: list[str] | None = None) -> int:
     import rclpy
 
     bus = LocalBus() if manifest.get("intra_process", True) else None
+    scenarios: dict = {}  # by file: parsed once for all nodes of the process (each still builds its own block)
 
     rclpy.init(args=[])
     context = rclpy.get_default_context()
@@ -473,7 +477,7 @@ def main(argv: list[str] | None = None) -> int:
         for entry in manifest["nodes"]:
             log = open(entry["log_file"], "a", buffering=1)
             logs.append(log)
-            node = hosted_node(entry["name"], entry.get("namespace", ""), node_arguments(entry), log, bus)
+            node = hosted_node(entry["name"], entry.get("namespace", ""), node_arguments(entry), log, bus, scenarios)
             created.append(node)
             body = importlib.import_module(entry["module"]).body
             stack = ExitStack()

@@ -42,6 +42,7 @@ from stage_cell.nodes.common import (
     Wait,
     announce_ready,
     block_rows,
+    cell_scenario,
     declare,
     idle,
     make_block,
@@ -62,9 +63,7 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     from rosgraph_msgs.msg import Clock
     from stage_interfaces.msg import SampleBlock
 
-    from stage_cell.scenario import load_scenario
-
-    scenario = load_scenario(declare(node, "scenario_file", ""), validate=False)
+    scenario = cell_scenario(node)
     plant_name = declare(node, "plant", next(iter(scenario.plants)))
     if plant_name not in scenario.plants:
         raise NodeFailure(f"parameter plant: no plant instance {plant_name!r}; plants are {list(scenario.plants)}")
