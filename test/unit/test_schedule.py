@@ -128,3 +128,21 @@ def test_no_engine_launcher_or_node_names_a_kind(path: Path) -> None:
                                                  for side in (node.left, *node.comparators)):
             names = {c.value for c in ast.walk(node) if isinstance(c, ast.Constant)}
             assert not names & set(KINDS), f"line {node.lineno}: compares a kind"
+
+
+def test_stagecell_schedule_and_kinds_print_the_schedule_and_the_registry(capsys: pytest.CaptureFixture) -> None:
+    import json
+
+    from stage_cell.cli import main
+
+    assert main(["schedule", "master_slave_ver4_disturbed"]) == 0
+    out = capsys.readouterr().out
+    assert "edge /master/input: master_pid.input -> sync.master_input every 1 T_u (feedthrough); subscribers 2" in out
+    assert "step 1 of a tick: measure master; controllers master_pid; advance master; streams sync" in out
+    assert main(["schedule", "master_slave_ver4_disturbed", "--json"]) == 0
+    document = json.loads(capsys.readouterr().out)
+    assert [step["plant"] for step in document["ticks"]] == ["master", "slave"]
+    assert main(["schedule", "no_such_scenario"]) == 2
+    assert "no_such_scenario" in capsys.readouterr().err
+    assert main(["kinds", "--json"]) == 0
+    assert [row["kind"] for row in json.loads(capsys.readouterr().out)] == list(KINDS)

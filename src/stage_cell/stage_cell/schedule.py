@@ -219,11 +219,12 @@ class Schedule:
     def describe(self) -> list[str]:
         """One line per edge and one per tick step: what ``stagecell schedule`` prints."""
         lines = [f"edge {e.topic}: {e.writer}.{e.port} -> {e.reader}.{e.input} every {e.period_ticks} T_u"
-                 f"{' (feedthrough)' if e.feedthrough else ''} [{self.subscribers(e.topic)} subscribers]"
+                 f"{' (feedthrough)' if e.feedthrough else ''}; subscribers {self.subscribers(e.topic)}"
                  for e in self.edges]
         for index, step in enumerate(self.ticks):
-            lines.append(f"tick {index + 1}: measure {step.plant}; controllers {', '.join(step.controllers) or '-'}; "
-                         f"advance {step.plant}; streams {', '.join(step.streams) or '-'}")
+            lines.append(f"step {index + 1} of a tick: measure {step.plant}; controllers "
+                         f"{', '.join(step.controllers) or '-'}; advance {step.plant}; streams "
+                         f"{', '.join(step.streams) or '-'}")
         return lines
 
 

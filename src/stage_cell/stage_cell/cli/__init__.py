@@ -9,6 +9,7 @@ the parser (``set_defaults(func=...)``):
   ``run`` and ``bench``;
 - :mod:`stage_cell.cli.analysis`: ``analyze``, ``compare``, ``recover`` (recorded bags);
 - :mod:`stage_cell.cli.design`: ``design``;
+- :mod:`stage_cell.cli.graph`: ``kinds`` and ``schedule`` (the registry, a scenario's schedule);
 - :mod:`stage_cell.cli.sweep`: ``sweep``.
 
 What the commands print about a run (its summary, the metric table) is :mod:`stage_cell.analysis`'s,
@@ -41,7 +42,7 @@ def _scenario_list() -> str:
 def build_parser() -> argparse.ArgumentParser:
     # the command modules are imported here, not at the top, so that `python -m stage_cell.cli.analysis`
     # runs that module as __main__ without importing it a second time
-    from stage_cell.cli import analysis, design, ros, run, sweep
+    from stage_cell.cli import analysis, design, graph, ros, run, sweep
 
     parser = argparse.ArgumentParser(
         prog="stagecell",
@@ -55,6 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     ros.add_subcommands(sub, scenarios)
     analysis.add_subcommands(sub)
     design.add_subcommands(sub)
+    graph.add_subcommands(sub, scenarios)
     sweep.add_subcommands(sub)
     return parser
 
