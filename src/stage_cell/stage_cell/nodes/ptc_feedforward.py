@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from stage_cell.nodes.common import (
+    BlockWriter,
     Body,
     LeanReceiver,
     NodeFailure,
@@ -131,6 +132,7 @@ def _run_streamed(node: Node, stack: ExitStack, scenario: Scenario, spec: BlockS
     receiver = LeanReceiver(node, [sub])
     announce_ready(node.get_name())
     yield from wait_for_subscribers(node, [(pub, subscribers)], startup_timeout)
+    writer = BlockWriter(layout, 1, scenario.tick_s)  # one message refilled per frame (hot path)
     frames = 0
     while total is None or streamed.next_frame_tick < total:
         while not streamed.ready:
@@ -144,7 +146,7 @@ def _run_streamed(node: Node, stack: ExitStack, scenario: Scenario, spec: BlockS
             except ValueError as exc:
                 raise NodeFailure(f"{reference_topic}: {exc}") from None
         first, rows = streamed.next_frame()
-        pub.publish(make_block(first, 1, layout, rows, scenario.tick_s))
+        pub.publish(writer.block(first, rows.ravel()))
         frames += 1
     print(f"DONE {NAME} frames={frames}", flush=True)
     return (yield from idle(receiver))  # stay up until stopped

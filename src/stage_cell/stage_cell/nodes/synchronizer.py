@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 
 from stage_cell import channels
 from stage_cell.nodes.common import (
+    BlockWriter,
     Body,
     LeanReceiver,
     NodeFailure,
@@ -31,7 +32,6 @@ from stage_cell.nodes.common import (
     declare,
     idle,
     load_block,
-    make_block,
     reliable_qos,
     wait_for_subscribers,
 )
@@ -116,9 +116,11 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
             while (msg := receiver.take(sub_ff)) is not None:
                 feedforward.add(msg)
 
+    writer = BlockWriter(spec.channels, block.stride_ticks, tick_s)  # one message refilled per sample (hot path)
+
     def publish(samples: list[tuple[int, list[float]]]) -> None:
         for tick, row in samples:
-            pub.publish(make_block(tick, block.stride_ticks, spec.channels, [row], tick_s))
+            pub.publish(writer.block(tick, row))
 
     publish(block.initial_samples())
     k = 0
