@@ -39,7 +39,7 @@ def _scenario_list() -> str:
         return "(config/scenarios not found)"
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(list_scenarios: bool = True) -> argparse.ArgumentParser:
     # the command modules are imported here, not at the top, so that `python -m stage_cell.cli.analysis`
     # runs that module as __main__ without importing it a second time
     from stage_cell.cli import analysis, design, graph, ros, run, sweep
@@ -50,7 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    scenarios = _scenario_list()
+    # the shipped scenarios, named in the help texts: loading them imports the whole graph (0.3-0.5 s), which
+    # a command that does not show help (move, analyze, ...) does not need
+    scenarios = _scenario_list() if list_scenarios else "see stagecell run --help"
     ros.add_demo_subcommands(sub)
     run.add_subcommands(sub, scenarios)
     ros.add_subcommands(sub, scenarios)
@@ -62,5 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    import sys
+
+    given = sys.argv[1:] if argv is None else argv
+    wants_help = not given or any(a in ("-h", "--help") for a in given)
+    args = build_parser(list_scenarios=wants_help).parse_args(argv)
     return int(args.func(args))
