@@ -119,6 +119,21 @@ class SynchronizerBlock:
         own = [tick] if self.reads_nominal_output else []
         return own + list(range(first, first + self.feedforward_ticks)) if tick % self.stride_ticks == 0 else own
 
+    def step_on(self, tick: int, measurement: Sequence[float], master_input: float,
+                feedforward_rows: Sequence[Sequence[float]] = ()) -> list[tuple[int, list[float]]]:
+        """:meth:`step` from the master's feedforward stream as it is published: the rows of ticks
+        :meth:`feedforward_ticks_read` (``tick``) in the stream's layout (:attr:`master_feedforward_columns`).
+
+        Both engines call this with the rows they hold (the offline engine's chunks, the node's messages),
+        so what the stream reads of the master's feedforward is decided here once.
+        """
+        if len(feedforward_rows) == 0:
+            return self.step(tick, measurement, master_input)
+        u_column, y_column = self.master_feedforward_columns
+        own = 1 if self.reads_nominal_output else 0
+        return self.step(tick, measurement, master_input, [float(row[u_column]) for row in feedforward_rows[own:]],
+                         float(feedforward_rows[0][y_column]) if own else 0.0)
+
     def step(
         self, tick: int, measurement: Sequence[float], master_input: float, nominal_inputs: Sequence[float] = (),
         nominal_output: float = 0.0,

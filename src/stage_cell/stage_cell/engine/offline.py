@@ -214,8 +214,6 @@ class _Synchronization:
     streams: list[StreamedFeedforward]
     targets: list[Any]  # feedback blocks closing on the stream
     master_feedforward: Callable[[list[int]], np.ndarray] | None = None  # rows of the master's ff stream
-    u_column: int = 0
-    y_column: int = 0
     samples: list[tuple[int, list[float]]] = field(default_factory=list)
 
     def deliver(self, samples: list[tuple[int, list[float]]]) -> None:
@@ -231,15 +229,8 @@ class _Synchronization:
         loop = self.master
         y = loop.measured[-1]
         u = loop.inputs[k][self.input_index]
-        block = self.block
-        ticks = block.feedforward_ticks_read(k)
-        if not ticks:
-            self.deliver(block.step(k, y, u))
-            return
-        rows = self.master_feedforward(ticks)
-        own = 1 if block.reads_nominal_output else 0
-        self.deliver(block.step(k, y, u, [float(v) for v in rows[own:, self.u_column]],
-                                float(rows[0, self.y_column]) if own else 0.0))
+        ticks = self.block.feedforward_ticks_read(k)
+        self.deliver(self.block.step_on(k, y, u, self.master_feedforward(ticks) if ticks else ()))
 
 
 def run_offline(scenario: Scenario, fuse: bool = True) -> CellRun:
@@ -309,7 +300,6 @@ def _synchronization(scenario: Scenario, name: str, built: dict, loops: dict[str
     targets = [built[reader] for reader in schedule.stream_targets(name)]
     sync = _Synchronization(spec, built[name], master, index, streams.get(name, []), targets)
     if sync.block.master_feedforward_columns is not None:
-        sync.u_column, sync.y_column = sync.block.master_feedforward_columns
         chain = chains[edges["master_feedforward"].writer]
 
         def rows(ticks: list[int]) -> np.ndarray:

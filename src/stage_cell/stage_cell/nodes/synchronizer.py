@@ -99,7 +99,6 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     feedforward = None
     if "master_feedforward" in edges:  # subscribed always, so its publisher counts this node whatever the method
         ff_name, ff_topic = edges["master_feedforward"].writer, edges["master_feedforward"].topic
-        u_column, y_column = block.master_feedforward_columns or (0, 0)  # read only when the method reads them
         layout = scenario.feedforward_channels(ff_name)
         sub_ff = node.create_subscription(SampleBlock, ff_topic, lambda _m: None, qos)
         subscriptions.append(sub_ff)
@@ -143,12 +142,7 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
         if k:
             wait_s += time.perf_counter() - waited_from
         y, u = measured.rows[k], inputs.rows[k][input_column]
-        if ff_ticks:
-            rows = [feedforward.rows[t] for t in ff_ticks]
-            own = 1 if block.reads_nominal_output else 0
-            samples = block.step(k, y, u, [r[u_column] for r in rows[own:]], rows[0][y_column] if own else 0.0)
-        else:
-            samples = block.step(k, y, u)
+        samples = block.step_on(k, y, u, [feedforward.rows[t] for t in ff_ticks] if ff_ticks else ())
         if feedforward is not None:
             feedforward.trim(k + 1)
         publish(samples)
