@@ -163,10 +163,6 @@ class Schedule:
         return [name for name, spec in self._graph.blocks.items()
                 if kind_of(spec.kind).role == role and (plant is None or spec.plant == plant)]
 
-    def drivers(self, plant: str) -> list[str]:
-        """The controllers driving inputs of ``plant``, in block order."""
-        return self.of_role("controller", plant)
-
     def references(self, plant: str | None = None) -> list[str]:
         """The preview blocks that read no other block: the trajectories (the tracked references)."""
         return [name for name in self.of_role("preview", plant)
@@ -191,14 +187,6 @@ class Schedule:
             if chain.block == name:
                 return chain
         raise KeyError(f"{name} is not a preview block reading another block")
-
-    def streams_following(self, plant: str) -> list[str]:
-        """The streams whose samples are made in ``plant``'s step (they read its same-tick output)."""
-        return [name for step in self.ticks if step.plant == plant for name in step.streams]
-
-    def stream_readers(self, writer: str) -> int:
-        """How many stream blocks read an output of ``writer``."""
-        return sum(1 for e in self.edges if e.writer == writer and self.role(e.reader) == "stream")
 
     def stream_targets(self, stream: str) -> list[str]:
         """The controllers reading ``stream``'s samples directly (as their target, 000 Ch. 3 Ver. 1, 3)."""
