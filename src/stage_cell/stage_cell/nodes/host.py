@@ -451,10 +451,11 @@ def run_node(name: str, body: Callable[[Node, ExitStack], Body | int], argv: lis
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m stage_cell.nodes.host",
-        description="Run several nodes of the stage cell in one process and one thread (ROS 2 composition), "
-                    "stepped in the manifest's order. The launcher writes the manifest (stagecell run/launch "
-                    "--layout per-plant|single).")
+        prog="stagecell-host",
+        description="Run the nodes a manifest lists, of any kinds, in one process and one thread (ROS 2 "
+                    "composition), stepped in the manifest's order: the schedule's order of a tick. The launcher "
+                    "writes the manifest (stagecell run/launch --layout per-plant|single: RUN/hosts/<process>.yaml). "
+                    "Same as python -m stage_cell.nodes.host.")
     parser.add_argument("manifest", type=Path, help="YAML: process, nodes[label, module, name, namespace, "
                                                     "params_file, log_file]")
     args, _ros_args = parser.parse_known_args(argv if argv is not None else sys.argv[1:])
