@@ -33,6 +33,11 @@ def ros_env() -> dict[str, str]:
     from the run's domain, set by ``scripts/run_tests.sh``) and localhost-only
     discovery, so a process left over from one test can never answer another.
     """
+    return isolated_ros_env()
+
+
+def isolated_ros_env() -> dict[str, str]:
+    """What :func:`ros_env` gives, for a fixture of a wider scope (each call: the next domain)."""
     base = int(os.environ.get("ROS_DOMAIN_ID", "42"))
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str((base + next(_domain_offsets)) % 101 + 1)

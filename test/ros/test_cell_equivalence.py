@@ -113,15 +113,50 @@ EVERY_SCENARIO = [*GRAPHS, *MASTER_SLAVE_ROS, *MASTER_SLAVE_OFFLINE, *AFLV_ROS, 
                   *NANO2_OFFLINE, *sorted(BEFORE_GRAPH)]
 
 
+@pytest.fixture(scope="module")
+def every_run(repo: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict | str]:
+    """Every scenario of :data:`EVERY_SCENARIO` through ROS, as ``stagecell run`` runs them.
+
+    Two ``stagecell run A B ... --engine ros --json`` commands run at once, each on a domain of its own,
+    each running its cells one after the other (one interpreter start per command instead of one per
+    scenario; the two commands share the machine's two cores). Maps each scenario to its summary, or to
+    the end of its command's stderr when it printed none.
+    """
+    from conftest import isolated_ros_env
+
+    out = tmp_path_factory.mktemp("every_scenario")
+    halves = [EVERY_SCENARIO[0::2], EVERY_SCENARIO[1::2]]
+    procs = [subprocess.Popen([str(repo / ".venv/bin/stagecell"), "run", *half, "--engine", "ros", "--json",
+                               "--out", str(out / f"half{index}")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True, env=isolated_ros_env(), cwd=repo)
+             for index, half in enumerate(halves)]
+    results: dict[str, dict | str] = {}
+    for half, proc in zip(halves, procs, strict=True):
+        stdout, stderr = proc.communicate(timeout=1800)
+        for line in stdout.splitlines():
+            if line.startswith("{"):
+                summary = json.loads(line)
+                results[summary["scenario"]] = summary
+        for name in half:
+            results.setdefault(name, f"exit code {proc.returncode}:\n{stderr[-4000:]}")
+    return results
+
+
+def _summary_of(every_run: dict[str, dict | str], scenario: str) -> dict:
+    summary = every_run[scenario]
+    assert isinstance(summary, dict), f"stagecell run {scenario} --engine ros printed no summary: {summary}"
+    return summary
+
+
 @pytest.mark.parametrize("scenario", EVERY_SCENARIO)
-def test_ros_engine_equals_offline_engine(repo: Path, ros_env: dict[str, str], tmp_path: Path, scenario: str) -> None:
+def test_ros_engine_equals_offline_engine(every_run: dict[str, dict | str], scenario: str) -> None:
     """Every sample of every recorded topic equals the offline engine's within 1e-12 relative; same metrics.
 
     ``lssco_nano_stage_fb`` runs the LSSCO (000 Ch. 7) inside the feedback node;
     ``graph_step_ty4`` has input blocks of 4 ticks; ``graph_two_rates`` two controllers at
     T_y = T_u and 4 T_u on one plant; ``graph_two_plants`` two plant processes.
     """
-    summary = _ros_run(repo, ros_env, scenario, tmp_path)
+    summary = _summary_of(every_run, scenario)
     assert summary["engine"] == "ros" and summary["scenario"] == scenario
     assert summary["real_time_factor"] > 0
     bag = Path(summary["bag"])
@@ -209,9 +244,9 @@ def _assert_coordinate_servo_process(bag: Path, cell: object) -> None:
     assert log_series.period_ticks == 1
 
 
-def test_the_graphs_name_their_processes_and_outputs(repo: Path, ros_env: dict[str, str], tmp_path: Path) -> None:
+def test_the_graphs_name_their_processes_and_outputs(every_run: dict[str, dict | str]) -> None:
     """graph_two_plants: a plant simulator per plant in its namespace; metrics name `<plant>.<output>`."""
-    summary = _ros_run(repo, ros_env, "graph_two_plants", tmp_path)
+    summary = _summary_of(every_run, "graph_two_plants")
     assert set(summary["metrics"]) == {"step.P_x", "gantry.X2"}
     run_dir = Path(summary["bag"]).parent
     params = {p.stem: yaml.safe_load(p.read_text()) for p in (run_dir / "params").glob("*.yaml")}
@@ -228,11 +263,11 @@ def test_the_graphs_name_their_processes_and_outputs(repo: Path, ros_env: dict[s
     assert {"/step/truth", "/gantry/truth", "/step/feedback_log", "/gantry/reference"} <= set(series)
 
 
-def test_bag_is_mcap_with_stored_definitions(repo: Path, ros_env: dict[str, str], tmp_path: Path) -> None:
+def test_bag_is_mcap_with_stored_definitions(every_run: dict[str, dict | str]) -> None:
     """The bag is rosbag2 version 9, MCAP, and opens with AnyReader using only the definitions it stores."""
     from rosbags.highlevel import AnyReader
 
-    summary = _ros_run(repo, ros_env, "xthy_mimo_ptc_31", tmp_path)
+    summary = _summary_of(every_run, "xthy_mimo_ptc_31")
     bag = Path(summary["bag"])
     info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert info["version"] == 9
