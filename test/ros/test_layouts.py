@@ -33,19 +33,30 @@ REPRESENTATIVE = ("master_slave_ver4_disturbed", "aflv_vsptc", "nano2_ptc_decoup
 SHORTENED_S = {"aflv_vsptc": 1.0, "nano2_ptc_decoupling": 1.0}
 
 
-def _run(repo: Path, env: dict[str, str], scenario: str, layout: str, out: Path) -> dict:
-    proc = subprocess.run(
-        [str(repo / ".venv/bin/stagecell"), "run", scenario, "--engine", "ros", "--json", "--layout", layout,
-         "--out", str(out)], capture_output=True, text=True, env=env, timeout=300, cwd=repo,
-    )
-    assert proc.returncode == 0, f"stagecell run {scenario} --layout {layout} failed:\n{proc.stderr[-4000:]}"
-    return json.loads(proc.stdout)
+def _run_layouts(repo: Path, scenario: str, out: Path) -> dict[str, dict]:
+    """``stagecell run scenario`` in every layout: the two composed ones at once (each on a domain of its own,
+    about one core each), then per-node, whose processes want both cores."""
+    from conftest import isolated_ros_env
+
+    def start(layout: str) -> subprocess.Popen:
+        return subprocess.Popen(
+            [str(repo / ".venv/bin/stagecell"), "run", scenario, "--engine", "ros", "--json", "--layout", layout,
+             "--out", str(out / layout)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            env=isolated_ros_env(), cwd=repo)
+
+    def finish(layout: str, proc: subprocess.Popen) -> dict:
+        stdout, stderr = proc.communicate(timeout=300)
+        assert proc.returncode == 0, f"stagecell run {scenario} --layout {layout} failed:\n{stderr[-4000:]}"
+        return json.loads(stdout)
+
+    composed = {layout: start(layout) for layout in LAYOUTS if layout != "per-node"}
+    summaries = {layout: finish(layout, proc) for layout, proc in composed.items()}
+    summaries["per-node"] = finish("per-node", start("per-node"))
+    return {layout: summaries[layout] for layout in LAYOUTS}
 
 
 @pytest.mark.parametrize("scenario", REPRESENTATIVE)
-def test_every_layout_records_the_same_samples_bit_for_bit(
-    repo: Path, ros_env: dict[str, str], tmp_path: Path, scenario: str,
-) -> None:
+def test_every_layout_records_the_same_samples_bit_for_bit(repo: Path, tmp_path: Path, scenario: str) -> None:
     target = scenario
     if scenario in SHORTENED_S:
         data = yaml.safe_load((repo / "config" / "scenarios" / f"{scenario}.yaml").read_text())
@@ -56,8 +67,7 @@ def test_every_layout_records_the_same_samples_bit_for_bit(
     offline = run_offline(cell).topics
     total = cell.duration_ticks
     first: dict = {}
-    for layout in LAYOUTS:
-        summary = _run(repo, ros_env, target, layout, tmp_path / layout)
+    for layout, summary in _run_layouts(repo, target, tmp_path).items():
         run_dir = Path(summary["bag"]).parent
         series = read_series(Path(summary["bag"]))
         assert sorted(series) == sorted(offline), layout
