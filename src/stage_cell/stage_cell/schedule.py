@@ -183,6 +183,7 @@ class Schedule:
         return tuple(found)
 
     def chain(self, name: str) -> PreviewChain:
+        """The chain of preview block ``name`` (``KeyError`` if it reads no other block)."""
         for chain in self.chains:
             if chain.block == name:
                 return chain
