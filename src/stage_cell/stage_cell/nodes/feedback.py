@@ -83,12 +83,15 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     outputs = scenario.plants[spec.plant].config.nominal.system.output_names
     p = len(outputs)
     width = len(ff_channels)
-    measurement_topic = scenario.measurement_topic(spec.plant, n_y)
-    ff_topic = scenario.block_topic(spec.feedforward) if spec.feedforward else ""
-    input_topic = scenario.block_topic(name)
+    # its declared ports (kinds.base.controller_ports) on the topics the schedule joined them to
+    schedule = scenario.schedule
+    edges = {edge.input: edge for edge in schedule.inputs_of(name)}
+    measurement_topic = edges[channels.PORT_MEASUREMENT].topic
+    ff_topic = edges[channels.PORT_FEEDFORWARD].topic if spec.feedforward else ""
+    input_topic = schedule.topic(name, channels.PORT_INPUT)
     qos = reliable_qos()
     pub_input = node.create_publisher(SampleBlock, input_topic, qos)
-    pub_log = node.create_publisher(SampleBlock, scenario.block_topic(name, channels.PORT_FEEDBACK_LOG), qos)
+    pub_log = node.create_publisher(SampleBlock, schedule.topic(name, channels.PORT_FEEDBACK_LOG), qos)
     sub_measurement = node.create_subscription(SampleBlock, measurement_topic, lambda _m: None, qos)
     subscriptions = [sub_measurement]
     sub_ff = sub_target = None
@@ -96,7 +99,7 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
         sub_ff = node.create_subscription(SampleBlock, ff_topic, lambda _m: None, qos)
         subscriptions.append(sub_ff)
     if spec.reference:
-        target_topic = scenario.block_topic(spec.reference)
+        target_topic = edges["target"].topic
         target_channels = scenario.blocks[spec.reference].channels
         sub_target = node.create_subscription(SampleBlock, target_topic, lambda _m: None, qos)
         subscriptions.append(sub_target)

@@ -52,6 +52,7 @@ from stage_cell.nodes.common import (
     wait_for_subscribers,
 )
 from stage_cell.nodes.host import run_node
+from stage_cell.schedule import plant_source
 
 if TYPE_CHECKING:  # rclpy is imported where it is used (DESIGN.md)
     from rclpy.node import Node
@@ -99,7 +100,9 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     pub_truth = node.create_publisher(SampleBlock, scenario.plant_topic(plant_name, channels.PORT_TRUTH), qos)
     pub_log = node.create_publisher(SampleBlock, scenario.plant_topic(plant_name, channels.PORT_MEASUREMENT_LOG), qos)
     pub_clocks = [node.create_publisher(Clock, topic, 10) for topic in scenario.clock_topics(plant_name)]
-    input_topics = [scenario.block_topic(d.name) for d in drivers]
+    # one declared input per controller (schedule.plant_source's ports), in the drivers' order
+    inputs_by_writer = {edge.writer: edge.topic for edge in scenario.schedule.inputs_of(plant_source(plant_name))}
+    input_topics = [inputs_by_writer[d.name] for d in drivers]
     subs = [node.create_subscription(SampleBlock, topic, lambda _m: None, qos) for topic in input_topics]
     expected_channels = [channels.input_channels(d.drives) for d in drivers]
     receiver = LeanReceiver(node, subs)

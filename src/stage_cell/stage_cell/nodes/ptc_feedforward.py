@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from stage_cell.channels import PORT_FEEDFORWARD
 from stage_cell.nodes.common import (
     BlockWriter,
     Body,
@@ -79,8 +80,9 @@ def body(node: Node, stack: ExitStack) -> Body:
     order = trajectory.max_order
     reference_channels = trajectory.channels
     channels = feedforward.channel_names
-    reference_topic = scenario.block_topic(spec.reference)
-    feedforward_topic = scenario.block_topic(name)
+    # its declared ports (kinds.feedforward.ports) on the topics the schedule joined them to
+    reference_topic = scenario.schedule.inputs_of(name)[0].topic
+    feedforward_topic = scenario.schedule.topic(name, PORT_FEEDFORWARD)
     qos = reliable_qos()
     pub = node.create_publisher(SampleBlock, feedforward_topic, qos)
     sub = node.create_subscription(SampleBlock, reference_topic, lambda _m: None, qos)
