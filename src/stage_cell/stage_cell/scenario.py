@@ -162,11 +162,9 @@ class Scenario:
 
     def feedforward_channels(self, name: str) -> tuple[str, ...]:
         """The channel layout of feedforward block ``name``'s stream (its design is built once per scenario)."""
-        from stage_cell.kinds.feedforward import output_channels
-
         cache = self.__dict__.setdefault("_feedforward_channels", {})
         if name not in cache:
-            cache[name] = output_channels(self.build(name))
+            cache[name] = self.build(name).channel_names
         return cache[name]
 
     def plant_block(self, plant: str) -> PlantBlock:

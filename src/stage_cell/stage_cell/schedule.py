@@ -223,10 +223,9 @@ class Schedule:
 def _plant_ports(graph: Graph, plant: str, ports: dict[str, Ports]) -> Ports:
     """A plant's ports: one input per controller driving it; measurement, truth and log outputs."""
     inputs = []
-    for name, spec in graph.blocks.items():
-        if spec.plant == plant and kind_of(spec.kind).role == "controller":
-            out = ports[name].outputs[0]
-            inputs.append(Port(out.name, out.period_ticks, out.channels, source=name, source_port=out.name))
+    for spec in graph.drivers_of(plant):
+        out = ports[spec.name].outputs[0]
+        inputs.append(Port(out.name, out.period_ticks, out.channels, source=spec.name, source_port=out.name))
     step = graph.input_assembler(plant).step_ticks
     outputs = (Port(channels.PORT_MEASUREMENT, step), Port(channels.PORT_TRUTH, 1),
                Port(channels.PORT_MEASUREMENT_LOG, step))
@@ -290,8 +289,7 @@ def _tick_order(graph: Graph, edges: tuple[Edge, ...]) -> tuple[TickStep, ...]:
             raise ValueError(f"the synchronizers form a cycle among plants {sorted(set(after) - set(order))}")
         order.extend(ready)
     return tuple(
-        TickStep(plant,
-                 tuple(n for n, s in graph.blocks.items() if s.plant == plant and kind_of(s.kind).role == "controller"),
+        TickStep(plant, tuple(spec.name for spec in graph.drivers_of(plant)),
                  tuple(n for n in graph.blocks if stream_home.get(n) == plant))
         for plant in order
     )

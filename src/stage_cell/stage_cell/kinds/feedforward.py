@@ -265,10 +265,6 @@ def rest_offset(instance, starts: Mapping[str, float], input_names: Sequence[str
     )
 
 
-def output_channels(block: FeedforwardBlock) -> tuple[str, ...]:
-    return block.channel_names
-
-
 def node_parameters(spec: FeedforwardSpec, scenario: Graph, options: NodeOptions) -> dict:
     readers = scenario.schedule.subscribers(scenario.block_topic(spec.name))
     return {"timeout_s": options.timeout_s, "feedforward_subscribers": readers}

@@ -204,8 +204,8 @@ def _block(spec: SynchronizerSpec, scenario: Graph) -> SynchronizerBlock:
 
 def master_driver(spec: SynchronizerSpec, scenario: Graph) -> BlockSpec:
     """The master's feedback block that drives ``master_input`` (its input is ``u_m``)."""
-    for driver in scenario.blocks.values():
-        if driver.plant == spec.master and role_of(driver) == "controller" and spec.master_input in driver.drives:
+    for driver in scenario.drivers_of(spec.master):
+        if spec.master_input in driver.drives:
             return driver
     raise ConfigError(spec.file, spec.key, f"no feedback block drives {spec.master_input} of {spec.master}")
 
