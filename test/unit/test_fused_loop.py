@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
+import stage_cell.engine.lockstep as lockstep
 import stage_cell.engine.offline as offline
 from stage_cell.blocks.servo import ServoBlock
 from stage_cell.engine.fused_loop import compile_servo_loop, fusable, rounded_expression
@@ -41,9 +42,9 @@ def _runs(scenario: object, monkeypatch: pytest.MonkeyPatch) -> tuple[offline.Ce
     """(fused run, block-path run, the plants that ran fused, in the order they ran)."""
     running: list[str] = []
     fused_plants: list[str] = []
-    real_run, real_fused = offline._PlantLoop.run, offline.run_fused
+    real_run, real_fused = lockstep.PlantLoop.run, lockstep.run_fused
 
-    def run(self: offline._PlantLoop, total: int, fuse: bool = True) -> None:
+    def run(self: lockstep.PlantLoop, total: int, fuse: bool = True) -> None:
         running.append(self.name)
         try:
             real_run(self, total, fuse)
@@ -54,8 +55,8 @@ def _runs(scenario: object, monkeypatch: pytest.MonkeyPatch) -> tuple[offline.Ce
         fused_plants.append(running[-1])
         real_fused(*args)
 
-    monkeypatch.setattr(offline._PlantLoop, "run", run)
-    monkeypatch.setattr(offline, "run_fused", spy)
+    monkeypatch.setattr(lockstep.PlantLoop, "run", run)
+    monkeypatch.setattr(lockstep, "run_fused", spy)
     fused = offline.run_offline(scenario)
     blocks = offline.run_offline(scenario, fuse=False)
     assert len(fused_plants) == len(set(fused_plants))

@@ -13,7 +13,7 @@ variables, between the chunks of the feedforward.
 Bit for bit the same run: every expression is the one
 :func:`stage_cell.core.straightline.row_expression` generates for the blocks, in the same
 order (output, noise then quantization, errors, the law, ``u_o + feedback``, the ZOH step),
-so the samples equal those of :meth:`_PlantLoop.step_at` (``test_fused_loop`` compares both
+so the samples equal those of :meth:`stage_cell.engine.lockstep.PlantLoop.step_at` (``test_fused_loop`` compares both
 paths on every shipped scenario; the ROS cell, which steps the blocks, gives the same samples).
 
 The loop is written only from what the blocks declare: the plant's

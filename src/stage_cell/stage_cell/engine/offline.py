@@ -29,7 +29,7 @@ from stage_cell import channels
 from stage_cell.bag import Series
 from stage_cell.blocks.feedforward import StreamedFeedforward
 from stage_cell.blocks.trajectory import TrajectoryBlock
-from stage_cell.engine.fused_loop import fusable, run_fused
+from stage_cell.engine.lockstep import PlantLoop, PreviewChain, StreamChain, Synchronization
 from stage_cell.metrics import TrackingMetrics, tracking_metrics
 from stage_cell.scenario import Scenario
 
@@ -162,77 +162,6 @@ def _to_array(rows: list, width: int) -> np.ndarray:
     return flat.reshape(len(rows), width)
 
 
-class _PreviewChain:
-    """A feedforward block and its trajectory, advanced chunk by chunk; every chunk goes to all consumers."""
-
-    def __init__(self, trajectory: TrajectoryBlock, feedforward: Any, consumers: list[Any]) -> None:
-        self.trajectory = trajectory
-        self.feedforward = feedforward
-        self.consumers = consumers
-        self.chunk_index = 0
-        self.chunk_ticks = TrajectoryBlock.CHUNK_FRAMES * trajectory.frame_ticks
-        self.reference_chunks: list[np.ndarray] = []
-        self.feedforward_chunks: list[np.ndarray] = []
-
-    def next_chunk(self) -> None:
-        reference = self.trajectory.chunk(self.chunk_index)
-        frames = self.feedforward.step_chunk(reference, TrajectoryBlock.CHUNK_FRAMES)
-        rows = np.hstack([frames.inputs, frames.nominal])
-        first = self.chunk_index * self.chunk_ticks
-        for consumer in self.consumers:
-            consumer.add_feedforward(first, rows)
-        self.reference_chunks.append(np.hstack([reference[axis] for axis in self.trajectory.axes]))
-        self.feedforward_chunks.append(rows)
-        self.chunk_index += 1
-
-
-class _StreamChain:
-    """A feedforward block fed by a synchronizer (000 Ch. 3, Ver. 4): one frame per call, in the tick."""
-
-    def __init__(self, streamed: StreamedFeedforward, consumers: list[Any]) -> None:
-        self.streamed = streamed
-        self.consumers = consumers
-        self.chunk_ticks = streamed.frame_ticks
-        self.reference_chunks: list[np.ndarray] = []
-        self.feedforward_chunks: list[np.ndarray] = []
-
-    def next_chunk(self) -> None:
-        first, rows = self.streamed.next_frame()
-        for consumer in self.consumers:
-            consumer.add_feedforward(first, rows)
-        self.feedforward_chunks.append(rows)
-
-
-@dataclass
-class _Synchronization:
-    """A synchronizer block between its master's loop and its readers, with the samples it made."""
-
-    spec: Any
-    block: Any
-    master: _PlantLoop
-    input_index: int  # the master input it reads, in the plant's inputs
-    streams: list[StreamedFeedforward]
-    targets: list[Any]  # feedback blocks closing on the stream
-    master_feedforward: Callable[[list[int]], np.ndarray] | None = None  # rows of the master's ff stream
-    samples: list[tuple[int, list[float]]] = field(default_factory=list)
-
-    def deliver(self, samples: list[tuple[int, list[float]]]) -> None:
-        for tick, row in samples:
-            self.samples.append((tick, row))
-            for stream in self.streams:
-                stream.add_sample(tick, row)
-            for target in self.targets:
-                target.add_target(tick, [row])
-
-    def after_master_tick(self, k: int) -> None:
-        """The master measured tick ``k`` and its feedback set ``u_m[k]``: make the stream's samples."""
-        loop = self.master
-        y = loop.measured[-1]
-        u = loop.inputs[k][self.input_index]
-        ticks = self.block.feedforward_ticks_read(k)
-        self.deliver(self.block.step_on(k, y, u, self.master_feedforward(ticks) if ticks else ()))
-
-
 def run_offline(scenario: Scenario, fuse: bool = True) -> CellRun:
     """Run ``scenario`` through its blocks; returns every signal at T_u and every topic.
 
@@ -251,14 +180,14 @@ def run_offline(scenario: Scenario, fuse: bool = True) -> CellRun:
         if chain.streamed:
             streamed = StreamedFeedforward(built[chain.block], scenario.blocks[chain.reference].axes[0])
             streams.setdefault(chain.reference, []).append(streamed)
-            chains[chain.block] = _StreamChain(streamed, consumers)
+            chains[chain.block] = StreamChain(streamed, consumers)
         else:
-            chains[chain.block] = _PreviewChain(built[chain.reference], built[chain.block], consumers)
+            chains[chain.block] = PreviewChain(built[chain.reference], built[chain.block], consumers)
     # the schedule's order of a tick: per plant, measure, its controllers answer, advance, its streams
-    loops: dict[str, _PlantLoop] = {}
+    loops: dict[str, PlantLoop] = {}
     for step in schedule.ticks:
         feedforward = [_feedforward_of(schedule, name) for name in step.controllers]
-        loops[step.plant] = _PlantLoop(step.plant, scenario.plant_block(step.plant),
+        loops[step.plant] = PlantLoop(step.plant, scenario.plant_block(step.plant),
                                        scenario.input_assembler(step.plant), [built[n] for n in step.controllers],
                                        [chains.get(f) for f in feedforward], list(step.controllers), feedforward)
     syncs = [_synchronization(scenario, name, built, loops, chains, streams)
@@ -290,15 +219,15 @@ def _feedforward_of(schedule: Any, name: str) -> str:
     return next((e.writer for e in schedule.inputs_of(name) if e.input == channels.PORT_FEEDFORWARD), "")
 
 
-def _synchronization(scenario: Scenario, name: str, built: dict, loops: dict[str, _PlantLoop], chains: dict,
-                     streams: dict[str, list[StreamedFeedforward]]) -> _Synchronization:
+def _synchronization(scenario: Scenario, name: str, built: dict, loops: dict[str, PlantLoop], chains: dict,
+                     streams: dict[str, list[StreamedFeedforward]]) -> Synchronization:
     """A stream block in its master's step: it reads the master's measurement, input (and feedforward) of the tick."""
     schedule, spec = scenario.schedule, scenario.blocks[name]
     edges = {e.input: e for e in schedule.inputs_of(name)}
     master = loops[next(step.plant for step in schedule.ticks if name in step.streams)]
     index = master.plant.input_names.index(spec.master_input)
     targets = [built[reader] for reader in schedule.stream_targets(name)]
-    sync = _Synchronization(spec, built[name], master, index, streams.get(name, []), targets)
+    sync = Synchronization(spec, built[name], master, index, streams.get(name, []), targets)
     if sync.block.master_feedforward_columns is not None:
         chain = chains[edges["master_feedforward"].writer]
 
@@ -312,79 +241,6 @@ def _synchronization(scenario: Scenario, name: str, built: dict, loops: dict[str
     return sync
 
 
-class _PlantLoop:
-    """One plant and the controllers driving it, stepped in lockstep (see the module docstring)."""
-
-    def __init__(self, name: str, plant: Any, assembler: Any, controllers: list[Any], chains: list[Any],
-                 controller_names: list[str], feedforward_names: list[str]) -> None:
-        self.name = name
-        self.plant = plant
-        self.assembler = assembler
-        self.controllers = controllers
-        self.chains = chains
-        self.controller_names = controller_names
-        self.feedforward_names = feedforward_names  # the preview block each controller reads ("" if none)
-        self.states: list[tuple[float, ...]] = []
-        self.applied: list[tuple[float, ...]] = []
-        self.inputs: list[tuple[float, ...]] = []
-        self.measured: list[list[float]] = []
-        self.feedback: list[list[list[float]]] = [[] for _ in controllers]
-        self._pairs = list(zip(self.controllers, self.chains, self.feedback, strict=True))
-
-    def run(self, total: int, fuse: bool = True) -> None:
-        only = self.controllers[0]
-        if self.assembler.passthrough and only.has_feedforward and not (only.lead_ticks or only.has_target):
-            self._run_single(total, fuse)
-            return
-        for k in range(0, total, self.assembler.step_ticks):
-            self.step_at(k)
-
-    def step_at(self, k: int) -> None:
-        """Measure at tick ``k``, let the controllers due at ``k`` answer, advance over the plant's step."""
-        plant, assembler = self.plant, self.assembler
-        y = plant.measure()
-        self.measured.append(y)
-        for j in assembler.due(k):
-            controller, chain, log = self._pairs[j]
-            need = controller.feedforward_needed(k)
-            while controller.feedforward_end < need:
-                chain.next_chunk()
-            assembler.set_block(j, k, controller.step(k, y))
-            log.extend(controller.feedback_rows)
-        u = assembler.rows(k)
-        block_states, block_applied = plant.advance(u)
-        self.states.extend(block_states)
-        if plant.modifies_input:
-            self.applied.extend(block_applied)
-        self.inputs.extend(u)
-
-    def _run_single(self, total: int, fuse: bool = True) -> None:
-        """One controller driving every input: its input blocks go to the plant as they are."""
-        plant, controller, chain, log = self.plant, self.controllers[0], self.chains[0], self.feedback[0]
-        states, inputs, measured, applied = self.states, self.inputs, self.measured, self.applied
-        if fuse and fusable(plant, controller):
-            run_fused(plant, controller, chain, total, states, inputs, measured, log)
-            return
-        modifies_input = plant.modifies_input
-        n = controller.period_ticks
-        # bound once: this loop is the offline engine's cost per tick (bench: a few us)
-        measure, advance, step = plant.measure, plant.advance, controller.step
-        add_states, add_inputs, add_measured, add_log = states.extend, inputs.extend, measured.append, log.append
-        servo = controller.servo
-        for k in range(0, total, n):
-            while controller.feedforward_end < k + n:
-                chain.next_chunk()
-            y = measure()
-            u = step(k, y)
-            block_states, block_applied = advance(u)
-            add_states(block_states)
-            if modifies_input:
-                applied.extend(block_applied)
-            add_inputs(u)
-            add_measured(y)
-            add_log(servo.last_feedback)
-
-
 def _reference_positions(trajectory: TrajectoryBlock, chains: dict, total: int) -> np.ndarray:
     """The positions of ``trajectory``'s axes at ticks ``0 .. total - 1``, shape ``(total, axes)``.
 
@@ -392,14 +248,14 @@ def _reference_positions(trajectory: TrajectoryBlock, chains: dict, total: int) 
     ran on, not evaluated again); else evaluated.
     """
     for chain in chains.values():
-        if (isinstance(chain, _PreviewChain) and chain.trajectory is trajectory
+        if (isinstance(chain, PreviewChain) and chain.trajectory is trajectory
                 and len(chain.reference_chunks) * chain.chunk_ticks >= total):
             rows = np.vstack([c[:chain.chunk_ticks] for c in chain.reference_chunks])
             return rows[:total, ::trajectory.max_order + 1]
     return trajectory.positions(0, total)
 
 
-def _plant_result(scenario: Scenario, loop: _PlantLoop, built: dict, chains: dict, total: int,
+def _plant_result(scenario: Scenario, loop: PlantLoop, built: dict, chains: dict, total: int,
                   wall: float) -> RunResult:
     plant = loop.plant
     states = _to_array(loop.states, plant.n_states)
@@ -483,7 +339,7 @@ def _chunks_series(topic: str, channel_names: tuple[str, ...], chunks: list[np.n
     return _series(topic, channel_names, 0, 1, rows[:total], tick_s)
 
 
-def _topics(scenario: Scenario, loops: list[_PlantLoop], built: dict, chains: dict, syncs: list[_Synchronization],
+def _topics(scenario: Scenario, loops: list[PlantLoop], built: dict, chains: dict, syncs: list[Synchronization],
             total: int) -> dict[str, Series]:
     """Every topic the ROS cell records, with the samples of ticks ``0 .. total - 1``."""
     T_u = scenario.T_u
