@@ -682,6 +682,55 @@ def test_a_node_that_raises_in_a_composed_process_is_named_with_its_log(
         launch.kill_everything()
 
 
+_ROGUE_FEEDFORWARD = """
+import sys, time
+import rclpy
+from fractions import Fraction
+from stage_cell.nodes.common import make_block, reliable_qos
+from stage_interfaces.msg import SampleBlock
+rclpy.init()
+node = rclpy.create_node("test_rogue_feedforward")
+pub = node.create_publisher(SampleBlock, "/stage/feedforward", reliable_qos())
+deadline = time.monotonic() + 30
+while pub.get_subscription_count() < 2 and time.monotonic() < deadline:
+    time.sleep(0.05)
+pub.publish(make_block(0, 1, ["rogue.u"], [[0.0]], Fraction(1, 5000)))
+time.sleep(1.0)
+print("PUBLISHED", flush=True)
+"""
+
+
+def test_a_controller_stepped_with_its_plant_that_fails_is_named_not_the_plant(
+    repo: Path, python: str, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """In the default layout the plant and its feedback are stepped together as one body: a feedforward chunk
+    with a foreign channel layout (a rogue publisher on ``/stage/feedforward``) is the feedback's error, and the
+    launcher names ``feedback`` (its ERROR line, its log), not the plant the body began with."""
+    launch = Launch(repo, ros_env, tmp_path, "--interactive", "--layout", "single", nodes=SINGLE_NODES)
+    try:
+        pids = launch.wait_ready()
+        hosts = yaml.safe_load((launch.run_dir / "hosts" / "cell.yaml").read_text())
+        groups = {n["label"]: n.get("lockstep", "") for n in hosts["nodes"]}
+        assert groups["plant_simulator"] == groups["feedback"] != "", groups  # one body for the two
+        assert groups["ptc_feedforward"] == "", groups
+        rogue = subprocess.run([python, "-c", _ROGUE_FEEDFORWARD], capture_output=True, text=True, env=ros_env,
+                               timeout=60)
+        assert rogue.returncode == 0, rogue.stderr
+        rc = launch.wait(30.0)
+        stderr = launch.stderr
+        assert rc == 1, (rc, launch.stdout, stderr)
+        assert re.search(r"^error: node feedback failed: process cell \(holding [^)]*\) exited with code 1", stderr,
+                         re.MULTILINE), stderr
+        assert re.search(r"ERROR feedback: /stage/feedforward: channels \['rogue.u'\], expected", stderr), stderr
+        log = (launch.run_dir / "logs" / "feedback.log").read_text()
+        assert "ERROR feedback: /stage/feedforward: channels ['rogue.u']" in log, log
+        assert "FAILED feedback" in (launch.run_dir / "logs" / "cell.log").read_text()
+        _assert_nodes_gone(pids, launch.run_dir)
+        _assert_bag_closed_and_readable(launch.run_dir / "bag", truth_topic=None)
+    finally:
+        launch.kill_everything()
+
+
 def test_a_killed_cell_process_ends_launch_naming_every_node_it_held(
     repo: Path, python: str, ros_env: dict[str, str], tmp_path: Path,
 ) -> None:

@@ -85,6 +85,46 @@ def test_the_composed_process_steps_its_nodes_in_schedule_order(tmp_path: Path) 
     assert {schedule.role(name) for name in order[len(expected):]} == {"preview"}
 
 
+def _lockstep_nodes(scenario: object, layout: str, tmp_path: Path, **options: object) -> dict[str, str]:
+    """The schedule's name of every node but the recorder -> its lockstep group ("" : its own body)."""
+    nodes = cell_nodes(scenario, tmp_path / "bag", CellOptions(layout=layout, **options))
+    return {n.parameters.get("block") or f"plant:{n.parameters['plant']}": n.lockstep for n in nodes if not n.stop_last}
+
+
+@pytest.mark.parametrize("name", scenario_names())
+def test_a_lockstep_whole_in_one_process_is_stepped_together(name: str, tmp_path: Path) -> None:
+    """``single``: every plant, controller and stream is in a group, no preview chain is; the nodes of a group
+    are joined by the tick's edges (one group per set of plants coupled by streams); ``per-plant`` groups a plant
+    only when its whole lockstep shares its process; ``per-node`` and ``--separate-bodies`` group nothing."""
+    scenario = load_scenario(name, validate=False)
+    schedule = scenario.schedule
+    single = _lockstep_nodes(scenario, "single", tmp_path)
+    for node, group in single.items():
+        assert bool(group) == (schedule.lockstep_role(node) != "preview"), (node, group)
+    coupled = {step.plant: {step.plant} for step in schedule.ticks}
+    for step in schedule.ticks:  # a stream of one plant read by another plant's nodes couples them
+        for stream in step.streams:
+            for edge in schedule.edges:
+                if edge.writer == stream:
+                    reader = edge.reader.removeprefix("plant:")
+                    other = reader if reader in scenario.plants else scenario.blocks[reader].plant
+                    joined = coupled[step.plant] | coupled[other]
+                    for plant in joined:
+                        coupled[plant] = joined
+    steps = {step.plant: step for step in schedule.ticks}
+    for step in schedule.ticks:
+        mates = {n for plant in coupled[step.plant]
+                 for n in (plant_source(plant), *steps[plant].controllers, *steps[plant].streams)}
+        assert {n for n, g in single.items() if g == single[plant_source(step.plant)]} >= mates
+    assert len(set(single.values()) - {""}) == len({frozenset(c) for c in coupled.values()})
+    per_plant = _lockstep_nodes(scenario, "per-plant", tmp_path)
+    for step in schedule.ticks:
+        whole = coupled[step.plant] == {step.plant}
+        assert bool(per_plant[plant_source(step.plant)]) == whole, (step.plant, per_plant)
+    assert set(_lockstep_nodes(scenario, "per-node", tmp_path).values()) == {""}
+    assert set(_lockstep_nodes(scenario, "single", tmp_path, step_together=False).values()) == {""}
+
+
 def test_an_input_that_reads_an_undeclared_output_is_named(tmp_path: Path) -> None:
     import yaml
 

@@ -158,6 +158,15 @@ class Schedule:
         """``plant`` for ``plant:<name>``, else the block's kind's role."""
         return "plant" if name.startswith(PLANT_SOURCE) else kind_of(self._graph.blocks[name].kind).role
 
+    def lockstep_role(self, name: str) -> str:
+        """Where ``name`` is stepped: ``plant``; ``controller`` (answers its plant within the tick); ``stream``
+        (made within the tick from a plant's signals: a synchronizer, or a preview block fed frame by frame by
+        one); ``preview`` (runs ahead of the plants, chunk by chunk)."""
+        role = self.role(name)
+        if role == "preview" and any(c.block == name and c.streamed for c in self.chains):
+            return "stream"
+        return role
+
     def of_role(self, role: str, plant: str | None = None) -> list[str]:
         """The blocks of ``role`` (on ``plant``), in block order."""
         return [name for name, spec in self._graph.blocks.items()

@@ -65,6 +65,10 @@ class InputAssembler:
             raise ValueError(f"{d.name} at tick {tick}: expected {d.period_ticks} rows of {len(d.inputs)} inputs")
         self._blocks[driver] = (tick, rows)
 
+    def block_of(self, driver: int) -> list:
+        """Driver ``driver``'s rows last set (:meth:`set_block`): what its input topic carries."""
+        return self._blocks[driver][1]
+
     def rows(self, tick: int) -> list[tuple[float, ...]]:
         """The plant's input rows for ticks ``tick .. tick + step_ticks - 1``."""
         if self.passthrough:

@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from stage_cell.engine.layouts import add_layout_argument
+from stage_cell.engine.layouts import add_intra_process_argument, add_layout_argument, step_together
 from stage_cell.json_values import jsonable
 
 if TYPE_CHECKING:  # the commands import what they need (rclpy first, see above)
@@ -77,9 +77,10 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
     from stage_cell.launcher import CellError
 
     ensure_rclpy()
-    if args.through_dds and args.layout == "per-node":
-        return _error("--through-dds: with --layout per-node every sample goes through DDS already; it applies to "
-                      "the composed layouts (single, per-plant)")
+    if (args.through_dds or args.separate_bodies) and args.layout == "per-node":
+        flag = "--through-dds" if args.through_dds else "--separate-bodies"
+        return _error(f"{flag}: with --layout per-node every node runs its own body and every sample goes through "
+                      "DDS already; it applies to the composed layouts (single, per-plant)")
     scenario = _load(args.scenario)
     if scenario is None:
         return 2
@@ -87,7 +88,7 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
     show = not (args.json or args.quiet) and sys.stderr.isatty()
     options = CellOptions(commanded=is_commanded(scenario), timeout_s=args.timeout,
                           network=getattr(args, "network", False), layout=args.layout,
-                          intra_process=not args.through_dds)
+                          intra_process=not args.through_dds, step_together=step_together(args))
     try:
         run = run_ros(scenario, root, options, progress=print_progress_line if show else None)
     except (CellError, RunError) as exc:
@@ -168,8 +169,11 @@ def cmd_launch(args: argparse.Namespace) -> int:
         rtf = 1.0 if args.interactive else 0.0
     if not (math.isfinite(rtf) and rtf >= 0):
         return _error(f"--max-real-time-factor must be >= 0 (0: unlimited), got {rtf}")
+    if (args.through_dds or args.separate_bodies) and args.layout == "per-node":
+        return _error("--through-dds, --separate-bodies: they apply to the composed layouts (single, per-plant)")
     options = CellOptions(interactive=args.interactive, max_real_time_factor=rtf, timeout_s=args.timeout,
-                          network=args.network, layout=args.layout)
+                          network=args.network, layout=args.layout, intra_process=not args.through_dds,
+                          step_together=step_together(args))
     run_dir = make_run_dir(Path(args.out) if args.out else DEFAULT_RUNS, scenario.name)
     bag = run_dir / "bag"
     nodes = cell_nodes(scenario, bag, options)
@@ -466,10 +470,12 @@ def _print_bench(summary: dict, floors: dict, figures: dict, scenario: str, roun
     for layout, f in figures.items():
         print(f"  {layout:<10} {f['cell_wall_per_step_s'] * 1e3:8.3f} {f['floor_s'] * 1e3:9.3f} {f['ratio']:6.2f} "
               f"{f['real_time_factor']:11.3f} {f['startup_s']:10.2f} {f['shutdown_s']:11.2f}")
-    if "single_through_dds" in summary:
-        f = summary["single_through_dds"]
-        print(f"  {'single, every sample through DDS (--through-dds)':<10}: {f['cell_wall_per_step_s'] * 1e3:.3f} ms "
-              f"per T_y, ratio {f['ratio']:.2f}, {f['real_time_factor']:.3f} x real time")
+    for key, what in (("single_separate_bodies", "single, each node its own body (--separate-bodies)"),
+                      ("single_through_dds", "single, separate bodies, every sample through DDS (--through-dds)")):
+        if key in summary:
+            f = summary[key]
+            print(f"  {what}: {f['cell_wall_per_step_s'] * 1e3:.3f} ms per T_y, ratio {f['ratio']:.2f}, "
+                  f"{f['real_time_factor']:.3f} x real time, startup {f['startup_s']:.2f} s")
     for layout, versus in summary.get("versus_per_node", {}).items():
         print(f"  {layout} / per-node: time per T_y {versus['wall_per_step']:.3f}, start-up {versus['startup']:.3f}")
     print(f"start-up: from the launch of the cell to its first tick (this command's own start to the first tick: "
@@ -505,14 +511,15 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, th
         if not runs:
             command_startup_s = run.command_startup_s()
         runs[layout] = run
-    through_dds = None
-    if args.layout == "all":  # the other way of delivering inside a process, measured in the same command
-        try:
-            through_dds = run_ros(scenario, root, CellOptions(commanded=is_commanded(scenario), layout="single",
-                                                              intra_process=False))
-        except (CellError, RunError) as exc:
-            return _cell_failure(exc, _latest_run_dir(root, scenario.name))
-        dds_shutdown_s = through_dds.shutdown_s()
+    alternatives: dict[str, RosRun] = {}
+    if args.layout == "all":  # the other ways of a composed process, measured in the same command
+        for key, kwargs in (("single_separate_bodies", {"step_together": False}),
+                            ("single_through_dds", {"step_together": False, "intra_process": False})):
+            try:
+                alternatives[key] = run_ros(scenario, root, CellOptions(commanded=is_commanded(scenario),
+                                                                        layout="single", **kwargs))
+            except (CellError, RunError) as exc:
+                return _cell_failure(exc, _latest_run_dir(root, scenario.name))
     # The floors: for one process per node, the fastest bare round trip between two processes (each waiting
     # style, free to run anywhere and both on the one core the cell gives its lockstep pair); for a composed
     # process, two nodes in one process and one thread, publishing and taking both ways.
@@ -535,9 +542,10 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, th
         figures[layout] = _layout_figures(run, pool[mode]["mean_s"], mode)
         figures[layout]["shutdown_s"] = shutdowns[layout]
     first = figures[layouts[0]]
-    if through_dds is not None:
-        figures_dds = _layout_figures(through_dds, floors["composed/one_thread"]["mean_s"], "composed/one_thread")
-        figures_dds["shutdown_s"] = dds_shutdown_s
+    figures_other = {}
+    for key, run in alternatives.items():
+        figures_other[key] = _layout_figures(run, floors["composed/one_thread"]["mean_s"], "composed/one_thread")
+        figures_other[key]["shutdown_s"] = run.shutdown_s()
     summary = {
         "scenario": scenario.name, "engine": "ros",
         "round_trips_s": {name: f["mean_s"] for name, f in floors.items()},
@@ -546,8 +554,7 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, th
     }
     if "composed/one_thread" in floors:
         summary["composed_missed_takes"] = floors["composed/one_thread"]["missed_takes"]
-    if through_dds is not None:
-        summary["single_through_dds"] = figures_dds
+    summary.update(figures_other)
     if "per-node" in figures and len(figures) > 1:
         base = figures["per-node"]
         summary["versus_per_node"] = {
@@ -613,6 +620,7 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
     launch.add_argument("--timeout", type=float, default=10.0, metavar="S",
                         help="seconds any lockstep wait may take before the run ends with an error (default 10)")
     add_layout_argument(launch)
+    add_intra_process_argument(launch)
     launch.set_defaults(func=cmd_launch)
 
     move = sub.add_parser(

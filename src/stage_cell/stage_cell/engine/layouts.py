@@ -41,9 +41,21 @@ def add_layout_argument(parser: argparse.ArgumentParser, choices: tuple[str, ...
 
 
 def add_intra_process_argument(parser: argparse.ArgumentParser) -> None:
-    """``--through-dds``: in a composed process, every sample through DDS too (the slower of the two ways)."""
+    """``--separate-bodies`` and ``--through-dds``: the slower ways of a composed process, for comparison."""
+    parser.add_argument(
+        "--separate-bodies", action="store_true",
+        help="ros, composed layouts: every node runs its own body and hands its samples to the next as messages "
+             "(default: the nodes of a lockstep whole in one process, a plant with its controllers and streams, "
+             "are stepped together in memory in schedule order, each still its own ROS 2 node, every topic "
+             "still on DDS for anyone else)")
     parser.add_argument(
         "--through-dds", action="store_true",
-        help="ros, composed layouts: every sample through DDS, also between the nodes of one process (default: "
-             "handed to the readers of the same process directly while nobody else listens, as rclcpp's "
-             "intra-process manager does; DDS still carries every topic someone else subscribes to)")
+        help="ros, composed layouts: separate bodies with every sample through DDS, also between the nodes of one "
+             "process (with --separate-bodies alone: handed to the readers of the same process directly while "
+             "nobody else listens, as rclcpp's intra-process manager does)")
+
+
+def step_together(args: argparse.Namespace) -> bool:
+    """Whether a composed process steps its lockstep nodes together (neither ``--separate-bodies`` nor
+    ``--through-dds``)."""
+    return not (getattr(args, "separate_bodies", False) or getattr(args, "through_dds", False))

@@ -94,7 +94,7 @@ class Synchronization:
         """The master measured tick ``k`` and its feedback set ``u_m[k]``: make the stream's samples."""
         loop = self.master
         y = loop.measured[-1]
-        u = loop.inputs[k][self.input_index]
+        u = loop.inputs[-loop.assembler.step_ticks][self.input_index]  # the row of tick k (lists may be flushed)
         ticks = self.block.feedforward_ticks_read(k)
         self.deliver(self.block.step_on(k, y, u, self.master_feedforward(ticks) if ticks else ()))
 

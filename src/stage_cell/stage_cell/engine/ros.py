@@ -84,6 +84,9 @@ class CellOptions:
     #: in a composed process, samples go to the readers of the same process directly while nobody else listens
     #: (:mod:`stage_cell.nodes.intra_process`); False: every sample through DDS
     intra_process: bool = True
+    #: in a composed process, the nodes of a lockstep step together in memory (:mod:`stage_cell.nodes.lockstep_group`);
+    #: False: each node runs its own body and hands its samples over as messages
+    step_together: bool = True
 
 
 
@@ -247,10 +250,11 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
         cpus = group_of[spec.plant] if kind.role == "controller" else others
         nodes.append(NodeSpec(scenario.node_name(name), kind.node_module, parameters, cpus=cpus,
                               namespace=scenario.node_namespace(spec.plant)))
-    return compose(scenario, nodes, options.layout, options.intra_process)
+    return compose(scenario, nodes, options.layout, options.intra_process, options.step_together)
 
 
-def compose(scenario: Scenario, nodes: list[NodeSpec], layout: str, intra_process: bool = True) -> list[NodeSpec]:
+def compose(scenario: Scenario, nodes: list[NodeSpec], layout: str, intra_process: bool = True,
+            step_together: bool = True) -> list[NodeSpec]:
     """``nodes`` placed in the processes of ``layout``, each composed process's nodes in schedule order.
 
     The order within a process is the order its host resumes them in a round: per plant (in
@@ -283,7 +287,48 @@ def compose(scenario: Scenario, nodes: list[NodeSpec], layout: str, intra_proces
         placed.append((key, replace(n, process=process_of(layout, plant), cpus=first.cpus,
                                     intra_process=intra_process)))
     placed = [n for _, n in sorted(placed, key=lambda item: item[0])]
+    if step_together:
+        placed = _lockstep_groups(scenario, placed)
     return recorder + placed
+
+
+def _scheduled_name(node: NodeSpec) -> str:
+    """The schedule's name of a node: ``plant:<name>`` or its block."""
+    return f"plant:{node.parameters['plant']}" if node.module == PLANT_MODULE else node.parameters["block"]
+
+
+def _lockstep_groups(scenario: Scenario, nodes: list[NodeSpec]) -> list[NodeSpec]:
+    """``nodes`` with :attr:`NodeSpec.lockstep` set where a lockstep is whole in one composed process.
+
+    A lockstep is a set of nodes joined by the schedule's edges within a tick (plants, their controllers,
+    their streams; not the preview chains, which run ahead): a master-slave pair is one. It is stepped
+    together when all its nodes share a process; one split over processes keeps its node bodies.
+    """
+    from dataclasses import replace
+
+    schedule = scenario.schedule
+    by_name = {_scheduled_name(n): n for n in nodes}
+    in_tick = {name for name in by_name if schedule.lockstep_role(name) != "preview"}
+    parent = {name: name for name in in_tick}
+
+    def root(name: str) -> str:
+        while parent[name] != name:
+            name = parent[name]
+        return name
+
+    for edge in schedule.edges:
+        if edge.writer in in_tick and edge.reader in in_tick:
+            parent[root(edge.writer)] = root(edge.reader)
+    members: dict[str, list[str]] = {}
+    for name in by_name:  # in the process's order
+        if name in in_tick:
+            members.setdefault(root(name), []).append(name)
+    group_of: dict[str, str] = {}
+    for names in members.values():
+        if len({by_name[n].process for n in names}) == 1 and by_name[names[0]].process:
+            group = "+".join(by_name[n].label for n in names)
+            group_of.update(dict.fromkeys(names, group))
+    return [replace(n, lockstep=group_of.get(_scheduled_name(n), "")) for n in nodes]
 
 
 class CellClient:

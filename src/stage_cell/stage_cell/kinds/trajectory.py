@@ -221,6 +221,8 @@ def node_parameters(spec: TrajectorySpec, scenario: Graph, options: NodeOptions)
         "programmed": not (spec.name in options.commanded_blocks or options.interactive),
         "autostart": not options.commanded,
         "reference_subscribers": scenario.schedule.subscribers(scenario.block_topic(spec.name)),
+        # the recorder: a move accepted before it matched would be missing from the bag's move log
+        "move_log_subscribers": 1,
     }
 
 

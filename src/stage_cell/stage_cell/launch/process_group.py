@@ -87,10 +87,11 @@ def node_command(spec: NodeSpec, params_path: Path, python: str = sys.executable
 def host_manifest(process: str, members: list[NodeProcess]) -> dict[str, Any]:
     """The manifest of a composed process: its label, whether samples go to its own readers directly
     (``intra_process``, the first node's :attr:`NodeSpec.intra_process`) and, in order, each node's module, name,
-    namespace and files."""
+    namespace and files (and its lockstep group, :attr:`NodeSpec.lockstep`)."""
     return {"process": process, "intra_process": members[0].spec.intra_process, "nodes": [
         {"label": m.label, "module": m.spec.module, "name": m.spec.name, "namespace": m.spec.ros_namespace,
-         "params_file": str(m.params_path), "log_file": str(m.log_path)} for m in members]}
+         "params_file": str(m.params_path), "log_file": str(m.log_path),
+         **({"lockstep": m.spec.lockstep} if m.spec.lockstep else {})} for m in members]}
 
 
 def _plain(value: Any) -> Any:

@@ -94,6 +94,10 @@ class NodeSpec:
         In a composed process: hand samples to the readers of the same process directly while
         nobody else listens (:mod:`stage_cell.nodes.intra_process`); else every sample goes
         through DDS (one process's value: its first node's).
+    lockstep : str
+        In a composed process: the group of lockstep nodes (a plant, its controllers, its streams) that the
+        host steps together in memory as one body (:mod:`stage_cell.nodes.lockstep_group`); ``""``: the
+        node runs its own body.
     """
 
     name: str
@@ -106,6 +110,7 @@ class NodeSpec:
     namespace: str = ""
     process: str = ""
     intra_process: bool = True
+    lockstep: str = ""
 
     @property
     def process_label(self) -> str:
@@ -160,6 +165,8 @@ def check_specs(specs: Iterable[NodeSpec]) -> None:
     for spec in specs:
         if spec.process and spec.stop_last:
             raise ValueError(f"node {spec.label} is stopped last (the recorder): it needs a process of its own")
+        if spec.lockstep and not spec.process:
+            raise ValueError(f"node {spec.label} is in lockstep group {spec.lockstep!r} but in no composed process")
         if spec.process and not _NAME_RE.fullmatch(spec.process):
             raise ValueError(f"invalid process name {spec.process!r} of node {spec.label}")
         if not _NAME_RE.fullmatch(spec.name):

@@ -333,6 +333,16 @@ def announce_ready(name: str) -> None:
     print(f"READY {name}", flush=True)
 
 
+def exit_code(context: Any, exc: BaseException) -> int:
+    """What a node's end means: a SIGINT/SIGTERM (``KeyboardInterrupt``, or any error raised because the signal
+    shut the context down mid-call) is a stop, 0; anything else is a failure, 1."""
+    if isinstance(exc, KeyboardInterrupt | GeneratorExit):
+        return 0
+    if not isinstance(exc, NodeFailure) and not context.ok():
+        return 0
+    return 1
+
+
 def fail(node_name: str, message: str) -> int:
     print(f"ERROR {node_name}: {message}", file=sys.stderr, flush=True)
     return 1

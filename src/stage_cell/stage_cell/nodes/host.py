@@ -62,8 +62,10 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 import yaml
 
-from stage_cell.nodes.common import SPIN_CALLBACKS, Body, LeanReceiver, NodeFailure, Wait, fail
+from stage_cell.nodes import lockstep_group
+from stage_cell.nodes.common import SPIN_CALLBACKS, Body, LeanReceiver, NodeFailure, Wait, exit_code, fail
 from stage_cell.nodes.intra_process import BusPublisher, LocalBus
+from stage_cell.nodes.lockstep_group import Member, MemberFailure
 
 if TYPE_CHECKING:
     from rclpy.context import Context
@@ -75,16 +77,6 @@ if TYPE_CHECKING:
 CALLBACK_PERIOD_S = 0.005
 #: A body yields ``Wait(None, None)``: resume it after this long anyway (a bug would otherwise hang silently).
 _IDLE_S = 1.0
-
-
-def exit_code(context: Context, exc: BaseException) -> int:
-    """What a node's end means: a SIGINT/SIGTERM (``KeyboardInterrupt``, or any error raised because the signal
-    shut the context down mid-call) is a stop, 0; anything else is a failure, 1."""
-    if isinstance(exc, KeyboardInterrupt | GeneratorExit):
-        return 0
-    if not isinstance(exc, NodeFailure) and not context.ok():
-        return 0
-    return 1
 
 
 @dataclass
@@ -102,6 +94,7 @@ class HostedNode:
     done: bool = False
     parked: bool = False  # its callbacks run in the host's executor
     code: int = 0
+    failed: str = ""  # a group's node that failed (:class:`~stage_cell.nodes.lockstep_group.MemberFailure`)
 
 
 @dataclass
@@ -113,6 +106,7 @@ class NodeHost:
     rounds: int = 0
     waits: int = 0  # rounds that ended in a wait (no body took anything)
     wait_s: float = 0.0  # wall time in those waits
+    callback_cpu_s: float = 0.0  # CPU time of the thread that spins the callback nodes (when there is one)
 
     def __post_init__(self) -> None:
         from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -142,7 +136,7 @@ class NodeHost:
                 failed = next((n for n in self.nodes if n.done and n.code), None)
                 if failed is not None:
                     self._close_all()
-                    print(f"FAILED {failed.label}", file=sys.__stderr__, flush=True)
+                    print(f"FAILED {failed.failed or failed.label}", file=sys.__stderr__, flush=True)
                     return failed.code
                 if self._callback_error is not None:
                     error, self._callback_error = self._callback_error, None
@@ -178,6 +172,9 @@ class NodeHost:
             yielded = hosted.body.throw(throw) if throw is not None else next(hosted.body)
         except StopIteration as stop:
             hosted.done, hosted.code = True, int(stop.value or 0)
+            return
+        except MemberFailure as exc:  # a group named the node that failed and wrote its ERROR line
+            hosted.done, hosted.code, hosted.failed = True, 1, exc.label
             return
         except BaseException as exc:
             hosted.done = True
@@ -224,6 +221,7 @@ class NodeHost:
     def _spin(self) -> None:
         assert self._executor is not None
         while self._spinning and self.context.ok():
+            self.callback_cpu_s = time.thread_time()  # this thread's CPU time so far: the callbacks' share
             try:
                 self._executor.spin_once(timeout_sec=0.1)  # bounded: rclpy can lose a signal's wake-up
             except Exception as exc:  # noqa: BLE001 - a callback raised: the host's thread fails its node
@@ -254,7 +252,8 @@ class NodeHost:
     def summary(self) -> str:
         """The ``HOST ... done:`` figures: rounds, waits, the time waiting and the time in each body."""
         busy = ",".join(f"{n.label}:{n.busy_s:.3f}" for n in self.nodes)
-        return f"rounds={self.rounds} waits={self.waits} wait_s={self.wait_s:.3f} busy_s={busy}"
+        return (f"rounds={self.rounds} waits={self.waits} wait_s={self.wait_s:.3f} busy_s={busy} "
+                f"callback_thread_cpu_s={self.callback_cpu_s:.3f}")
 
     def _wait_from(self, now: float) -> None:
         deadlines = [n.wait.deadline for n in self.nodes
@@ -475,11 +474,20 @@ def main(argv: list[str] | None = None) -> int:
     logs: list[TextIO] = []
     created: list[Node] = []
     try:
+        groups: dict[str, list[Member]] = {}
         for entry in manifest["nodes"]:
             log = open(entry["log_file"], "a", buffering=1)
             logs.append(log)
             node = hosted_node(entry["name"], entry.get("namespace", ""), node_arguments(entry), log, bus, scenarios)
             created.append(node)
+            group = entry.get("lockstep", "")
+            if group:  # the lockstep nodes of the group run as one body, resumed where its first node stands
+                if group not in groups:
+                    groups[group] = []
+                    stack = ExitStack()
+                    host.add(group, node, lockstep_group.body(groups[group], stack), stack, out=log)
+                groups[group].append(Member(entry["label"], node, log, entry["module"]))
+                continue
             body = importlib.import_module(entry["module"]).body
             stack = ExitStack()
             host.add(entry["label"], node, body(node, stack), stack, out=log)

@@ -13,7 +13,8 @@ move is active the chunks hold position, so the cell can idle.
 Parameters: ``scenario_file``; ``block`` (default: the only trajectory block); ``programmed``
 (start from the block's own trajectory, for profiles that are not moves); ``autostart`` (else wait for the
 ``~/start`` service); ``preview_chunks``; ``duration_ticks`` (-1: the scenario's,
-0: unlimited); ``reference_subscribers``; ``settle_window_s`` (evaluation window of an
+0: unlimited); ``reference_subscribers``; ``move_log_subscribers`` (the recorder: a move is accepted only
+once its record has somewhere to go); ``settle_window_s`` (evaluation window of an
 action move after its end); ``truth_window_s`` (how much true output is kept for the
 action's feedback and result, default 10 s; the trajectory's segments older than it and than every
 running goal are dropped, so a long interactive run holds what its readers need and no more);
@@ -282,10 +283,12 @@ def body(node: Node, stack: ExitStack) -> Body:
     scenario, spec = load_block(node, MODULE)
     generator = TrajectoryGenerator(node, scenario, spec, declare(node, "programmed", True))
     subscribers = declare(node, "reference_subscribers", 1)
+    move_log_subscribers = declare(node, "move_log_subscribers", 0)
     startup_timeout = declare(node, "startup_timeout_s", 60.0)
     autostart = declare(node, "autostart", True)
     announce_ready(node.get_name())
-    yield from wait_for_subscribers(node, [(generator.publisher, subscribers)], startup_timeout)
+    yield from wait_for_subscribers(node, [(generator.publisher, subscribers),
+                                           (generator.move_log, move_log_subscribers)], startup_timeout)
     if autostart:
         generator.started = True
         generator.publish_ahead()
