@@ -9,11 +9,16 @@ cd "$(dirname "$0")/.."
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 # Domain IDs 1..101 are safe on Linux; derive one from the PID unless given.
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ % 100) + 1 ))}"
-export PYTHONDONTWRITEBYTECODE=1
+# Bytecode goes to the venv, not the tree: every node process and command the suite starts then loads
+# compiled modules instead of compiling stage_cell from source (0.1 s per process on this machine).
+unset PYTHONDONTWRITEBYTECODE
+export PYTHONPYCACHEPREFIX="$PWD/.venv/pycache"
 echo "tests: ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE"
 .venv/bin/ruff check src test scripts
 set +e
-.venv/bin/python -m pytest "$@"
+# Two workers (pytest-xdist), a test file per worker at a time: the ROS tests wait for processes and DDS much
+# of their time, the unit tests compute; test/conftest.py gives each worker a range of ROS domains of its own.
+.venv/bin/python -m pytest -n "${STAGECELL_TEST_WORKERS:-2}" --dist loadfile "$@"
 rc=$?
 set -e
 if [ "$rc" -eq 5 ]; then

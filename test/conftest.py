@@ -12,6 +12,13 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 _domain_offsets = itertools.count()
+# The run's domain (scripts/run_tests.sh); under pytest-xdist, each worker's range of the 101 domains and, for
+# the tests that start ROS processes in the environment's domain, the last domain of that range.
+_BASE_DOMAIN = int(os.environ.get("ROS_DOMAIN_ID", "42"))
+_WORKER = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0")[2:] or 0)
+_SPAN = 101 // int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+if "PYTEST_XDIST_WORKER" in os.environ:
+    os.environ["ROS_DOMAIN_ID"] = str((_BASE_DOMAIN + _WORKER * _SPAN + _SPAN - 1) % 101 + 1)
 
 # A suite started as a background job of a non-interactive shell (`make test &` in a script) inherits
 # SIGINT ignored, and so would every launcher it starts; the tests that stop a cell with Ctrl-C need
@@ -37,10 +44,13 @@ def ros_env() -> dict[str, str]:
 
 
 def isolated_ros_env() -> dict[str, str]:
-    """What :func:`ros_env` gives, for a fixture of a wider scope (each call: the next domain)."""
-    base = int(os.environ.get("ROS_DOMAIN_ID", "42"))
+    """What :func:`ros_env` gives, for a fixture of a wider scope (each call: the next domain).
+
+    Under pytest-xdist the 101 domains are split into one range per worker, and each worker cycles through
+    its own (the last of its range is the worker's own ``ROS_DOMAIN_ID``), so two workers never share one.
+    """
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str((base + next(_domain_offsets)) % 101 + 1)
+    env["ROS_DOMAIN_ID"] = str((_BASE_DOMAIN + _WORKER * _SPAN + next(_domain_offsets) % (_SPAN - 1)) % 101 + 1)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     return env

@@ -39,7 +39,8 @@ FUSED_PLANTS: dict[str, tuple[str, ...]] = {
 
 
 def _runs(scenario: object, monkeypatch: pytest.MonkeyPatch) -> tuple[offline.CellRun, offline.CellRun, list[str]]:
-    """(fused run, block-path run, the plants that ran fused, in the order they ran)."""
+    """(fused run, block-path run, the plants that ran fused, in the order they ran); the block-path run is the
+    first run itself when no plant fused."""
     running: list[str] = []
     fused_plants: list[str] = []
     real_run, real_fused = lockstep.PlantLoop.run, lockstep.run_fused
@@ -58,8 +59,9 @@ def _runs(scenario: object, monkeypatch: pytest.MonkeyPatch) -> tuple[offline.Ce
     monkeypatch.setattr(lockstep.PlantLoop, "run", run)
     monkeypatch.setattr(lockstep, "run_fused", spy)
     fused = offline.run_offline(scenario)
-    blocks = offline.run_offline(scenario, fuse=False)
     assert len(fused_plants) == len(set(fused_plants))
+    # where no plant ran fused, both runs would be the same block path: nothing to compare
+    blocks = offline.run_offline(scenario, fuse=False) if fused_plants else fused
     return fused, blocks, fused_plants
 
 

@@ -221,8 +221,10 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
     common = {"scenario_file": str(scenario.file), "duration_ticks": duration, "use_sim_time": True}
     timeouts = {"startup_timeout_s": options.startup_timeout_s}
     metadata = run_metadata(scenario, None if options.interactive else duration)
-    groups, others = cpu_sets(options.pin_cpus, len(scenario.plants))
-    group_of = {plant: groups[i] for i, plant in enumerate(scenario.plants)}
+    # a core per lockstep process: per plant, or one for the single layout's one process (whose plants step in
+    # one thread), the recorder and the rest of the cell on the other cores
+    groups, others = cpu_sets(options.pin_cpus, 1 if options.layout == "single" else len(scenario.plants))
+    group_of = {plant: groups[i % len(groups)] for i, plant in enumerate(scenario.plants)}
     if options.interactive:
         metadata["settle_start_tick"] = 0
         for track in metadata["tracks"]:

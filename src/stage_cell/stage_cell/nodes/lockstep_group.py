@@ -44,6 +44,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 import numpy as np
 
 from stage_cell import channels
+from stage_cell.kinds.base import PLANT_SOURCE
 from stage_cell.nodes.common import (
     BlockWriter,
     Body,
@@ -214,7 +215,7 @@ class _Plant:
     """A plant of the group, its loop (:class:`~stage_cell.engine.lockstep.PlantLoop`) and its topics."""
 
     member: Member
-    loop: Any
+    loop: Any  # (plant block, input assembler) until the chains exist, then its PlantLoop
     measurement_taps: list[tuple[int, Tap, BlockWriter]]
     pub_truth: Publisher
     pub_log: Publisher
@@ -223,7 +224,10 @@ class _Plant:
     log_channels: tuple[str, ...]
     log_ticks: int
     clock_ticks: int
+    clock_min_wall_s: float
     log_first: int = 0
+    clock_pending: int = -1  # a clock tick not published yet (the wall-time limit), or -1
+    clock_wall: float = 0.0  # when the last clock went out (monotonic s)
 
 
 @dataclass
@@ -268,6 +272,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
             p.update(input_timeout_s=declare(m.node, "input_timeout_s", 10.0),
                      log_block_ticks=declare(m.node, "log_block_ticks", 64 * frame),
                      clock_period_s=declare(m.node, "clock_period_s", 0.01),
+                     clock_min_wall_s=declare(m.node, "clock_min_wall_s", 0.01),
                      max_real_time_factor=declare(m.node, "max_real_time_factor", 0.0),
                      truth_subscribers=declare(m.node, "truth_subscribers", 0),
                      log_subscribers=declare(m.node, "log_subscribers", 0))
@@ -302,80 +307,78 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
         if m.name in built:
             m.objects.append(built[m.name])
 
-    # -- the ports: every publisher and subscription its node has in a process of its own --------------
+    # -- the ports: every node opens its declared ports (Schedule.ports), on the schedule's topics ---------
     internal_subs: list[tuple[str, Subscription, Member]] = []  # topics the group hands over in memory
     external: dict[str, list[tuple[Subscription, Member]]] = {}  # topics from outside: preview chains
 
-    def subscribe(member: Member, topic: str, writer: str) -> Subscription:
-        sub = member.node.create_subscription(SampleBlock, topic, lambda _m: None, qos)
-        if writer.removeprefix("plant:") in in_group:
-            internal_subs.append((topic, sub, member))
-        else:
-            external.setdefault(topic, []).append((sub, member))
-        return sub
+    def open_ports(member: Member) -> dict[str, list[tuple[str, Publisher]]]:
+        """A publisher per output port (a plant's measurement: one per reader period, as its topics are) and a
+        subscription per input edge; returns the publishers by port."""
+        source = plant_source(member.name) if member.role == "plant" else member.name
+        publishers: dict[str, list[tuple[str, Publisher]]] = {}
+        for port in schedule.ports[source].outputs:
+            if member.role == "plant" and port.name == channels.PORT_MEASUREMENT:
+                topics = [scenario.measurement_topic(member.name, period)
+                          for period in sorted(schedule.measurement_periods(member.name))]
+            else:
+                topics = [schedule.topic(source, port.name)]
+            publishers[port.name] = [(t, member.node.create_publisher(SampleBlock, t, qos)) for t in topics]
+        for edge in schedule.inputs_of(source):
+            sub = member.node.create_subscription(SampleBlock, edge.topic, lambda _m: None, qos)
+            if edge.writer.removeprefix(PLANT_SOURCE) in in_group:
+                internal_subs.append((edge.topic, sub, member))
+            else:
+                external.setdefault(edge.topic, []).append((sub, member))
+        return publishers
 
     def internal_readers(topic: str) -> int:
-        return sum(1 for e in schedule.readers(topic) if e.reader.removeprefix("plant:") in in_group)
+        return sum(1 for e in schedule.readers(topic) if e.reader.removeprefix(PLANT_SOURCE) in in_group)
 
-    recorded = set(schedule.recorded)
-    waits: list[tuple[Node, list[tuple[Publisher, int]]]] = []
+    def tap(topic: str, publisher: Publisher) -> Tap:
+        return Tap(publisher, internal_readers(topic), topic in schedule.recorded)
+
+    waits: list[tuple[Node, list[tuple[Publisher, int]]]] = []  # what each node's body waits for
     plants: dict[str, _Plant] = {}
     controllers: dict[str, _Controller] = {}
-    for m in members:
-        if m.role != "plant":
-            continue
-        name = m.name
-        plant = scenario.plant_block(name)
-        m.objects.append(plant)
-        p = params[name]
-        assembler = scenario.input_assembler(name)
-        step = assembler.step_ticks
-        log_ticks = p["log_block_ticks"] + (-p["log_block_ticks"]) % step
-        taps = []
-        for period, count in sorted(schedule.measurement_periods(name).items()):
-            topic = scenario.measurement_topic(name, period)
-            pub = m.node.create_publisher(SampleBlock, topic, qos)
-            taps.append((period, Tap(pub, internal_readers(topic), topic in recorded),
-                         BlockWriter(plant.output_names, period, tick_s)))
-            waits.append((m.node, [(pub, count)]))
-        pub_truth = m.node.create_publisher(SampleBlock, scenario.plant_topic(name, channels.PORT_TRUTH), qos)
-        pub_log = m.node.create_publisher(SampleBlock, scenario.plant_topic(name, channels.PORT_MEASUREMENT_LOG),
-                                          qos)
-        pub_clocks = [m.node.create_publisher(Clock, topic, 10) for topic in scenario.clock_topics(name)]
-        waits.append((m.node, [(pub_truth, p["truth_subscribers"]), (pub_log, p["log_subscribers"])]))
-        for edge in schedule.inputs_of(plant_source(name)):
-            subscribe(m, edge.topic, edge.writer)
-        plants[name] = _Plant(m, None, taps, pub_truth, pub_log, pub_clocks,
-                              channels.truth_channels(plant.state_names, plant.output_names, plant.input_names),
-                              channels.measurement_log_channels(plant.output_names), log_ticks,
-                              max(1, round(p["clock_period_s"] / scenario.T_u)))
-        plants[name].loop = (plant, assembler)  # its PlantLoop once the chains exist
-    for m in members:
-        if m.role != "controller":
-            continue
-        spec = scenario.blocks[m.name]
-        block = built[m.name]
-        for edge in schedule.inputs_of(m.name):
-            subscribe(m, edge.topic, edge.writer)
-        input_topic = schedule.topic(m.name, channels.PORT_INPUT)
-        pub_input = m.node.create_publisher(SampleBlock, input_topic, qos)
-        pub_log = m.node.create_publisher(SampleBlock, schedule.topic(m.name, channels.PORT_FEEDBACK_LOG), qos)
-        waits.append((m.node, [(pub_input, schedule.subscribers(input_topic)),
-                               (pub_log, params[m.name]["log_subscribers"])]))
-        controllers[m.name] = _Controller(m, block, Tap(pub_input, internal_readers(input_topic),
-                                                        input_topic in recorded),
-                                          BlockWriter(channels.input_channels(spec.drives), 1, tick_s), pub_log,
-                                          channels.feedback_channels(spec.drives))
     stream_pubs: dict[str, Publisher] = {}
+    batched_topics: set[str] = set()  # the streams, published in blocks at each flush
     for m in members:
-        if m.role != "stream":
-            continue
-        for edge in schedule.inputs_of(m.name):
-            subscribe(m, edge.topic, edge.writer)
-        topic = scenario.block_topic(m.name)
-        pub = stream_pubs[m.name] = m.node.create_publisher(SampleBlock, topic, qos)
-        key = "reference_subscribers" if "reference_subscribers" in params[m.name] else "feedforward_subscribers"
-        waits.append((m.node, [(pub, params[m.name][key])]))
+        ports = open_ports(m)
+        p = params[m.name]
+        if m.role == "plant":
+            plant = scenario.plant_block(m.name)
+            m.objects.append(plant)
+            assembler = scenario.input_assembler(m.name)
+            step = assembler.step_ticks
+            periods = sorted(schedule.measurement_periods(m.name).items())
+            taps = [(period, tap(topic, pub), BlockWriter(plant.output_names, period, tick_s))
+                    for (period, _), (topic, pub) in zip(periods, ports[channels.PORT_MEASUREMENT], strict=True)]
+            (_, pub_truth), = ports[channels.PORT_TRUTH]
+            (_, pub_log), = ports[channels.PORT_MEASUREMENT_LOG]
+            waits.append((m.node, [(pub, count) for (_, count), (_, pub) in
+                                   zip(periods, ports[channels.PORT_MEASUREMENT], strict=True)]
+                          + [(pub_truth, p["truth_subscribers"]), (pub_log, p["log_subscribers"])]))
+            plants[m.name] = _Plant(
+                m, (plant, assembler), taps, pub_truth, pub_log,
+                [m.node.create_publisher(Clock, topic, 10) for topic in scenario.clock_topics(m.name)],
+                channels.truth_channels(plant.state_names, plant.output_names, plant.input_names),
+                channels.measurement_log_channels(plant.output_names),
+                p["log_block_ticks"] + (-p["log_block_ticks"]) % step,
+                max(1, round(p["clock_period_s"] / scenario.T_u)), p["clock_min_wall_s"])
+        elif m.role == "controller":
+            spec = scenario.blocks[m.name]
+            (input_topic, pub_input), = ports[channels.PORT_INPUT]
+            (_, pub_log), = ports[channels.PORT_FEEDBACK_LOG]
+            waits.append((m.node, [(pub_input, schedule.subscribers(input_topic)), (pub_log, p["log_subscribers"])]))
+            controllers[m.name] = _Controller(m, built[m.name], tap(input_topic, pub_input),
+                                              BlockWriter(channels.input_channels(spec.drives), 1, tick_s), pub_log,
+                                              channels.feedback_channels(spec.drives))
+        else:  # a stream: its one output
+            (topic, pub), = ports[schedule.ports[m.name].outputs[0].name]
+            stream_pubs[m.name] = pub
+            batched_topics.add(topic)
+            key = "reference_subscribers" if "reference_subscribers" in p else "feedforward_subscribers"
+            waits.append((m.node, [(pub, p[key])]))
     receiver = LeanReceiver(members[0].node, [s for subs in external.values() for s, _ in subs]
                             + [s for _, s, _ in internal_subs])
 
@@ -435,6 +438,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
 
     # -- publishing -------------------------------------------------------------------------------------
     def publish_clock(entry: _Plant, tick: int) -> None:
+        entry.clock_pending, entry.clock_wall = -1, time.monotonic()
         msg = Clock()
         msg.clock.sec, msg.clock.nanosec = stamp_of(tick, tick_s)
         for publisher in entry.pub_clocks:
@@ -495,7 +499,6 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
             if isinstance(chain, SubscribedChain):
                 chain.trim(k)  # the controllers hold what they took; a synchronizer reads from tick k on
 
-    batched_topics = {scenario.block_topic(m.name) for m in members if m.role == "stream"}
 
     def check_internal(k: int) -> None:
         """Messages on the topics handed over in memory: the group's own copies, or a foreigner's."""
@@ -532,6 +535,8 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
     first_input_boot = 0.0
     startup_s = 0.0
     wait_s = 0.0
+    blocks_s = 0.0  # time in the blocks' own steps (the offline engine's work), the rest of the loop is the node's
+    perf_counter = time.perf_counter
     k = 0
 
     def ensure_feedforward(k: int) -> Generator[Wait, None, None]:  # noqa: C901 - the node bodies' waits
@@ -539,6 +544,13 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
         nonlocal wait_s
         limit = startup_timeout if k == 0 else timeout
         deadline = None
+
+        def before_waiting() -> None:
+            # the preview chain paces itself by the plant's clock: the last tick goes out before the lockstep waits
+            for entry in order:
+                if entry.clock_pending >= 0:
+                    publish_clock(entry, entry.clock_pending)
+
         for entry in order:
             loop = entry.loop
             if k % loop.assembler.step_ticks:
@@ -550,6 +562,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
                 need = c.block.feedforward_needed(k)
                 while c.block.feedforward_end < need and not c.chain.take():
                     if deadline is None:
+                        before_waiting()
                         deadline, waited_from = time.monotonic() + limit, time.perf_counter()
                     if time.monotonic() > deadline:
                         raise _fail(c.member, f"timeout after {limit:g} s waiting for {c.chain.topic} tick "
@@ -561,6 +574,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
                 ticks = sync.block.feedforward_ticks_read(k)
                 while ff_chain is not None and ticks and ff_chain.end <= max(ticks) and not ff_chain.take():
                     if deadline is None:
+                        before_waiting()
                         deadline, waited_from = time.monotonic() + limit, time.perf_counter()
                     if time.monotonic() > deadline:
                         raise _fail(member, f"timeout after {limit:g} s waiting for {ff_chain.topic} tick "
@@ -582,9 +596,11 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
                 loop_step = loop.assembler.step_ticks
                 if k % loop_step:
                     continue
+                started = perf_counter()
                 loop.step_at(k)
                 for sync, _, _ in hooks[entry.member.name]:
                     sync.after_master_tick(k)
+                blocks_s += perf_counter() - started
                 for period, tap, writer in entry.measurement_taps:
                     if tap.publishing and k % period == 0:
                         tap.publisher.publish(writer.block(k, loop.measured[-1]))
@@ -598,7 +614,12 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
                     check_internal(k)  # drain the group's own copies
                 after = k + loop_step
                 if after % entry.clock_ticks < loop_step:
-                    publish_clock(entry, after)
+                    # /clock wakes every node with an executor of the cell: at most every clock_min_wall_s of wall
+                    # time (a cell far faster than real time would flood them), and always before a wait
+                    if time.monotonic() - entry.clock_wall >= entry.clock_min_wall_s:
+                        publish_clock(entry, after)
+                    else:
+                        entry.clock_pending = after
                 if after - entry.log_first >= entry.log_ticks:
                     flush_streams()
                     flush_plant(entry)
@@ -628,6 +649,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
         entry.member.say(
             f"DONE plant_simulator plant={entry.member.name} ticks={k} steps={k // entry.loop.assembler.step_ticks} "
             f"late_inputs=0 startup_s={startup_s:.3f} loop_wall_s={loop_wall:.3f} input_wait_s={wait_s:.3f} "
+            f"blocks_s={blocks_s:.3f} "
             f"first_input_boot_s={first_input_boot:.6f} last_tick_boot_s={last_tick_boot:.6f}")
     for name, c in controllers.items():
         kind = kind_of(scenario.blocks[name].kind)

@@ -19,7 +19,9 @@ open-ended (interactive) run prints its ``DONE ... late_inputs=N stopped=1`` lin
 Parameters: ``scenario_file``; ``plant`` (instance name; default the only one);
 ``duration_ticks`` (-1: the scenario's duration, 0: run until stopped); ``input_timeout_s``;
 ``startup_timeout_s`` (the first input may wait for the cell to start); ``log_block_ticks``;
-``clock_period_s`` (default 0.01); ``max_real_time_factor`` (0: as fast as possible, 1.0: real
+``clock_period_s`` (default 0.01) and ``clock_min_wall_s`` (default 0.01: ``/clock`` wakes every node with
+an executor, so a cell far faster than real time publishes it at most this often in wall time, and always
+before it waits); ``max_real_time_factor`` (0: as fast as possible, 1.0: real
 time); ``truth_subscribers`` / ``log_subscribers`` (subscribers to wait for before publishing logs).
 """
 
@@ -80,6 +82,9 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     log_ticks += (-log_ticks) % step
     # /clock is coarse (DESIGN.md): every node with an executor wakes for each message
     clock_ticks = max(1, round(declare(node, "clock_period_s", 0.01) / scenario.T_u))
+    # ... and at most every clock_min_wall_s of wall time: a cell far faster than real time would flood them
+    clock_min_wall_s = declare(node, "clock_min_wall_s", 0.01)
+    clock_pending, clock_wall = -1, 0.0
     max_rtf = declare(node, "max_real_time_factor", 0.0)
     truth_subscribers = declare(node, "truth_subscribers", 0)
     log_subscribers = declare(node, "log_subscribers", 0)
@@ -114,6 +119,8 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     )
 
     def publish_clock(tick: int) -> None:
+        nonlocal clock_pending, clock_wall
+        clock_pending, clock_wall = -1, time.monotonic()
         msg = Clock()
         msg.clock.sec, msg.clock.nanosec = stamp_of(tick, tick_s)
         for publisher in pub_clocks:
@@ -142,6 +149,8 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     raise NodeFailure(f"timeout after {limit:g} s waiting for {topic} tick {k}")
+                if clock_pending >= 0:  # the preview chain paces itself by this clock: the last tick before a wait
+                    publish_clock(clock_pending)
                 yield receiver.until(deadline)
                 continue
             if msg.tick == k:
@@ -195,7 +204,10 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
                 flush(log_first, log_states, log_applied, log_commanded, log_measured)
                 log_first, log_states, log_applied, log_commanded, log_measured = k, [], [], [], []
             if k % clock_ticks < step:
-                publish_clock(k)
+                if time.monotonic() - clock_wall >= clock_min_wall_s:
+                    publish_clock(k)
+                else:
+                    clock_pending = k
             if max_rtf > 0:
                 ahead = k * scenario.T_u / max_rtf - (time.monotonic() - wall_start)
                 if ahead > 0:
