@@ -29,6 +29,12 @@ lockstep, then the preview chain), round after round:
   samples do not depend on when they run (every stream is by tick). Alone in a process, the
   callback nodes are spun by the host's own thread, whose wait is then the executor's.
 
+Where a lockstep is whole in the process (a plant, its controllers, its streams: the manifest's
+``lockstep`` group of each, written by :func:`stage_cell.engine.ros.compose`), its nodes run as one
+body, :func:`stage_cell.nodes.lockstep_group.body`, which steps them in memory with the offline
+engine's classes; the host resumes that body where the group's first node stands, and the preview
+chain's nodes keep bodies of their own.
+
 Each hosted node writes its lines (``READY``, ``DONE``, ``ERROR``) to its own log: the host
 points ``sys.stdout`` and ``sys.stderr`` at the node's log while the node's body runs (one
 thread, so this is exact). What a node logs through ``node.get_logger()`` goes to rcutils as
