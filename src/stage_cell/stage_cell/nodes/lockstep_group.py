@@ -136,6 +136,7 @@ class SubscribedChain:
         self.readers = readers
         self.end = 0
         self._chunks: deque[tuple[int, np.ndarray]] = deque()
+        self._joined: np.ndarray | None = None  # the chunks held, joined (until the next take or trim)
 
     def take(self) -> bool:
         """Take the next chunk if it is there (False if not)."""
@@ -157,19 +158,22 @@ class SubscribedChain:
             except StreamError as exc:
                 raise _fail(reader, f"{self.topic}: {exc}") from None
         self._chunks.append((msg.tick, rows))
+        self._joined = None
         self.end = msg.tick + msg.num_samples
         return True
 
     def rows(self, ticks: list[int]) -> np.ndarray:
         """The rows of ``ticks`` (held: :meth:`take` came past them)."""
+        if self._joined is None:
+            self._joined = np.vstack([rows for _, rows in self._chunks])
         first = self._chunks[0][0]
-        joined = np.vstack([rows for _, rows in self._chunks])
-        return joined[[t - first for t in ticks]]
+        return self._joined[[t - first for t in ticks]]
 
     def trim(self, below: int) -> None:
         """Drop the chunks that end at or before tick ``below``."""
         while len(self._chunks) > 1 and self._chunks[0][0] + self._chunks[0][1].shape[0] <= below:
             self._chunks.popleft()
+            self._joined = None
 
 
 class _Failed(Exception):
@@ -226,6 +230,7 @@ class _Plant:
     clock_ticks: int
     clock_min_wall_s: float
     log_first: int = 0
+    publishing: bool = False  # a measurement or input of this plant goes out sample by sample (someone listens)
     clock_pending: int = -1  # a clock tick not published yet (the wall-time limit), or -1
     clock_wall: float = 0.0  # when the last clock went out (monotonic s)
 
@@ -460,6 +465,8 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
             c.tap.check()
         for _, tap, _ in entry.measurement_taps:
             tap.check()
+        entry.publishing = (any(tap.publishing for _, tap, _ in entry.measurement_taps)
+                            or any(controllers[n].tap.publishing for n in loop.controller_names))
         if loop.states:
             entry.pub_log.publish(make_block(entry.log_first, loop.assembler.step_ticks, entry.log_channels,
                                              np.array(loop.measured), tick_s))
@@ -539,6 +546,21 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
     perf_counter = time.perf_counter
     k = 0
 
+    outside = [c for c in controllers.values() if c.chain is not None]  # controllers fed from outside the group
+    synced = [(sync, ff_chain) for sync, _, ff_chain in syncs if ff_chain is not None]
+
+    def missing_feedforward(k: int) -> bool:
+        """Whether a step of tick ``k`` reads a chunk from outside that the group has not taken yet."""
+        for c in outside:
+            block = c.block
+            if k % block.period_ticks == 0 and block.feedforward_end < block.feedforward_needed(k):
+                return True
+        for sync, ff_chain in synced:
+            ticks = sync.block.feedforward_ticks_read(k)
+            if ticks and ff_chain.end <= max(ticks):
+                return True
+        return False
+
     def ensure_feedforward(k: int) -> Generator[Wait, None, None]:  # noqa: C901 - the node bodies' waits
         """Every chunk from outside that the steps of tick ``k`` read (the node bodies' waits and timeouts)."""
         nonlocal wait_s
@@ -586,7 +608,8 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
 
     try:
         while total is None or k < total:
-            yield from ensure_feedforward(k)
+            if missing_feedforward(k):
+                yield from ensure_feedforward(k)
             if k == 0:  # the lockstep starts with the first tick: the wait for it is the cell's start-up
                 wall_start = time.monotonic()
                 first_input_boot = time.clock_gettime(time.CLOCK_BOOTTIME)
@@ -601,16 +624,15 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
                 for sync, _, _ in hooks[entry.member.name]:
                     sync.after_master_tick(k)
                 blocks_s += perf_counter() - started
-                for period, tap, writer in entry.measurement_taps:
-                    if tap.publishing and k % period == 0:
-                        tap.publisher.publish(writer.block(k, loop.measured[-1]))
-                for j in loop.assembler.due(k):
-                    c = controllers[loop.controller_names[j]]
-                    if c.tap.publishing:
-                        rows = loop.assembler.block_of(j)
-                        c.tap.publisher.publish(c.writer.block(k, [v for row in rows for v in row]))
-                if any(tap.publishing and not tap.batched for _, tap, _ in entry.measurement_taps) or any(
-                        controllers[n].tap.publishing for n in loop.controller_names):
+                if entry.publishing:  # someone outside listens to a measurement or an input: sample by sample
+                    for period, tap, writer in entry.measurement_taps:
+                        if tap.publishing and k % period == 0:
+                            tap.publisher.publish(writer.block(k, loop.measured[-1]))
+                    for j in loop.assembler.due(k):
+                        c = controllers[loop.controller_names[j]]
+                        if c.tap.publishing:
+                            rows = loop.assembler.block_of(j)
+                            c.tap.publisher.publish(c.writer.block(k, [v for row in rows for v in row]))
                     check_internal(k)  # drain the group's own copies
                 after = k + loop_step
                 if after % entry.clock_ticks < loop_step:
