@@ -506,7 +506,6 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
             if isinstance(chain, SubscribedChain):
                 chain.trim(k)  # the controllers hold what they took; a synchronizer reads from tick k on
 
-
     def check_internal(k: int) -> None:
         """Messages on the topics handed over in memory: the group's own copies, or a foreigner's."""
         for topic, sub, member in internal_subs:
