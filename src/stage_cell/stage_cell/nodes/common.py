@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from stage_cell import channels
+
 if TYPE_CHECKING:  # rclpy and the rosidl types are imported where they are used (DESIGN.md)
     from rclpy.executors import Executor
     from rclpy.node import Node
@@ -326,6 +328,66 @@ def load_block(node: Node, module: str) -> tuple[Scenario, BlockSpec]:
     if name not in names:
         raise NodeFailure(f"parameter block: {name!r} is not a block run by {module}; they are {names}")
     return scenario, scenario.blocks[name]
+
+
+@dataclass
+class NodePorts:
+    """A node's declared ports, opened: a publisher per output topic and a subscription per input edge."""
+
+    publishers: dict[str, list[tuple[str, Any]]]  # output port -> (topic, publisher), a plant's measurement per period
+    edges: list[Any]  # the input edges (stage_cell.schedule.Edge), in declared order
+    subscriptions: list[Any]  # one per edge, in the same order
+
+    def publisher(self, port: str) -> Any:
+        """The publisher of output ``port`` (one topic)."""
+        ((_, publisher),) = self.publishers[port]
+        return publisher
+
+    def topic(self, port: str) -> str:
+        """The topic of output ``port`` (one topic)."""
+        ((topic, _),) = self.publishers[port]
+        return topic
+
+    def edge(self, port: str) -> Any:
+        """The edge into input ``port`` (KeyError if the node has no such input)."""
+        for edge in self.edges:
+            if edge.input == port:
+                return edge
+        raise KeyError(port)
+
+    def subscription(self, port: str) -> Any:
+        """The subscription of input ``port``."""
+        return self.subscriptions[self.edges.index(self.edge(port))]
+
+    def subscription_from(self, writer: str) -> Any:
+        """The subscription of the input that ``writer`` feeds (a plant's input from each controller)."""
+        return next(s for e, s in zip(self.edges, self.subscriptions, strict=True) if e.writer == writer)
+
+
+def open_ports(node: Node, scenario: Scenario, source: str) -> NodePorts:
+    """Open the declared ports of ``source`` (a block, or ``plant:<name>``) on ``node``: one ``SampleBlock``
+    publisher per output port on the schedule's topic (a plant's measurement: one per reader period,
+    :meth:`~stage_cell.schedule.Schedule.measurement_periods`) and one subscription per input edge, every one
+    reliable and keep-all (:func:`reliable_qos`). The node bodies and the lockstep group open their ports here,
+    so a kind's declared ports are its node's topics in every layout."""
+    from stage_interfaces.msg import SampleBlock
+
+    from stage_cell.kinds.base import PLANT_SOURCE
+
+    schedule = scenario.schedule
+    qos = reliable_qos()
+    plant = source[len(PLANT_SOURCE):] if source.startswith(PLANT_SOURCE) else ""
+    publishers: dict[str, list[tuple[str, Any]]] = {}
+    for port in schedule.ports[source].outputs:
+        if plant and port.name == channels.PORT_MEASUREMENT:
+            periods = sorted(schedule.measurement_periods(plant))
+            topics = [scenario.measurement_topic(plant, period) for period in periods]
+        else:
+            topics = [schedule.topic(source, port.name)]
+        publishers[port.name] = [(topic, node.create_publisher(SampleBlock, topic, qos)) for topic in topics]
+    edges = list(schedule.inputs_of(source))
+    subscriptions = [node.create_subscription(SampleBlock, edge.topic, lambda _m: None, qos) for edge in edges]
+    return NodePorts(publishers, edges, subscriptions)
 
 
 def announce_ready(name: str) -> None:

@@ -38,7 +38,7 @@ from stage_cell.nodes.common import (
     idle,
     load_block,
     make_block,
-    reliable_qos,
+    open_ports,
     wait_for_subscribers,
 )
 from stage_cell.nodes.host import run_node
@@ -58,8 +58,6 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     :class:`~stage_cell.blocks.feedback.FeedbackBlock`'s, and names the DONE line.
     """
     import time
-
-    from stage_interfaces.msg import SampleBlock
 
     from stage_cell.blocks.feedback import StreamError
     from stage_cell.kinds import kind_of
@@ -84,25 +82,22 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     p = len(outputs)
     width = len(ff_channels)
     # its declared ports (kinds.base.controller_ports) on the topics the schedule joined them to
-    schedule = scenario.schedule
-    edges = {edge.input: edge for edge in schedule.inputs_of(name)}
-    measurement_topic = edges[channels.PORT_MEASUREMENT].topic
-    ff_topic = edges[channels.PORT_FEEDFORWARD].topic if spec.feedforward else ""
-    input_topic = schedule.topic(name, channels.PORT_INPUT)
-    qos = reliable_qos()
-    pub_input = node.create_publisher(SampleBlock, input_topic, qos)
-    pub_log = node.create_publisher(SampleBlock, schedule.topic(name, channels.PORT_FEEDBACK_LOG), qos)
-    sub_measurement = node.create_subscription(SampleBlock, measurement_topic, lambda _m: None, qos)
-    subscriptions = [sub_measurement]
+    ports = open_ports(node, scenario, name)
+    measurement_topic = ports.edge(channels.PORT_MEASUREMENT).topic
+    input_topic = ports.topic(channels.PORT_INPUT)
+    pub_input = ports.publisher(channels.PORT_INPUT)
+    pub_log = ports.publisher(channels.PORT_FEEDBACK_LOG)
+    sub_measurement = ports.subscription(channels.PORT_MEASUREMENT)
+    subscriptions = ports.subscriptions
     sub_ff = sub_target = None
+    ff_topic = ""
     if spec.feedforward:
-        sub_ff = node.create_subscription(SampleBlock, ff_topic, lambda _m: None, qos)
-        subscriptions.append(sub_ff)
+        ff_topic = ports.edge(channels.PORT_FEEDFORWARD).topic
+        sub_ff = ports.subscription(channels.PORT_FEEDFORWARD)
     if spec.reference:
-        target_topic = edges["target"].topic
+        target_topic = ports.edge("target").topic
         target_channels = scenario.blocks[spec.reference].channels
-        sub_target = node.create_subscription(SampleBlock, target_topic, lambda _m: None, qos)
-        subscriptions.append(sub_target)
+        sub_target = ports.subscription("target")
     receiver = LeanReceiver(node, subscriptions)
     announce_ready(node.get_name())
     # the plant and every synchronizer that follows this plant read the input

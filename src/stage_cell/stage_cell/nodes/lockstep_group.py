@@ -58,7 +58,7 @@ from stage_cell.nodes.common import (
     idle,
     load_block,
     make_block,
-    reliable_qos,
+    open_ports,
     sleep_until,
     stamp_of,
     wait_for_subscribers,
@@ -249,7 +249,6 @@ class _Controller:
 
 def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]:  # noqa: C901, PLR0915
     from rosgraph_msgs.msg import Clock
-    from stage_interfaces.msg import SampleBlock
 
     from stage_cell.blocks.feedforward import StreamedFeedforward
     from stage_cell.engine.lockstep import PlantLoop, StreamChain, Synchronization
@@ -258,7 +257,6 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
     scenario = cell_scenario(members[0].node)
     schedule = scenario.schedule
     tick_s = scenario.tick_s
-    qos = reliable_qos()
     by_name: dict[str, Member] = {}
     for m in members:
         if m.module == PLANT_MODULE:
@@ -316,25 +314,16 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
     internal_subs: list[tuple[str, Subscription, Member]] = []  # topics the group hands over in memory
     external: dict[str, list[tuple[Subscription, Member]]] = {}  # topics from outside: preview chains
 
-    def open_ports(member: Member) -> dict[str, list[tuple[str, Publisher]]]:
-        """A publisher per output port (a plant's measurement: one per reader period, as its topics are) and a
-        subscription per input edge; returns the publishers by port."""
-        source = plant_source(member.name) if member.role == "plant" else member.name
-        publishers: dict[str, list[tuple[str, Publisher]]] = {}
-        for port in schedule.ports[source].outputs:
-            if member.role == "plant" and port.name == channels.PORT_MEASUREMENT:
-                topics = [scenario.measurement_topic(member.name, period)
-                          for period in sorted(schedule.measurement_periods(member.name))]
-            else:
-                topics = [schedule.topic(source, port.name)]
-            publishers[port.name] = [(t, member.node.create_publisher(SampleBlock, t, qos)) for t in topics]
-        for edge in schedule.inputs_of(source):
-            sub = member.node.create_subscription(SampleBlock, edge.topic, lambda _m: None, qos)
+    def open_member_ports(member: Member) -> dict[str, list[tuple[str, Publisher]]]:
+        """Its declared ports (:func:`~stage_cell.nodes.common.open_ports`); its subscriptions sorted into the
+        topics handed over in memory and those from outside. Returns the publishers by port."""
+        ports = open_ports(member.node, scenario, plant_source(member.name) if member.role == "plant" else member.name)
+        for edge, sub in zip(ports.edges, ports.subscriptions, strict=True):
             if edge.writer.removeprefix(PLANT_SOURCE) in in_group:
                 internal_subs.append((edge.topic, sub, member))
             else:
                 external.setdefault(edge.topic, []).append((sub, member))
-        return publishers
+        return ports.publishers
 
     def internal_readers(topic: str) -> int:
         return sum(1 for e in schedule.readers(topic) if e.reader.removeprefix(PLANT_SOURCE) in in_group)
@@ -348,7 +337,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
     stream_pubs: dict[str, Publisher] = {}
     batched_topics: set[str] = set()  # the streams, published in blocks at each flush
     for m in members:
-        ports = open_ports(m)
+        ports = open_member_ports(m)
         p = params[m.name]
         if m.role == "plant":
             plant = scenario.plant_block(m.name)

@@ -48,7 +48,7 @@ from stage_cell.nodes.common import (
     declare,
     idle,
     make_block,
-    reliable_qos,
+    open_ports,
     sleep_until,
     stamp_of,
     wait_for_subscribers,
@@ -64,7 +64,6 @@ NAME = "plant_simulator"
 
 def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the node's one loop
     from rosgraph_msgs.msg import Clock
-    from stage_interfaces.msg import SampleBlock
 
     scenario = cell_scenario(node)
     plant_name = declare(node, "plant", next(iter(scenario.plants)))
@@ -94,21 +93,18 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     drivers = scenario.drivers_of(plant_name)
     truth_channels = channels.truth_channels(plant.state_names, outputs, inputs)
     meas_channels = channels.measurement_log_channels(outputs)
-    qos = reliable_qos()
-    # one measurement topic per reader period (Scenario.measurement_topic): the plant's step and each slower one
-    readers = scenario.schedule.measurement_periods(plant_name)
-    pub_measurements = [
-        (period, node.create_publisher(SampleBlock, scenario.measurement_topic(plant_name, period), qos),
-         BlockWriter(outputs, period, tick_s), count)
-        for period, count in sorted(readers.items())
-    ]
-    pub_truth = node.create_publisher(SampleBlock, scenario.plant_topic(plant_name, channels.PORT_TRUTH), qos)
-    pub_log = node.create_publisher(SampleBlock, scenario.plant_topic(plant_name, channels.PORT_MEASUREMENT_LOG), qos)
+    # its declared ports (schedule.plant_source's): one measurement topic per reader period
+    # (Scenario.measurement_topic), the truth and the log; one input per controller, in the drivers' order
+    ports = open_ports(node, scenario, plant_source(plant_name))
+    readers = sorted(scenario.schedule.measurement_periods(plant_name).items())
+    pub_measurements = [(period, pub, BlockWriter(outputs, period, tick_s), count)
+                        for (period, count), (_, pub) in zip(readers, ports.publishers[channels.PORT_MEASUREMENT],
+                                                             strict=True)]
+    pub_truth = ports.publisher(channels.PORT_TRUTH)
+    pub_log = ports.publisher(channels.PORT_MEASUREMENT_LOG)
     pub_clocks = [node.create_publisher(Clock, topic, 10) for topic in scenario.clock_topics(plant_name)]
-    # one declared input per controller (schedule.plant_source's ports), in the drivers' order
-    inputs_by_writer = {edge.writer: edge.topic for edge in scenario.schedule.inputs_of(plant_source(plant_name))}
-    input_topics = [inputs_by_writer[d.name] for d in drivers]
-    subs = [node.create_subscription(SampleBlock, topic, lambda _m: None, qos) for topic in input_topics]
+    subs = [ports.subscription_from(d.name) for d in drivers]
+    input_topics = [next(e.topic for e in ports.edges if e.writer == d.name) for d in drivers]
     expected_channels = [channels.input_channels(d.drives) for d in drivers]
     receiver = LeanReceiver(node, subs)
     announce_ready(node.get_name())

@@ -40,7 +40,7 @@ from stage_cell.nodes.common import (
     idle,
     load_block,
     make_block,
-    reliable_qos,
+    open_ports,
     wait_for_subscribers,
 )
 from stage_cell.nodes.host import run_node
@@ -58,7 +58,6 @@ PREVIEW_TIMEOUT_FACTOR = 2.0
 
 
 def body(node: Node, stack: ExitStack) -> Body:
-    from stage_interfaces.msg import SampleBlock
 
     from stage_cell.blocks.trajectory import TrajectoryBlock
 
@@ -81,11 +80,11 @@ def body(node: Node, stack: ExitStack) -> Body:
     reference_channels = trajectory.channels
     channels = feedforward.channel_names
     # its declared ports (kinds.feedforward.ports) on the topics the schedule joined them to
-    reference_topic = scenario.schedule.inputs_of(name)[0].topic
-    feedforward_topic = scenario.schedule.topic(name, PORT_FEEDFORWARD)
-    qos = reliable_qos()
-    pub = node.create_publisher(SampleBlock, feedforward_topic, qos)
-    sub = node.create_subscription(SampleBlock, reference_topic, lambda _m: None, qos)
+    ports = open_ports(node, scenario, name)
+    (reference_edge,) = ports.edges
+    reference_topic = reference_edge.topic
+    pub = ports.publisher(PORT_FEEDFORWARD)
+    (sub,) = ports.subscriptions
     receiver = LeanReceiver(node, [sub])
     announce_ready(node.get_name())
     yield from wait_for_subscribers(node, [(pub, subscribers)], startup_timeout)
@@ -114,7 +113,6 @@ def body(node: Node, stack: ExitStack) -> Body:
 
 def _run_streamed(node: Node, stack: ExitStack, scenario: Scenario, spec: BlockSpec) -> Body:
     """One frame per synchronizer sample of a frame's end (see the module docstring)."""
-    from stage_interfaces.msg import SampleBlock
 
     from stage_cell.blocks.feedforward import StreamedFeedforward
 
@@ -127,10 +125,12 @@ def _run_streamed(node: Node, stack: ExitStack, scenario: Scenario, spec: BlockS
     block = scenario.build(spec.name)
     streamed = StreamedFeedforward(block, source.axes[0])
     layout = block.channel_names
-    reference_topic = scenario.block_topic(spec.reference)
-    qos = reliable_qos()
-    pub = node.create_publisher(SampleBlock, scenario.block_topic(spec.name), qos)
-    sub = node.create_subscription(SampleBlock, reference_topic, lambda _m: None, qos)
+    # its declared ports (kinds.feedforward.ports): the synchronizer's stream in, its frames out
+    ports = open_ports(node, scenario, spec.name)
+    (reference_edge,) = ports.edges
+    reference_topic = reference_edge.topic
+    pub = ports.publisher(PORT_FEEDFORWARD)
+    (sub,) = ports.subscriptions
     receiver = LeanReceiver(node, [sub])
     announce_ready(node.get_name())
     yield from wait_for_subscribers(node, [(pub, subscribers)], startup_timeout)

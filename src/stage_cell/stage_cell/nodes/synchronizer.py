@@ -32,7 +32,7 @@ from stage_cell.nodes.common import (
     declare,
     idle,
     load_block,
-    reliable_qos,
+    open_ports,
     wait_for_subscribers,
 )
 from stage_cell.nodes.host import run_node
@@ -69,7 +69,6 @@ class _TickBuffer:
 
 
 def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the node's one loop
-    from stage_interfaces.msg import SampleBlock
 
     scenario, spec = load_block(node, MODULE)
     name = spec.name
@@ -81,27 +80,25 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     subscribers = declare(node, "reference_subscribers", 1)
     block = scenario.build(name)
     master = scenario.plants[spec.master].config.nominal.system
-    # its declared inputs, joined by the schedule: the master's measurement, the input its feedback sets, and
-    # (when that feedback has one) its feedforward
-    edges = {edge.input: edge for edge in scenario.schedule.inputs_of(name)}
-    driver = scenario.blocks[edges["master_input"].writer]
+    # its declared ports, joined by the schedule: the master's measurement, the input its feedback sets, and
+    # (when that feedback has one) its feedforward, subscribed always, so its publisher counts this node whatever
+    # the method; out, its stream
+    ports = open_ports(node, scenario, name)
+    driver = scenario.blocks[ports.edge("master_input").writer]
     input_column = driver.drives.index(spec.master_input)
-    measurement_topic = edges[channels.PORT_MEASUREMENT].topic
-    input_topic = edges["master_input"].topic
-    reference_topic = scenario.block_topic(name)
-    qos = reliable_qos()
-    pub = node.create_publisher(SampleBlock, reference_topic, qos)
-    sub_measurement = node.create_subscription(SampleBlock, measurement_topic, lambda _m: None, qos)
-    sub_input = node.create_subscription(SampleBlock, input_topic, lambda _m: None, qos)
-    subscriptions = [sub_measurement, sub_input]
+    measurement_topic = ports.edge(channels.PORT_MEASUREMENT).topic
+    input_topic = ports.edge("master_input").topic
+    pub = ports.publisher(scenario.schedule.ports[name].outputs[0].name)
+    sub_measurement = ports.subscription(channels.PORT_MEASUREMENT)
+    sub_input = ports.subscription("master_input")
+    subscriptions = ports.subscriptions
     measured = _TickBuffer(measurement_topic, master.n_outputs)
     inputs = _TickBuffer(input_topic, len(driver.drives), channels.input_channels(driver.drives))
     feedforward = None
-    if "master_feedforward" in edges:  # subscribed always, so its publisher counts this node whatever the method
-        ff_name, ff_topic = edges["master_feedforward"].writer, edges["master_feedforward"].topic
+    if any(e.input == "master_feedforward" for e in ports.edges):
+        ff_name, ff_topic = ports.edge("master_feedforward").writer, ports.edge("master_feedforward").topic
         layout = scenario.feedforward_channels(ff_name)
-        sub_ff = node.create_subscription(SampleBlock, ff_topic, lambda _m: None, qos)
-        subscriptions.append(sub_ff)
+        sub_ff = ports.subscription("master_feedforward")
         feedforward = _TickBuffer(ff_topic, len(layout), tuple(layout))
     receiver = LeanReceiver(node, subscriptions)
     announce_ready(node.get_name())
