@@ -12,13 +12,26 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 _domain_offsets = itertools.count()
-# The run's domain (scripts/run_tests.sh); under pytest-xdist, each worker's range of the 101 domains and, for
-# the tests that start ROS processes in the environment's domain, the last domain of that range.
+# The run's domain (scripts/run_tests.sh) places the tests' domains in 11 .. 99: 1 .. 10 are left to the cells
+# that lease the first free domains themselves (test_isolation.py, in a lock folder of its own), and 100, 101 to
+# a two-cell sweep whose workers take the two domains after its own (sweep.runner.worker_domain). Under
+# pytest-xdist each worker has a range of its own there; the last domain of the range is the worker's own, for
+# the tests that start ROS processes in the environment's domain, and the one before it is kept free for a
+# test that uses the domain after its own (a two-cell sweep).
+_LEASED = 10
+_POOL = 99 - _LEASED
 _BASE_DOMAIN = int(os.environ.get("ROS_DOMAIN_ID", "42"))
 _WORKER = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0")[2:] or 0)
-_SPAN = 101 // int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+_SPAN = _POOL // int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+
+
+def _domain(offset: int) -> int:
+    """The ``offset``-th domain of this worker's range."""
+    return _LEASED + 1 + (_BASE_DOMAIN + _WORKER * _SPAN + offset) % _POOL
+
+
 if "PYTEST_XDIST_WORKER" in os.environ:
-    os.environ["ROS_DOMAIN_ID"] = str((_BASE_DOMAIN + _WORKER * _SPAN + _SPAN - 1) % 101 + 1)
+    os.environ["ROS_DOMAIN_ID"] = str(_domain(_SPAN - 1))
 
 # A suite started as a background job of a non-interactive shell (`make test &` in a script) inherits
 # SIGINT ignored, and so would every launcher it starts; the tests that stop a cell with Ctrl-C need
@@ -46,11 +59,11 @@ def ros_env() -> dict[str, str]:
 def isolated_ros_env() -> dict[str, str]:
     """What :func:`ros_env` gives, for a fixture of a wider scope (each call: the next domain).
 
-    Under pytest-xdist the 101 domains are split into one range per worker, and each worker cycles through
-    its own (the last of its range is the worker's own ``ROS_DOMAIN_ID``), so two workers never share one.
+    Each worker cycles through its own range of domains (above), so two workers never share one, and no test's
+    domain is one that a leasing cell takes.
     """
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str((_BASE_DOMAIN + _WORKER * _SPAN + next(_domain_offsets) % (_SPAN - 1)) % 101 + 1)
+    env["ROS_DOMAIN_ID"] = str(_domain(next(_domain_offsets) % (_SPAN - 2)))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     return env
