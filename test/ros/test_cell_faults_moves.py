@@ -633,23 +633,43 @@ SINGLE_NODES = ("bag_recorder", "plant_simulator", "feedback", "trajectory_gener
 GRAPH_SINGLE_NODES = ("bag_recorder", "xthy.plant_simulator", "xthy.feedback_x", "xthy.feedback_theta_y",
                       "xthy.trajectory_generator", "xthy.ptc_feedforward")
 
-# Publishes one SampleBlock for tick argv[2] on topic argv[1] once a subscriber has matched (a rogue producer).
-_ROGUE_INPUT = """
+# A rogue producer: once argv[5] subscribers have matched topic argv[1], publishes one SampleBlock for tick argv[2]
+# of argv[4] samples of the one channel argv[3].
+_ROGUE = """
 import sys, time
 import rclpy
 from fractions import Fraction
 from stage_cell.nodes.common import make_block, reliable_qos
 from stage_interfaces.msg import SampleBlock
+topic, channel = sys.argv[1], sys.argv[3]
+tick, samples, subscribers = int(sys.argv[2]), int(sys.argv[4]), int(sys.argv[5])
 rclpy.init()
 node = rclpy.create_node("test_rogue_producer")
-pub = node.create_publisher(SampleBlock, sys.argv[1], reliable_qos())
+pub = node.create_publisher(SampleBlock, topic, reliable_qos())
 deadline = time.monotonic() + 30
-while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+while pub.get_subscription_count() < subscribers and time.monotonic() < deadline:
     time.sleep(0.05)
-pub.publish(make_block(int(sys.argv[2]), 1, ["u_fb.theta_y"], [[0.0]] * 4, Fraction(1, 5000)))
+pub.publish(make_block(tick, 1, [channel], [[0.0]] * samples, Fraction(1, 5000)))
 time.sleep(1.0)
 print("PUBLISHED", flush=True)
 """
+
+
+def _rogue(python: str, env: dict[str, str], topic: str, tick: int, channel: str, samples: int,
+           subscribers: int) -> None:
+    rogue = subprocess.run([python, "-c", _ROGUE, topic, str(tick), channel, str(samples), str(subscribers)],
+                           capture_output=True, text=True, env=env, timeout=60)
+    assert rogue.returncode == 0, rogue.stderr
+
+
+def _assert_named_with_its_log(launch: Launch, pids: dict[str, int], label: str, error: str) -> None:
+    """The failed node's ERROR line in its own log, ``FAILED <label>`` in the process's; no process left, the
+    bag closed and readable."""
+    log = (launch.run_dir / "logs" / f"{label}.log").read_text()
+    assert error in log, log
+    assert f"FAILED {label}" in (launch.run_dir / "logs" / "cell.log").read_text()
+    _assert_nodes_gone(pids, launch.run_dir)
+    _assert_bag_closed_and_readable(launch.run_dir / "bag", truth_topic=None)
 
 
 def test_a_node_that_raises_in_a_composed_process_is_named_with_its_log(
@@ -663,9 +683,7 @@ def test_a_node_that_raises_in_a_composed_process_is_named_with_its_log(
     try:
         pids = launch.wait_ready()
         assert len({pids[n] for n in GRAPH_SINGLE_NODES[1:]}) == 1, pids  # one process for the cell
-        rogue = subprocess.run([python, "-c", _ROGUE_INPUT, "/xthy/feedback_theta_y/input", str(10**9)],
-                               capture_output=True, text=True, env=ros_env, timeout=60)
-        assert rogue.returncode == 0, rogue.stderr
+        _rogue(python, ros_env, "/xthy/feedback_theta_y/input", 10**9, "u_fb.theta_y", 4, 1)
         rc = launch.wait(30.0)
         stderr = launch.stderr
         assert rc == 1, (rc, launch.stdout, stderr)
@@ -673,31 +691,10 @@ def test_a_node_that_raises_in_a_composed_process_is_named_with_its_log(
                          r"[^)]*xthy\.feedback_theta_y[^)]*\) exited with code 1", stderr, re.MULTILINE), stderr
         assert re.search(r"ERROR plant_simulator: /xthy/feedback_theta_y/input: input for tick 1000000000 arrived "
                          r"while waiting for tick \d+", stderr), stderr
-        log = (launch.run_dir / "logs" / "xthy.plant_simulator.log").read_text()
-        assert "ERROR plant_simulator: /xthy/feedback_theta_y/input" in log, log
-        assert "FAILED xthy.plant_simulator" in (launch.run_dir / "logs" / "cell.log").read_text()
-        _assert_nodes_gone(pids, launch.run_dir)
-        _assert_bag_closed_and_readable(launch.run_dir / "bag", truth_topic=None)
+        _assert_named_with_its_log(launch, pids, "xthy.plant_simulator",
+                                   "ERROR plant_simulator: /xthy/feedback_theta_y/input")
     finally:
         launch.kill_everything()
-
-
-_ROGUE_FEEDFORWARD = """
-import sys, time
-import rclpy
-from fractions import Fraction
-from stage_cell.nodes.common import make_block, reliable_qos
-from stage_interfaces.msg import SampleBlock
-rclpy.init()
-node = rclpy.create_node("test_rogue_feedforward")
-pub = node.create_publisher(SampleBlock, "/stage/feedforward", reliable_qos())
-deadline = time.monotonic() + 30
-while pub.get_subscription_count() < 2 and time.monotonic() < deadline:
-    time.sleep(0.05)
-pub.publish(make_block(0, 1, ["rogue.u"], [[0.0]], Fraction(1, 5000)))
-time.sleep(1.0)
-print("PUBLISHED", flush=True)
-"""
 
 
 def test_a_controller_stepped_with_its_plant_that_fails_is_named_not_the_plant(
@@ -713,20 +710,14 @@ def test_a_controller_stepped_with_its_plant_that_fails_is_named_not_the_plant(
         groups = {n["label"]: n.get("lockstep", "") for n in hosts["nodes"]}
         assert groups["plant_simulator"] == groups["feedback"] != "", groups  # one body for the two
         assert groups["ptc_feedforward"] == "", groups
-        rogue = subprocess.run([python, "-c", _ROGUE_FEEDFORWARD], capture_output=True, text=True, env=ros_env,
-                               timeout=60)
-        assert rogue.returncode == 0, rogue.stderr
+        _rogue(python, ros_env, "/stage/feedforward", 0, "rogue.u", 1, 2)  # the feedback's and the recorder's
         rc = launch.wait(30.0)
         stderr = launch.stderr
         assert rc == 1, (rc, launch.stdout, stderr)
         assert re.search(r"^error: node feedback failed: process cell \(holding [^)]*\) exited with code 1", stderr,
                          re.MULTILINE), stderr
         assert re.search(r"ERROR feedback: /stage/feedforward: channels \['rogue.u'\], expected", stderr), stderr
-        log = (launch.run_dir / "logs" / "feedback.log").read_text()
-        assert "ERROR feedback: /stage/feedforward: channels ['rogue.u']" in log, log
-        assert "FAILED feedback" in (launch.run_dir / "logs" / "cell.log").read_text()
-        _assert_nodes_gone(pids, launch.run_dir)
-        _assert_bag_closed_and_readable(launch.run_dir / "bag", truth_topic=None)
+        _assert_named_with_its_log(launch, pids, "feedback", "ERROR feedback: /stage/feedforward: channels ['rogue.u']")
     finally:
         launch.kill_everything()
 

@@ -149,14 +149,14 @@ class SubscribedChain:
             while self.receiver.take(other) is not None:
                 pass
         if tuple(msg.channel_names) != self.layout:
-            raise _fail(self.readers[0], f"{self.topic}: channels {list(msg.channel_names)}, "
+            raise _Failed(self.readers[0], f"{self.topic}: channels {list(msg.channel_names)}, "
                                          f"expected {list(self.layout)}")
         rows = block_array(msg, len(self.layout))
         for consumer, reader in zip(self.consumers, self.readers, strict=True):
             try:
                 consumer.add_feedforward(msg.tick, rows)
             except StreamError as exc:
-                raise _fail(reader, f"{self.topic}: {exc}") from None
+                raise _Failed(reader, f"{self.topic}: {exc}") from None
         self._chunks.append((msg.tick, rows))
         self._joined = None
         self.end = msg.tick + msg.num_samples
@@ -177,15 +177,11 @@ class SubscribedChain:
 
 
 class _Failed(Exception):
-    """An error already attributed to a member (raised by :func:`_fail`)."""
+    """An error already attributed to a member (its node's check failed)."""
 
     def __init__(self, member: Member, message: str) -> None:
         super().__init__(message)
         self.member = member
-
-
-def _fail(member: Member, message: str) -> _Failed:
-    return _Failed(member, message)
 
 
 def _owner(exc: BaseException, members: list[Member]) -> Member:
@@ -503,7 +499,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
                     continue  # the group's own message, published for the readers outside
                 if msg.tick > k:
                     what = "input" if member.role == "plant" else "sample"
-                    raise _fail(member, f"{topic}: {what} for tick {msg.tick} arrived while waiting for tick {k}")
+                    raise _Failed(member, f"{topic}: {what} for tick {msg.tick} arrived while waiting for tick {k}")
                 member.node.get_logger().error(f"{topic}: a message for past tick {msg.tick} from outside the "
                                                f"cell at tick {k}; ignored")
 
@@ -575,7 +571,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
                         before_waiting()
                         deadline, waited_from = time.monotonic() + limit, time.perf_counter()
                     if time.monotonic() > deadline:
-                        raise _fail(c.member, f"timeout after {limit:g} s waiting for {c.chain.topic} tick "
+                        raise _Failed(c.member, f"timeout after {limit:g} s waiting for {c.chain.topic} tick "
                                               f"{c.block.feedforward_end} (needed for ticks {k} .. "
                                               f"{k + c.block.period_ticks - 1})")
                     yield receiver.until(deadline)
@@ -587,7 +583,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
                         before_waiting()
                         deadline, waited_from = time.monotonic() + limit, time.perf_counter()
                     if time.monotonic() > deadline:
-                        raise _fail(member, f"timeout after {limit:g} s waiting for {ff_chain.topic} tick "
+                        raise _Failed(member, f"timeout after {limit:g} s waiting for {ff_chain.topic} tick "
                                             f"{max(ticks)}")
                     yield receiver.until(deadline)
                     check_internal(k)
