@@ -330,6 +330,48 @@ def load_block(node: Node, module: str) -> tuple[Scenario, BlockSpec]:
     return scenario, scenario.blocks[name]
 
 
+class PlantClock:
+    """A plant's ``/clock`` (and its own clock topic): every ``clock_ticks`` of simulated time, at most every
+    ``min_wall_s`` of wall time, and the tick held back by that limit before the plant waits for anything.
+
+    ``/clock`` wakes every node with an executor, so a cell far faster than real time would flood them (a
+    master-slave pair at 4 x real time: 370 a second, 36 % of its process's core in callbacks); a preview
+    chain paces itself by this clock, so the last tick must go out before the lockstep waits for its chunks.
+    """
+
+    def __init__(self, node: Node, topics: Sequence[str], tick_s: Fraction, clock_ticks: int,
+                 min_wall_s: float) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        self._publishers = [node.create_publisher(Clock, topic, 10) for topic in topics]
+        self._msg = Clock()
+        self.tick_s = tick_s
+        self.clock_ticks = clock_ticks
+        self.min_wall_s = min_wall_s
+        self.pending = -1  # a tick held back by the wall-time limit, or -1
+        self._wall = 0.0  # when the last clock went out (monotonic s)
+
+    def publish(self, tick: int) -> None:
+        """``tick`` now (the start, the end)."""
+        self.pending, self._wall = -1, time.monotonic()
+        self._msg.clock.sec, self._msg.clock.nanosec = stamp_of(tick, self.tick_s)
+        for publisher in self._publishers:
+            publisher.publish(self._msg)
+
+    def advanced(self, tick: int, step: int) -> None:
+        """The plant reached ``tick`` by a step of ``step`` ticks: a clock tick goes out, or is held back."""
+        if tick % self.clock_ticks < step:
+            if time.monotonic() - self._wall >= self.min_wall_s:
+                self.publish(tick)
+            else:
+                self.pending = tick
+
+    def before_wait(self) -> None:
+        """The held-back tick, if any, before the plant (or its lockstep) waits."""
+        if self.pending >= 0:
+            self.publish(self.pending)
+
+
 @dataclass
 class NodePorts:
     """A node's declared ports, opened: a publisher per output topic and a subscription per input edge."""

@@ -50,6 +50,7 @@ from stage_cell.nodes.common import (
     Body,
     LeanReceiver,
     NodeFailure,
+    PlantClock,
     Wait,
     block_array,
     cell_scenario,
@@ -60,7 +61,6 @@ from stage_cell.nodes.common import (
     make_block,
     open_ports,
     sleep_until,
-    stamp_of,
     wait_for_subscribers,
 )
 from stage_cell.schedule import plant_source
@@ -219,16 +219,12 @@ class _Plant:
     measurement_taps: list[tuple[int, Tap, BlockWriter]]
     pub_truth: Publisher
     pub_log: Publisher
-    pub_clocks: list[Publisher]
+    clock: PlantClock
     truth_channels: tuple[str, ...]
     log_channels: tuple[str, ...]
     log_ticks: int
-    clock_ticks: int
-    clock_min_wall_s: float
     log_first: int = 0
     publishing: bool = False  # a measurement or input of this plant goes out sample by sample (someone listens)
-    clock_pending: int = -1  # a clock tick not published yet (the wall-time limit), or -1
-    clock_wall: float = 0.0  # when the last clock went out (monotonic s)
 
 
 @dataclass
@@ -244,7 +240,6 @@ class _Controller:
 
 
 def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]:  # noqa: C901, PLR0915
-    from rosgraph_msgs.msg import Clock
 
     from stage_cell.blocks.feedforward import StreamedFeedforward
     from stage_cell.engine.lockstep import PlantLoop, StreamChain, Synchronization
@@ -350,11 +345,11 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
                           + [(pub_truth, p["truth_subscribers"]), (pub_log, p["log_subscribers"])]))
             plants[m.name] = _Plant(
                 m, (plant, assembler), taps, pub_truth, pub_log,
-                [m.node.create_publisher(Clock, topic, 10) for topic in scenario.clock_topics(m.name)],
+                PlantClock(m.node, scenario.clock_topics(m.name), tick_s,
+                           max(1, round(p["clock_period_s"] / scenario.T_u)), p["clock_min_wall_s"]),
                 channels.truth_channels(plant.state_names, plant.output_names, plant.input_names),
                 channels.measurement_log_channels(plant.output_names),
-                p["log_block_ticks"] + (-p["log_block_ticks"]) % step,
-                max(1, round(p["clock_period_s"] / scenario.T_u)), p["clock_min_wall_s"])
+                p["log_block_ticks"] + (-p["log_block_ticks"]) % step)
         elif m.role == "controller":
             spec = scenario.blocks[m.name]
             (input_topic, pub_input), = ports[channels.PORT_INPUT]
@@ -427,13 +422,6 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
         yield from wait_for_subscribers(node, publishers, startup_timeout)
 
     # -- publishing -------------------------------------------------------------------------------------
-    def publish_clock(entry: _Plant, tick: int) -> None:
-        entry.clock_pending, entry.clock_wall = -1, time.monotonic()
-        msg = Clock()
-        msg.clock.sec, msg.clock.nanosec = stamp_of(tick, tick_s)
-        for publisher in entry.pub_clocks:
-            publisher.publish(msg)
-
     def flush_plant(entry: _Plant) -> None:
         """The plant's log block: the feedback logs and the measurement log first, the truth last (the recorder
         ends an open-ended run's bag where the truth ends, so a stop that cuts the last messages short leaves every
@@ -518,7 +506,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
     order = [plants[s.plant] for s in steps]
     step = math.gcd(*(entry.loop.assembler.step_ticks for entry in order))
     for entry in order:
-        publish_clock(entry, 0)
+        entry.clock.publish(0)
         flush_plant(entry)  # the taps' first check
     for sync, _, _ in syncs:
         sync.deliver(sync.block.initial_samples())
@@ -554,8 +542,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
         def before_waiting() -> None:
             # the preview chain paces itself by the plant's clock: the last tick goes out before the lockstep waits
             for entry in order:
-                if entry.clock_pending >= 0:
-                    publish_clock(entry, entry.clock_pending)
+                entry.clock.before_wait()
 
         for entry in order:
             loop = entry.loop
@@ -619,13 +606,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
                             c.tap.publisher.publish(c.writer.block(k, [v for row in rows for v in row]))
                     check_internal(k)  # drain the group's own copies
                 after = k + loop_step
-                if after % entry.clock_ticks < loop_step:
-                    # /clock wakes every node with an executor of the cell: at most every clock_min_wall_s of wall
-                    # time (a cell far faster than real time would flood them), and always before a wait
-                    if time.monotonic() - entry.clock_wall >= entry.clock_min_wall_s:
-                        publish_clock(entry, after)
-                    else:
-                        entry.clock_pending = after
+                entry.clock.advanced(after, loop_step)
                 if after - entry.log_first >= entry.log_ticks:
                     flush_streams()
                     flush_plant(entry)
@@ -649,7 +630,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
     for entry in order:
         flush_plant(entry)
     for entry in order:
-        publish_clock(entry, k)
+        entry.clock.publish(k)
     loop_wall = loop_end - wall_start
     for entry in order:
         entry.member.say(

@@ -41,6 +41,7 @@ from stage_cell.nodes.common import (
     Body,
     LeanReceiver,
     NodeFailure,
+    PlantClock,
     Wait,
     announce_ready,
     block_rows,
@@ -50,7 +51,6 @@ from stage_cell.nodes.common import (
     make_block,
     open_ports,
     sleep_until,
-    stamp_of,
     wait_for_subscribers,
 )
 from stage_cell.nodes.host import run_node
@@ -63,7 +63,6 @@ NAME = "plant_simulator"
 
 
 def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the node's one loop
-    from rosgraph_msgs.msg import Clock
 
     scenario = cell_scenario(node)
     plant_name = declare(node, "plant", next(iter(scenario.plants)))
@@ -81,9 +80,7 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     log_ticks += (-log_ticks) % step
     # /clock is coarse (DESIGN.md): every node with an executor wakes for each message
     clock_ticks = max(1, round(declare(node, "clock_period_s", 0.01) / scenario.T_u))
-    # ... and at most every clock_min_wall_s of wall time: a cell far faster than real time would flood them
-    clock_min_wall_s = declare(node, "clock_min_wall_s", 0.01)
-    clock_pending, clock_wall = -1, 0.0
+    clock_min_wall_s = declare(node, "clock_min_wall_s", 0.01)  # ... and at most this often in wall time
     max_rtf = declare(node, "max_real_time_factor", 0.0)
     truth_subscribers = declare(node, "truth_subscribers", 0)
     log_subscribers = declare(node, "log_subscribers", 0)
@@ -102,7 +99,7 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
                                                              strict=True)]
     pub_truth = ports.publisher(channels.PORT_TRUTH)
     pub_log = ports.publisher(channels.PORT_MEASUREMENT_LOG)
-    pub_clocks = [node.create_publisher(Clock, topic, 10) for topic in scenario.clock_topics(plant_name)]
+    clock = PlantClock(node, scenario.clock_topics(plant_name), tick_s, clock_ticks, clock_min_wall_s)
     subs = [ports.subscription_from(d.name) for d in drivers]
     input_topics = [next(e.topic for e in ports.edges if e.writer == d.name) for d in drivers]
     expected_channels = [channels.input_channels(d.drives) for d in drivers]
@@ -113,14 +110,6 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
                (pub_truth, truth_subscribers), (pub_log, log_subscribers)],
         startup_timeout,
     )
-
-    def publish_clock(tick: int) -> None:
-        nonlocal clock_pending, clock_wall
-        clock_pending, clock_wall = -1, time.monotonic()
-        msg = Clock()
-        msg.clock.sec, msg.clock.nanosec = stamp_of(tick, tick_s)
-        for publisher in pub_clocks:
-            publisher.publish(msg)
 
     def flush(first: int, states: list, applied: list, commanded: list, measured: list) -> None:
         if not states:
@@ -145,8 +134,7 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     raise NodeFailure(f"timeout after {limit:g} s waiting for {topic} tick {k}")
-                if clock_pending >= 0:  # the preview chain paces itself by this clock: the last tick before a wait
-                    publish_clock(clock_pending)
+                clock.before_wait()
                 yield receiver.until(deadline)
                 continue
             if msg.tick == k:
@@ -168,7 +156,7 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     wait_s = 0.0  # time spent waiting for inputs (the rest of the loop is this node's own work)
     k = 0
     log_first, log_states, log_applied, log_commanded, log_measured = 0, [], [], [], []
-    publish_clock(0)
+    clock.publish(0)
     ready_at = wall_start = time.monotonic()
     first_input_boot = 0.0
     startup_s = 0.0
@@ -199,11 +187,7 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
             if k - log_first >= log_ticks:
                 flush(log_first, log_states, log_applied, log_commanded, log_measured)
                 log_first, log_states, log_applied, log_commanded, log_measured = k, [], [], [], []
-            if k % clock_ticks < step:
-                if time.monotonic() - clock_wall >= clock_min_wall_s:
-                    publish_clock(k)
-                else:
-                    clock_pending = k
+            clock.advanced(k, step)
             if max_rtf > 0:
                 ahead = k * scenario.T_u / max_rtf - (time.monotonic() - wall_start)
                 if ahead > 0:
@@ -217,7 +201,7 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     loop_end = time.monotonic()
     last_tick_boot = time.clock_gettime(time.CLOCK_BOOTTIME)
     flush(log_first, log_states, log_applied, log_commanded, log_measured)
-    publish_clock(k)
+    clock.publish(k)
     # loop_wall_s: from the first input (tick 0) to the last, i.e. steps - 1 lockstep round trips
     print(f"DONE {NAME} plant={plant_name} ticks={k} steps={k // step} late_inputs={late} startup_s={startup_s:.3f} "
           f"loop_wall_s={loop_end - wall_start:.3f} input_wait_s={wait_s:.3f} "
