@@ -4,6 +4,7 @@ The demo is `make demo`'s job: both gantry scans through the cell and one
 comparison report. The bench test checks that the command measures what it
 says (both ping-pong styles, the cell's steps, a ratio computed from them); its
 speed figures are printed by the command, not asserted here (shared machine).
+A command's stdout is its output alone, whatever the DDS middleware of its rclpy node logs.
 """
 
 from __future__ import annotations
@@ -77,3 +78,24 @@ def test_bench_ros_measures_floor_cell_and_ratio_per_layout(repo: Path, ros_env:
         figures, base = result["layouts"][layout], result["layouts"]["per-node"]
         assert versus["wall_per_step"] == figures["cell_wall_per_step_s"] / base["cell_wall_per_step_s"]
         assert versus["startup"] == figures["startup_s"] / base["startup_s"]
+
+
+def test_a_json_summary_on_stdout_stays_parseable_when_dds_logs_to_stdout(
+    repo: Path, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """Fast DDS writes its log lines to fd 1 (an unreadable profiles file: ``[XMLPARSER Error]``, as deterministic
+    as the shared-memory port errors of a crowded machine are not): ``stagecell run --engine ros --json``, whose
+    own rclpy node starts the cell, keeps stdout for the summary, and those lines go to stderr."""
+    profiles = tmp_path / "unreadable.xml"
+    profiles.write_text("<not xml")
+    env = {**ros_env, "FASTRTPS_DEFAULT_PROFILES_FILE": str(profiles)}
+    proc = subprocess.run(
+        [str(repo / ".venv/bin/stagecell"), "run", "xthy_mimo_ptc_22", "--engine", "ros", "--json",
+         "--out", str(tmp_path / "runs")],
+        capture_output=True, text=True, env=env, timeout=120, cwd=repo,
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert "XMLPARSER" in proc.stderr, "Fast DDS logged nothing: the test proves nothing"
+    assert "XMLPARSER" not in proc.stdout
+    summary = json.loads(proc.stdout)
+    assert Path(summary["bag"]).is_dir()

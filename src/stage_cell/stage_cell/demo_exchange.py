@@ -333,8 +333,9 @@ def run_demo(blocks: int = 5, timeout_s: float = 20.0) -> int:
 
     common = ["--blocks", str(blocks), "--timeout", str(timeout_s)]
     module = "stage_cell.demo_exchange"
-    listener = subprocess.Popen([sys.executable, "-m", module, "listener", *common])
-    talker = subprocess.Popen([sys.executable, "-m", module, "talker", *common])
+    # stdout=sys.stdout: the command's stdout (stage_cell.cli.native_output_to_stderr moved fd 1 to stderr)
+    listener = subprocess.Popen([sys.executable, "-m", module, "listener", *common], stdout=sys.stdout)
+    talker = subprocess.Popen([sys.executable, "-m", module, "talker", *common], stdout=sys.stdout)
     try:
         talker_rc = talker.wait(timeout=timeout_s + 15)
         listener_rc = listener.wait(timeout=timeout_s + 15)

@@ -63,9 +63,40 @@ def build_parser(list_scenarios: bool = True) -> argparse.ArgumentParser:
     return parser
 
 
+def native_output_to_stderr() -> None:
+    """From now on, what native code writes to file descriptor 1 goes to stderr; ``sys.stdout`` keeps stdout.
+
+    A command's stdout is its output (``--json`` summaries, the ``READY`` line that scripts wait for), but the
+    DDS middleware of an rclpy node in this process writes its own log lines to fd 1 (Fast DDS's default log
+    consumer: ``[RTPS_TRANSPORT_SHM Error] Failed init_port ...`` when a killed process left a shared-memory
+    port locked), which would break a reader of the JSON. Children started without their own stdout inherit
+    fd 1 and so write to stderr too: pass ``stdout=sys.stdout`` to keep theirs on stdout.
+    """
+    import io
+    import sys
+
+    old = sys.stdout
+    if old is None or getattr(old, "_stagecell_saved_stdout", False):
+        return
+    try:
+        fd = old.fileno()
+    except (AttributeError, OSError, ValueError):  # not a file: nothing native writes there
+        return
+    old.flush()
+    saved = os.dup(fd)
+    os.dup2(2, fd)
+    binary = os.fdopen(saved, "wb", buffering=0 if old.write_through else -1)
+    new = io.TextIOWrapper(binary, encoding=old.encoding, errors=old.errors, line_buffering=old.line_buffering,
+                           write_through=old.write_through)
+    new._stagecell_saved_stdout = True  # type: ignore[attr-defined]
+    sys.stdout = new
+
+
 def main(argv: list[str] | None = None) -> int:
     import sys
 
+    if argv is None:  # the process's entry (the console script, python -m): its stdout is the command's
+        native_output_to_stderr()
     given = sys.argv[1:] if argv is None else argv
     wants_help = not given or any(a in ("-h", "--help") for a in given)
     args = build_parser(list_scenarios=wants_help).parse_args(argv)

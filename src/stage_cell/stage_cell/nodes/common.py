@@ -191,14 +191,24 @@ class LeanReceiver:
         """The :class:`Wait` for data on these subscriptions, or ``deadline`` (monotonic seconds)."""
         return Wait(self, deadline)
 
-    def receive(self, subscription: Subscription, timeout_s: float, what: str) -> Generator[Wait, None, Any]:
+    def receive(self, subscription: Subscription, timeout_s: float, what: str,
+                progress: Subscription | None = None) -> Generator[Wait, None, Any]:
         """The next message of ``subscription`` (``yield from``), waiting at most ``timeout_s``; NodeFailure naming
-        ``what``."""
+        ``what``.
+
+        ``progress`` (one of this receiver's subscriptions, a plant's clock): each message on it starts the
+        ``timeout_s`` again, for a stream that runs ahead of the lockstep and so waits as long as the lockstep
+        moves (a preview chain, :mod:`stage_cell.nodes.ptc_feedforward`).
+        """
         deadline = time.monotonic() + timeout_s
         while True:
             msg = self.take(subscription)
             if msg is not None:
                 return msg
+            if progress is not None and self.take(progress) is not None:
+                while self.take(progress) is not None:
+                    pass
+                deadline = time.monotonic() + timeout_s
             if time.monotonic() >= deadline:
                 raise NodeFailure(f"timeout after {timeout_s:g} s waiting for {what}")
             yield Wait(self, deadline)

@@ -6,10 +6,14 @@ docs/ros_cell.md); the node runs
 :meth:`~stage_cell.blocks.feedforward.FeedforwardBlock.step_chunk` on it, exactly as the
 offline engine does, and publishes ``u_o`` and the nominal signals (``y_o``, ``omega_o``,
 ...) for the chunk's ticks on its feedforward topic (``/stage/feedforward``). Chunks must
-arrive in order; a gap or a repeat ends the node with an error. Between chunks it waits twice
-``timeout_s``: its stream runs ahead of the plant, so when the lockstep stalls this wait (which
-began before the stall) would otherwise end first, and the plant, which names the stalled
-controller, would not get to say so.
+arrive in order; a gap or a repeat ends the node with an error. Between chunks it waits until its
+plant's clock topic has stood still for twice ``timeout_s``: its stream runs ahead of the plant (the
+trajectory generator publishes a chunk when the plant's clock gets near it), so a wait counted from
+its start would end while the lockstep still moves, slowly (``--max-real-time-factor``), or before the
+stalled lockstep's own timeout, and the plant, which names the stalled controller, would not get to say
+so. The plant publishes its clock before it waits (:class:`~stage_cell.nodes.common.PlantClock`), so
+that holds while the plant's clock period in wall time (``clock_period_s`` over the real-time factor)
+is below ``timeout_s``.
 
 A block whose reference is a synchronizer (000 Ch. 3, Ver. 4) works frame by frame instead:
 each sample on the synchronizer's topic is the target state of a frame boundary, the one of the
@@ -59,6 +63,8 @@ PREVIEW_TIMEOUT_FACTOR = 2.0
 
 def body(node: Node, stack: ExitStack) -> Body:
 
+    from rosgraph_msgs.msg import Clock
+
     from stage_cell.blocks.trajectory import TrajectoryBlock
 
     scenario, spec = load_block(node, MODULE)
@@ -85,14 +91,16 @@ def body(node: Node, stack: ExitStack) -> Body:
     reference_topic = reference_edge.topic
     pub = ports.publisher(PORT_FEEDFORWARD)
     (sub,) = ports.subscriptions
-    receiver = LeanReceiver(node, [sub])
+    # the lockstep's progress (see the module docstring); QoS as the plant publishes it (PlantClock)
+    clock = node.create_subscription(Clock, scenario.clock_topics(spec.plant)[0], lambda _m: None, 10)
+    receiver = LeanReceiver(node, [sub, clock])
     announce_ready(node.get_name())
     yield from wait_for_subscribers(node, [(pub, subscribers)], startup_timeout)
     chunk = 0
     while total is None or chunk * chunk_ticks < total:
         first = chunk * chunk_ticks
         limit = startup_timeout if chunk == 0 else PREVIEW_TIMEOUT_FACTOR * timeout
-        msg = yield from receiver.receive(sub, limit, f"{reference_topic} tick {first}")
+        msg = yield from receiver.receive(sub, limit, f"{reference_topic} tick {first}", progress=clock)
         if msg.tick != first or msg.num_samples != chunk_ticks + 1:
             raise NodeFailure(
                 f"{reference_topic}: got {msg.num_samples} samples from tick {msg.tick}, expected the chunk of "
