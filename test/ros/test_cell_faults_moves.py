@@ -212,8 +212,10 @@ def _signal_at_sim_time(
         stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )
     rc, out, err = _finish(proc, timeout_s + 30.0)
-    assert rc == 0 and out.startswith("SIGNALLED"), f"/clock did not reach {sim_s} s within {timeout_s:g} s: {out}{err}"
-    return int(out.split()[1]) * 1e-9
+    # a line of its own: Fast DDS may log to the script's stdout before it (a shared-memory port left locked)
+    signalled = re.search(r"^SIGNALLED (\d+)", out, re.MULTILINE)
+    assert rc == 0 and signalled, f"/clock did not reach {sim_s} s within {timeout_s:g} s: {out}{err}"
+    return int(signalled[1]) * 1e-9
 
 
 def _json_line(stdout: str) -> dict:
