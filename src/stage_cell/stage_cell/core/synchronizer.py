@@ -76,17 +76,26 @@ class DeadTimeObserver:
         power = np.linalg.matrix_power(self.A, n - 1)
         return power @ self.A - power @ np.outer(self.H, self.c_d)
 
+    def __post_init__(self) -> None:
+        # eq. (3.12)'s constant matrices, once: the estimate runs every T_y (numpy's matrix_power per tick was
+        # a third of a master-slave run); the same products in the same order, so the same floats
+        n = max(self.n_d, 1)
+        powers = [np.linalg.matrix_power(self.A, i) for i in range(n + 1)]
+        object.__setattr__(self, "_transition", powers[n])  # A^{n_d}
+        object.__setattr__(self, "_input_columns", [powers[n - 1 - j] @ self.b for j in range(n)])  # A^{n-1-j} b
+        object.__setattr__(self, "_innovation_gain", powers[n - 1] @ self.H)  # A^{n_d - 1} H
+
     def estimate(self, x_hat_before: ArrayLike, inputs: Sequence[float], y: float) -> Array:
         """``x_hat[k]`` by eq. (3.12) from ``x_hat[k - n_d]``, ``u[k - n_d] .. u[k - 1]`` and ``y[k]``."""
         n = max(self.n_d, 1)
         if len(inputs) != n:
             raise ValueError(f"eq. (3.12) needs the {n} inputs u[k - {n}] .. u[k - 1], got {len(inputs)}")
         x = np.asarray(x_hat_before, dtype=float)
-        out = np.linalg.matrix_power(self.A, n) @ x
-        for j, u in enumerate(inputs):  # [A^{n-1} b, ..., b] [u[k-n] .. u[k-1]]
-            out = out + np.linalg.matrix_power(self.A, n - 1 - j) @ self.b * float(u)
+        out = self._transition @ x
+        for column, u in zip(self._input_columns, inputs, strict=True):  # [A^{n-1} b, ..., b] [u[k-n] .. u[k-1]]
+            out = out + column * float(u)
         innovation = float(y) - float(self.c_d @ x) - self.d_d * float(inputs[0])
-        return out + np.linalg.matrix_power(self.A, n - 1) @ self.H * innovation
+        return out + self._innovation_gain * innovation
 
 
 def dead_time_observer(
