@@ -8,12 +8,13 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    package_data={PACKAGE: ["launch/fastdds_discovery.xml"]},  # the cell's DDS profile (launch/domain.py)
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
     ],
     install_requires=["setuptools"],
-    zip_safe=True,
+    zip_safe=False,  # Fast DDS reads the profile by its path
     description="Multirate precision-stage cell on ROS 2 Jazzy",
     license="Apache-2.0",
     python_requires=">=3.11",

@@ -1,4 +1,4 @@
-"""Issue 15: cells started with the default environment never hear each other.
+"""Issue 15: cells started with the default environment never hear each other; Fast DDS reads the cell's profile.
 
 The test runner's ``ROS_DOMAIN_ID`` and discovery range are removed from these tests'
 environment, as a user's shell would have them. The leases go to a folder of the test's own
@@ -20,7 +20,7 @@ import pytest
 
 from stage_cell.bag import read_moves
 from stage_cell.engine.offline import run_offline
-from stage_cell.launch.domain import running_cells
+from stage_cell.launch.domain import DISCOVERY_PROFILE, PROFILE_VARIABLES, running_cells
 from stage_cell.scenario import load_scenario
 
 READY = re.compile(r"^all nodes ready", re.MULTILINE)
@@ -133,3 +133,16 @@ def test_two_interactive_cells_a_move_reaches_only_the_one_named(
         b.stop()
     assert [m.move_id for m in read_moves(a.bag())] == ["to-a"]
     assert [m.move_id for m in read_moves(b.bag())] == ["to-b"]
+
+
+def test_fast_dds_reads_the_cells_profile_without_an_error(ros_env: dict[str, str]) -> None:
+    """A misspelt element would make Fast DDS log ``[XMLPARSER Error]`` (to stdout) and run on its own defaults (3 s
+    between discovery announcements); the shipped file is read as it is."""
+    import sys
+
+    script = ("import rclpy; rclpy.init(); node = rclpy.create_node('profile_probe'); node.destroy_node(); "
+              "rclpy.shutdown(); print('created')")
+    env = {**ros_env, PROFILE_VARIABLES[0]: str(DISCOVERY_PROFILE)}
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=60)
+    assert proc.returncode == 0 and "created" in proc.stdout, proc.stdout + proc.stderr
+    assert "XMLPARSER" not in proc.stdout + proc.stderr, proc.stdout

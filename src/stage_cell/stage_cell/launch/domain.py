@@ -11,7 +11,9 @@ the ephemeral ports on Linux (the RTPS port formula); 0 is every other ROS user'
 is never taken.
 
 Discovery is localhost-only (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) unless the user asks
-for the subnet (``--network``, or their own ``ROS_AUTOMATIC_DISCOVERY_RANGE``).
+for the subnet (``--network``, or their own ``ROS_AUTOMATIC_DISCOVERY_RANGE``), and quick: the cell's
+Fast DDS profile (:data:`DISCOVERY_PROFILE`) announces every participant five times a second, unless the
+user names a profile file of their own.
 """
 
 from __future__ import annotations
@@ -27,6 +29,10 @@ from typing import Any
 
 #: Domain IDs a cell may lease (Linux: 0 .. 101 map to unused ports; 0 is the default everyone shares).
 DOMAINS = range(1, 102)
+#: The cell's Fast DDS participant profile: announcements every 0.2 s, not 3 s (see the file).
+DISCOVERY_PROFILE = Path(__file__).with_name("fastdds_discovery.xml")
+#: Where Fast DDS looks for a profile file (the older name first; Fast DDS 2.14 reads both).
+PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 
 
 def lock_dir() -> Path:
@@ -47,8 +53,12 @@ class DomainLease:
     _saved: dict[str, str | None] = field(default_factory=dict, repr=False)
 
     def apply(self) -> None:
-        """Set ``ROS_DOMAIN_ID`` and the discovery range here; :meth:`release` puts back what was there."""
-        for name, value in (("ROS_DOMAIN_ID", str(self.domain)), ("ROS_AUTOMATIC_DISCOVERY_RANGE", self.discovery)):
+        """Set ``ROS_DOMAIN_ID``, the discovery range and (unless the user named one) the Fast DDS profile here,
+        before this process's rclpy starts; :meth:`release` puts back what was there."""
+        settings = [("ROS_DOMAIN_ID", str(self.domain)), ("ROS_AUTOMATIC_DISCOVERY_RANGE", self.discovery)]
+        if not any(os.environ.get(name) for name in PROFILE_VARIABLES):
+            settings.append((PROFILE_VARIABLES[0], str(DISCOVERY_PROFILE)))
+        for name, value in settings:
             self._saved.setdefault(name, os.environ.get(name))
             os.environ[name] = value
 
