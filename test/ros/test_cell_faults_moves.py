@@ -23,7 +23,7 @@ import pytest
 import yaml
 
 from stage_cell import channels
-from stage_cell.bag import TOPIC_REFERENCE, TOPIC_TRUTH, read_run_metadata, read_series
+from stage_cell.bag import TOPIC_REFERENCE, TOPIC_TRUTH, read_moves, read_run_metadata, read_series
 from stage_cell.scenario import load_scenario
 
 SCENARIO = "gantry_multirate_vsptc"
@@ -778,6 +778,97 @@ def test_a_stopped_plant_process_times_out_the_other_naming_topic_and_tick(
         assert match, stderr
         assert re.search(r"ERROR \w+: timeout after 2 s waiting for /\w+/\w+(/\w+)? tick \d+", stderr), stderr
         _assert_nodes_gone(pids, launch.run_dir, within_s=15.0)
+        _assert_bag_closed_and_readable(launch.run_dir / "bag", truth_topic=None)
+    finally:
+        launch.kill_everything()
+
+
+# ---- a stop is a tick (docs/ros_cell.md, "Stopping a live cell") ---------------------------------------------
+
+_MOVE_HINT = re.compile(r"^  stagecell move --domain (?P<domain>\d+) (?P<axis>\S+)=<target> --duration <s>"
+                        r"(?: --generator (?P<generator>\S+))?$", re.MULTILINE)
+_STOPPED = re.compile(r"^stopped at tick (?P<tick>\d+) \((?P<s>[0-9.e+-]+) s\): every topic is in the bag up to it$",
+                      re.MULTILINE)
+
+
+def _graph_nodes(scenario: str, layout: str) -> tuple[str, ...]:
+    """The node labels ``stagecell launch`` prints for ``scenario`` (every layout prints every node)."""
+    from stage_cell.engine.ros import CellOptions, cell_nodes
+
+    cell = load_scenario(scenario)
+    return tuple(n.label for n in cell_nodes(cell, Path("/nonexistent/bag"), CellOptions(interactive=True,
+                                                                                          layout=layout)))
+
+
+@pytest.mark.parametrize(("scenario", "layout"), [("gantry_multirate_vsptc", "single"),
+                                                  ("graph_two_plants", "per-plant"),
+                                                  ("gantry_multirate_vsptc", "per-node")])
+def test_ctrl_c_stops_a_live_cell_at_one_tick_and_the_bag_holds_every_topic_up_to_it(
+    repo: Path, ros_env: dict[str, str], tmp_path: Path, scenario: str, layout: str,
+) -> None:
+    """An interactive cell, a move, Ctrl-C: every plant runs to one stop tick (``DONE ... ticks=K ... stop=user``),
+    every recorded topic holds every sample of ticks 0 .. K-1, the bag says it was stopped there, and
+    ``stagecell analyze`` warns of nothing and says "stopped at tick K ... by the user"."""
+    launch = Launch(repo, ros_env, tmp_path, "--interactive", "--layout", layout, scenario=scenario,
+                    nodes=_graph_nodes(scenario, layout))
+    try:
+        launch.wait_ready()
+        hint = _MOVE_HINT.search(launch.stdout) or _log_line(launch.stdout_path, _MOVE_HINT.pattern, 10.0)
+        generator = ("--generator", hint["generator"]) if hint["generator"] else ()
+        rc, out, err = _run_cli(repo, ros_env, "move", f"{hint['axis']}=0.01", "--duration", "0.3", *generator,
+                                "--json")
+        assert rc == 0 and json.loads(out.splitlines()[-1])["accepted"], (out, err)
+        time.sleep(1.0)  # the move runs (0.3 s at real time), then the axis holds
+        launch.proc.send_signal(signal.SIGINT)
+        assert launch.wait(60.0) == 0, (launch.stdout, launch.stderr)
+    finally:
+        launch.kill_everything()
+    stopped = _STOPPED.search(launch.stdout)
+    assert stopped, launch.stdout + launch.stderr
+    tick = int(stopped["tick"])
+    cell = load_scenario(scenario)
+    assert tick > 0 and all(tick % cell.input_assembler(p).step_ticks == 0 for p in cell.plants)
+    for log in sorted((launch.run_dir / "logs").glob("*plant_simulator.log")):
+        done = _log_line(log, r"^DONE plant_simulator .*$", 1.0)[0]
+        assert f" ticks={tick} " in done and done.endswith(" stop=user"), (log.name, done)
+    bag = launch.run_dir / "bag"
+    _assert_bag_closed_and_readable(bag, truth_topic=None)
+    metadata = read_run_metadata(bag)
+    assert metadata["duration_ticks"] == tick and metadata["stopped"] == {"tick": tick, "by": "user"}
+    series = read_series(bag)
+    assert len(series) >= 5 * len(cell.plants) - 1, sorted(series)
+    for topic, got in series.items():
+        assert not got.problems, (topic, got.problems)
+        period = max(got.period_ticks, 1)
+        np.testing.assert_array_equal(got.ticks[got.ticks < tick], np.arange(0, tick, period), err_msg=topic)
+    assert len(read_moves(bag)) == 1, read_moves(bag)
+    rc, out, err = _run_cli(repo, ros_env, "analyze", str(bag), "--json")
+    assert rc == 0, err
+    assert "warning" not in err, err
+    analyzed = json.loads(out)
+    assert analyzed["problems"] == [] and analyzed["warnings"] == []
+    assert analyzed["stopped"] == f"stopped at tick {tick} ({tick * float(cell.T_u):.6g} s) by the user"
+
+
+def test_a_second_ctrl_c_stops_at_once_where_the_cell_stands(
+    repo: Path, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """Two Ctrl-C in a row: no stop tick is waited for; the launcher says so, exits 0, no node is left and the bag
+    is closed and readable (its truth ends where the plant stood)."""
+    launch = Launch(repo, ros_env, tmp_path, "--interactive")
+    try:
+        pids = launch.wait_ready()
+        _log_line(launch.stdout_path, r"^Ctrl-C stops the cell", 10.0)
+        time.sleep(0.5)
+        # the second one while the first stop is under way (agreeing on a tick takes more than 0.05 s: the
+        # recorder reads the decision every 0.05 s, and the plant looks for the request after its log blocks)
+        launch.proc.send_signal(signal.SIGINT)
+        time.sleep(0.02)
+        launch.proc.send_signal(signal.SIGINT)
+        assert launch.wait(30.0) == 0, (launch.stdout, launch.stderr)
+        assert "stopped where it stood (a second Ctrl-C)" in launch.stdout, launch.stdout
+        assert not _STOPPED.search(launch.stdout), launch.stdout
+        _assert_nodes_gone(pids, launch.run_dir)
         _assert_bag_closed_and_readable(launch.run_dir / "bag", truth_topic=None)
     finally:
         launch.kill_everything()

@@ -162,6 +162,14 @@ class Completion:
         self.reached = dict.fromkeys(topics, 0)
         self.complete = False
 
+    def end_at(self, duration_ticks: int) -> bool:
+        """The run's end is known now (a stop tick); True if every topic already reaches it (and not said before)."""
+        self.duration_ticks = duration_ticks
+        if self.complete:
+            return False
+        self.complete = all(end >= duration_ticks for end in self.reached.values())
+        return self.complete
+
     def add(self, topic: str, tick: int, num_samples: int, period_ticks: int) -> bool:
         """Record a block; True exactly once, when the last topic reaches the end."""
         self.reached[topic] = max(self.reached[topic], tick + num_samples * max(period_ticks, 1))

@@ -94,6 +94,9 @@ class RunData:
     track_frame_ticks: dict[str, int] = field(default_factory=dict)  # per tracked output, when it differs
     track_settle_start_tick: dict[str, int] = field(default_factory=dict)
     cut_short_tick: int | None = None  # one past the last tick of truth, when the run ended before its duration
+    #: how a live run was stopped at a tick of its own (stage_cell.launch.stop_tick), e.g. "stopped at tick 8192
+    #: (0.8192 s) by the user"; empty for a run that ended at its duration
+    stopped: str = ""
 
     def frame_ticks_of(self, axis: str) -> int:
         return self.track_frame_ticks.get(axis, self.frame_ticks)
@@ -313,4 +316,13 @@ def run_data(bag: Path, metadata: dict, series: dict[str, Series]) -> RunData:  
         track_frame_ticks={t["metric"]: int(t["frame_ticks"]) for t in tracks},
         track_settle_start_tick={t["metric"]: int(t["settle_start_tick"]) for t in tracks},
         cut_short_tick=cut_short,
+        stopped=_stopped(metadata),
     )
+
+
+def _stopped(metadata: dict) -> str:
+    stop = metadata.get("stopped")
+    if not stop:
+        return ""
+    tick = int(stop["tick"])
+    return f"stopped at tick {tick} ({tick * float(metadata['T_u_s']):.6g} s) by the {stop.get('by', 'user')}"

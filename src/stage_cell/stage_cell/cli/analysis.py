@@ -102,7 +102,8 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     peaks, warnings = input_summary(run, metrics)
     lines = error_lines(run, args.lines_above_hz)
     summary: dict = {"bag": str(args.bag), "scenario": run.scenario, "metrics": metrics, "inputs": peaks,
-                     "error_lines": lines, "warnings": warnings, "problems": run.problems}
+                     "error_lines": lines, "warnings": warnings, "problems": run.problems,
+                     **({"stopped": run.stopped} if run.stopped else {})}
     if sync is not None:
         summary["sync"] = sync
     if moves is not None:
@@ -118,7 +119,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(jsonable(summary, nan="nan")))
         return 0
-    text = [f"{args.bag}", _describe(run),
+    text = [f"{args.bag}", _describe(run), *([run.stopped] if run.stopped else []),
             *metric_table({**metrics, **({SYNC_NAME: sync} if sync is not None else {})}),
             *input_lines(peaks, warnings), *_line_text(lines, args.lines_above_hz)]
     if moves is not None:

@@ -25,6 +25,8 @@ if TYPE_CHECKING:  # the commands import what they need (rclpy first, see above)
     from stage_interfaces.action import Move as MoveAction
 
     from stage_cell.engine.ros import RosRun
+    from stage_cell.launch.domain import DomainLease
+    from stage_cell.launcher import Cell
     from stage_cell.scenario import Scenario
 
 DEFAULT_RUNS = Path("runs")
@@ -73,7 +75,15 @@ def _latest_run_dir(root: Path, scenario: str) -> Path | None:
 
 
 def cmd_run_ros(args: argparse.Namespace) -> int:
-    from stage_cell.engine.ros import CellOptions, RunError, ensure_rclpy, is_commanded, print_progress_line, run_ros
+    from stage_cell.engine.ros import (
+        CellOptions,
+        RunError,
+        StoppedAtTick,
+        ensure_rclpy,
+        is_commanded,
+        print_progress_line,
+        run_ros,
+    )
     from stage_cell.launcher import CellError
 
     ensure_rclpy()
@@ -95,8 +105,9 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
         if show:
             sys.stderr.write("\n")
         return _cell_failure(exc, _latest_run_dir(root, scenario.name))
-    except KeyboardInterrupt:
-        print("\ninterrupted: cell stopped", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        at = f" {exc}: every topic is in the bag up to it" if isinstance(exc, StoppedAtTick) else ""
+        print(f"\ninterrupted: cell stopped{at}", file=sys.stderr)
         run_dir = _latest_run_dir(root, scenario.name)
         if run_dir is not None:
             print(f"bag: {run_dir / 'bag'}", file=sys.stderr)
@@ -153,7 +164,6 @@ def cmd_launch(args: argparse.Namespace) -> int:
         RunError,
         cell_nodes,
         ensure_rclpy,
-        generator_node,
         plant_labels,
         wait_recorded,
     )
@@ -189,29 +199,54 @@ def cmd_launch(args: argparse.Namespace) -> int:
             pids = ", ".join(f"{name} {pid}" for name, pid in cell.pids.items())
             print(f"all nodes ready (pids: {pids})", flush=True)
             if args.interactive:
-                for spec in (scenario.blocks[name] for name in scenario.schedule.references()):
-                    where = "" if scenario.short_form else f" --generator {generator_node(scenario, spec.name)}"
-                    print(f"cell running at {rtf:g} x real time; axes {', '.join(spec.axes)}. Send moves with e.g.\n"
-                          f"  stagecell move --domain {lease.domain} {spec.axes[0]}=<target> --duration <s>{where}",
-                          flush=True)
-                print(f"or, for other ROS 2 tools: export ROS_DOMAIN_ID={lease.domain} "
-                      f"ROS_AUTOMATIC_DISCOVERY_RANGE={lease.discovery}", flush=True)
-                print("Ctrl-C stops the cell.", flush=True)
-                supervise(cell, until=lambda: False)
-            else:
-                for label in plant_labels(scenario):
-                    cell.wait_for_line(label, "DONE plant_simulator", timeout_s=float("inf"))
-                wait_recorded(cell)
-                print("every plant finished the scenario and the bag holds it; stopping", flush=True)
-                cell.stop(together=True)
+                _print_how_to_reach(scenario, lease, rtf)
+            try:
+                if args.interactive:
+                    supervise(cell, until=lambda: False)
+                else:
+                    for label in plant_labels(scenario):
+                        cell.wait_for_line(label, "DONE plant_simulator", timeout_s=float("inf"))
+                    wait_recorded(cell)
+                    print("every plant finished the scenario and the bag holds it; stopping", flush=True)
+            except KeyboardInterrupt:
+                _stop_at_a_tick(cell, scenario, None if args.interactive else scenario.duration_ticks)
+            cell.stop(together=True)
     except (CellError, RunError) as exc:
         return _cell_failure(exc, run_dir)
     except KeyboardInterrupt:
-        print("\nstopped (Ctrl-C)", flush=True)
+        print("\nstopped where it stood (a second Ctrl-C)", flush=True)
     finally:
         lease.release()
     print(f"bag: {bag}")
     return 0
+
+
+def _print_how_to_reach(scenario: Scenario, lease: DomainLease, rtf: float) -> None:
+    from stage_cell.engine.ros import generator_node
+
+    for spec in (scenario.blocks[name] for name in scenario.schedule.references()):
+        where = "" if scenario.short_form else f" --generator {generator_node(scenario, spec.name)}"
+        print(f"cell running at {rtf:g} x real time; axes {', '.join(spec.axes)}. Send moves with e.g.\n"
+              f"  stagecell move --domain {lease.domain} {spec.axes[0]}=<target> --duration <s>{where}",
+              flush=True)
+    print(f"or, for other ROS 2 tools: export ROS_DOMAIN_ID={lease.domain} "
+          f"ROS_AUTOMATIC_DISCOVERY_RANGE={lease.discovery}", flush=True)
+    print("Ctrl-C stops the cell at a tick every plant runs to (a second Ctrl-C: where it stands).", flush=True)
+
+
+def _stop_at_a_tick(cell: Cell, scenario: Scenario, duration_ticks: int | None) -> None:
+    """The first Ctrl-C (or SIGTERM) of a running cell: every plant runs to one stop tick and the recorder holds
+    every topic up to it (:func:`stage_cell.engine.ros.stop_at_a_tick`). If the plants do not agree in time the
+    cell stops where it stands, as after a second Ctrl-C."""
+    from stage_cell.engine.ros import StopTimeout, stop_at_a_tick
+
+    print("\nstopping at a tick (Ctrl-C again to stop where it stands) ...", flush=True)
+    try:
+        tick = stop_at_a_tick(cell, scenario, duration_ticks)
+    except StopTimeout as exc:
+        print(f"warning: {exc}; stopping where it stands", file=sys.stderr, flush=True)
+        return
+    print(f"stopped at tick {tick} ({tick * scenario.T_u:.6g} s): every topic is in the bag up to it", flush=True)
 
 
 # ---- move ---------------------------------------------------------------------------------------
@@ -691,7 +726,14 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from datetime import datetime
 
     from stage_cell.analysis import BagError, load_run, metric_table, write_report
-    from stage_cell.engine.ros import CellOptions, RunError, ensure_rclpy, is_commanded, print_progress_line, run_ros
+    from stage_cell.engine.ros import (
+        CellOptions,
+        RunError,
+        ensure_rclpy,
+        is_commanded,
+        print_progress_line,
+        run_ros,
+    )
     from stage_cell.launcher import CellError
 
     ensure_rclpy()

@@ -231,15 +231,16 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
             track["settle_start_tick"] = 0
     commanded = set(commanded_blocks(scenario)) if options.commanded else set()
     subscribers = scenario.schedule.subscribers
+    stop_dir = str(bag_path.parent / "stop")  # the run folder's (stage_cell.launch.stop_tick, stop_at_a_tick)
     nodes = [NodeSpec("bag_recorder", RECORDER_MODULE, {
-        "bag_path": str(bag_path), "run_metadata": json.dumps(metadata), "use_sim_time": True,
+        "bag_path": str(bag_path), "run_metadata": json.dumps(metadata), "use_sim_time": True, "stop_dir": stop_dir,
         "topics": recorded_topics(scenario),
         "truth_topics": [scenario.plant_topic(p, channels.PORT_TRUTH) for p in scenario.plants],
         "move_log_topics": move_log_topics(scenario),
     }, stop_last=True, cpus=others)]
     for plant in scenario.plants:
         nodes.append(NodeSpec("plant_simulator", PLANT_MODULE, {
-            **common, **timeouts, "plant": plant, "input_timeout_s": options.timeout_s,
+            **common, **timeouts, "plant": plant, "input_timeout_s": options.timeout_s, "stop_dir": stop_dir,
             "max_real_time_factor": float(options.max_real_time_factor),
             # the recorder and each trajectory generator of the plant (action feedback) take the truth
             "truth_subscribers": subscribers(scenario.plant_topic(plant, channels.PORT_TRUTH)),
@@ -565,6 +566,60 @@ def _done_fields(line: str) -> dict[str, str]:
     return dict(item.split("=", 1) for item in line.split()[2:] if "=" in item)
 
 
+class StoppedAtTick(KeyboardInterrupt):
+    """A run stopped by Ctrl-C (or SIGTERM) at a tick every plant ran to; the bag holds every topic up to it."""
+
+    def __init__(self, tick: int, time_s: float) -> None:
+        super().__init__(f"stopped at tick {tick} ({time_s:.6g} s)")
+        self.tick, self.time_s = tick, time_s
+
+
+class StopTimeout(RunError):
+    """The plants did not agree on a stop tick in time: the caller stops the cell where it stands."""
+
+
+def stop_at_a_tick(cell: Cell, scenario: Scenario, duration_ticks: int | None, hold_timeout_s: float = 20.0,
+                   complete_timeout_s: float = 30.0) -> int:
+    """A stop is a tick (:mod:`stage_cell.launch.stop_tick`): ask every plant to hold, choose the stop tick, wait
+    until the recorder holds every topic up to it; returns it (at most ``duration_ticks``, the run's end, None for
+    an open-ended run). The caller then stops the processes.
+
+    A plant that has finished its run counts as holding at its last tick. Raises :class:`StopTimeout` when
+    not every plant holds within ``hold_timeout_s`` (a plant that waits for a stalled controller looks for the
+    request only after its next log block), :class:`RunError` when the recorder does not complete, and
+    :class:`~stage_cell.launcher.CellError` when a node dies meanwhile; a Ctrl-C (``KeyboardInterrupt``)
+    passes through: the caller stops at once.
+    """
+    from stage_cell.launch.stop_tick import Held, StopFolder, stop_tick
+
+    folder = StopFolder(cell.run_dir / "stop")
+    folder.request("user")
+    labels = dict(zip(scenario.plants, plant_labels(scenario), strict=True))
+    deadline = time.monotonic() + hold_timeout_s
+    while True:
+        held = folder.held()
+        for plant, label in labels.items():
+            if plant not in held:
+                try:
+                    line = cell.wait_for_line(label, "DONE plant_simulator", timeout_s=0.0)
+                except TimeoutError:
+                    continue
+                held[plant] = Held(plant, int(_done_fields(line)["ticks"]), 1)
+        if len(held) == len(labels):
+            break
+        if time.monotonic() > deadline:
+            waiting = [p for p in labels if p not in held]
+            raise StopTimeout(f"no stop tick within {hold_timeout_s:g} s: plant(s) {waiting} did not hold "
+                              f"(held: {', '.join(f'{h.plant} at tick {h.tick}' for h in held.values()) or 'none'})")
+        time.sleep(0.01)
+    tick = stop_tick(list(held.values()))
+    if duration_ticks is not None:
+        tick = min(tick, duration_ticks)
+    folder.decide(tick, "user")
+    wait_recorded(cell, complete_timeout_s)
+    return tick
+
+
 def wait_recorded(cell: Cell, timeout_s: float = 30.0) -> str:
     """Wait for the recorder's ``COMPLETE`` line: every topic is in the bag to the run's last tick.
 
@@ -590,6 +645,28 @@ def _client_before_start(tick_s: float, watch_clock: bool, generators: list[str]
         if start:
             client.expect_service(Trigger, f"{generator}/start")
     return client
+
+
+def _wait_until_recorded(cell: Cell, scenario: Scenario, labels: list[str], client: CellClient | None,
+                         report: Callable[[float], None]) -> dict[str, dict[str, str]]:
+    """Every plant's ``DONE`` line (its fields, by label), then the recorder's ``COMPLETE``; ``report(sim_s)`` a few
+    times a second while the plants run (with a client that watches the clock)."""
+    budget = max(120.0, 20.0 * scenario.duration_ticks * float(scenario.T_u))
+    deadline = time.monotonic() + budget
+    done: dict[str, dict[str, str]] = {}
+    for label in labels:
+        while True:
+            try:
+                line = cell.wait_for_line(label, "DONE plant_simulator", timeout_s=0.25)
+                break
+            except TimeoutError:
+                if time.monotonic() > deadline:
+                    raise RunError(f"{label} did not finish within {budget:g} s") from None
+                if client is not None:
+                    report(client.sim_time_s)
+        done[label] = _done_fields(line)
+    wait_recorded(cell)
+    return done
 
 
 def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for every plant, stop, analyze
@@ -640,22 +717,17 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
             if options.commanded:
                 for generator in generators:
                     client.start(generator=generator)
-            budget = max(120.0, 20.0 * scenario.duration_ticks * tick_s)
-            deadline = time.monotonic() + budget
-            for label in labels:
-                while True:
-                    try:
-                        line = cell.wait_for_line(label, "DONE plant_simulator", timeout_s=0.25)
-                        break
-                    except TimeoutError:
-                        if time.monotonic() > deadline:
-                            raise RunError(f"{label} did not finish within {budget:g} s") from None
-                        if progress is not None:
-                            sim = client.sim_time_s
-                            moves_done = sum(1 for end in ends if end * tick_s <= sim)
-                            progress(sim, time.monotonic() - started, moves_done, len(ends))
-                done[label] = _done_fields(line)
-            wait_recorded(cell)
+            try:
+                def report(sim: float) -> None:
+                    if progress is not None:
+                        progress(sim, time.monotonic() - started, sum(1 for end in ends if end * tick_s <= sim),
+                                 len(ends))
+
+                done = _wait_until_recorded(cell, scenario, labels, client, report)
+            except KeyboardInterrupt:  # a stop is a tick; a second Ctrl-C (or no agreement) stops where it stands
+                tick = stop_at_a_tick(cell, scenario, scenario.duration_ticks)
+                cell.stop(together=True)
+                raise StoppedAtTick(tick, tick * tick_s) from None
             cell.stop(together=True)  # the bag holds everything: no need to stop the recorder last
             if client is not None:
                 client.close()

@@ -10,7 +10,10 @@ service, on SIGINT/SIGTERM (which is how the launcher stops it, last, after the
 other nodes, also when one of them died), and on any error.
 
 When every recorded topic holds samples up to the run's ``duration_ticks`` the node prints
-``COMPLETE bag_recorder ...`` once: the launcher stops the cell on that line.
+``COMPLETE bag_recorder ...`` once: the launcher stops the cell on that line. A stop the launcher decided
+(:mod:`stage_cell.launch.stop_tick`: ``stop_dir/decision``, read every 0.05 s of wall time) makes its tick the
+run's end: the recorder completes there, and the bag's run metadata says ``duration_ticks`` = that tick and
+``stopped`` = ``{"tick": k, "by": "user"}``.
 
 The recorder puts what it has into the file as complete MCAP chunks every
 ``flush_period_s`` of simulated time (default 1.0; :meth:`stage_cell.bag.BagWriter.flush`),
@@ -21,7 +24,8 @@ Parameters: ``bag_path`` (must not exist), ``topics`` (SampleBlock topics to rec
 ``move_log_topics`` (MoveRecord topics: the trajectory generators' accepted moves),
 ``truth_topics`` (those that carry a plant's truth), ``run_metadata`` (JSON stored in
 metadata.yaml ``custom_data``; a ``duration_ticks`` of null, for an open-ended
-interactive run, is replaced at close by the end of the recorded truth).
+interactive run, is replaced at close by the end of the recorded truth, or by the stop tick); ``stop_dir``
+(the run's stop folder; empty: none).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import json
 import struct
 import sys
 from contextlib import ExitStack
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from stage_cell.bag import MOVE_RECORD, RECORDED_TOPICS, SAMPLE_BLOCK, TOPIC_TRUTH, BagWriter, Completion
@@ -84,9 +89,23 @@ class _Recording:
         if self.open_ended and topic in self.truth_topics:
             self.truth_end = max(self.truth_end, msg.tick + msg.num_samples)
         if self.completion.add(topic, msg.tick, msg.num_samples, msg.period_ticks):
-            self.writer.flush()
-            print(f"COMPLETE {NAME} ticks={self.completion.duration_ticks} messages={self.writer.messages}",
-                  flush=True)
+            self._complete()
+
+    def stop_at(self, tick: int, by: str) -> None:
+        """The launcher's stop tick (once): the run ends there; COMPLETE as soon as every topic reaches it."""
+        if "stopped" in self.metadata:
+            return
+        end = self.metadata.get("duration_ticks")
+        tick = tick if end is None else min(tick, int(end))
+        self.metadata = {**self.metadata, "duration_ticks": tick, "stopped": {"tick": tick, "by": by}}
+        self.open_ended = False
+        self.writer.set_run_metadata(self.metadata)
+        if self.completion.end_at(tick):
+            self._complete()
+
+    def _complete(self) -> None:
+        self.writer.flush()
+        print(f"COMPLETE {NAME} ticks={self.completion.duration_ticks} messages={self.writer.messages}", flush=True)
 
     def write_record(self, topic: str, data: bytes) -> None:
         """A move log message: into the bag at its header stamp (the move's start)."""
@@ -131,6 +150,22 @@ def _run(node: Node, stack: ExitStack) -> int:
         return response
 
     node.create_service(Trigger, "~/stop", on_stop)
+    stop_dir = declare(node, "stop_dir", "")
+    if stop_dir:
+        from rclpy.clock import Clock, ClockType
+
+        from stage_cell.launch.stop_tick import StopFolder
+
+        folder = StopFolder(Path(stop_dir))
+
+        def look_for_the_stop_tick() -> None:
+            decided = folder.decision()
+            if decided is not None:
+                recording.stop_at(*decided)
+                timer.cancel()
+
+        # wall time: the node runs on simulated time (use_sim_time), which stands still once the plants hold
+        timer = node.create_timer(0.05, look_for_the_stop_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
     announce_ready(node.get_name())
     executor = SingleThreadedExecutor()
     executor.add_node(node)

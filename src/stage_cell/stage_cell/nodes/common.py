@@ -17,6 +17,7 @@ from array import array
 from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -338,6 +339,39 @@ def load_block(node: Node, module: str) -> tuple[Scenario, BlockSpec]:
     if name not in names:
         raise NodeFailure(f"parameter block: {name!r} is not a block run by {module}; they are {names}")
     return scenario, scenario.blocks[name]
+
+
+class StopWatch:
+    """A plant's side of the stop protocol (:mod:`stage_cell.launch.stop_tick`): after each log block it looks
+    for a request; asked, it holds at a tick and waits for the stop tick, which becomes its run's end.
+
+    ``folder``: the ``stop_dir`` parameter (empty: no launcher asks, nothing to look for).
+    """
+
+    def __init__(self, folder: str) -> None:
+        from stage_cell.launch.stop_tick import StopFolder
+
+        self.folder = StopFolder(Path(folder)) if folder else None
+        self.by = ""  # who asked, once stopped by the protocol
+        self.tick: int | None = None  # the stop tick, once decided
+
+    def requested(self) -> bool:
+        """Whether a stop is asked for and not yet decided for this plant (a ``stat``)."""
+        return self.folder is not None and self.tick is None and self.folder.requested()
+
+    def hold(self, plants: Sequence[tuple[str, int]], tick: int) -> Generator[Wait, None, int]:
+        """Hold ``plants`` (name, step in ticks) at ``tick`` until the stop tick is decided (``yield from``); returns
+        it. Every tick below ``tick`` is simulated. A SIGTERM while holding (the launcher gave up) ends the body as
+        any stop does."""
+        assert self.folder is not None
+        for name, step in plants:
+            self.folder.hold(name, tick, step)
+        while (decided := self.folder.decision()) is None:
+            yield Wait(None, time.monotonic() + 0.005)
+        self.tick, self.by = decided
+        if self.tick < tick:
+            raise NodeFailure(f"the stop tick {self.tick} is before tick {tick}, where {plants[0][0]} holds")
+        return self.tick
 
 
 class PlantClock:

@@ -51,6 +51,7 @@ from stage_cell.nodes.common import (
     LeanReceiver,
     NodeFailure,
     PlantClock,
+    StopWatch,
     Wait,
     block_array,
     cell_scenario,
@@ -269,7 +270,8 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
                      clock_min_wall_s=declare(m.node, "clock_min_wall_s", 0.01),
                      max_real_time_factor=declare(m.node, "max_real_time_factor", 0.0),
                      truth_subscribers=declare(m.node, "truth_subscribers", 0),
-                     log_subscribers=declare(m.node, "log_subscribers", 0))
+                     log_subscribers=declare(m.node, "log_subscribers", 0),
+                     stop_dir=declare(m.node, "stop_dir", ""))
         else:
             p["timeout_s"] = declare(m.node, "timeout_s", 10.0)
         if m.role == "controller":
@@ -286,6 +288,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
     timeout = params[first_plant.name]["input_timeout_s"]
     startup_timeout = params[first_plant.name]["startup_timeout_s"]
     max_rtf = params[first_plant.name]["max_real_time_factor"]
+    stop = StopWatch(params[first_plant.name]["stop_dir"])  # the launcher's stop tick: the group holds as one
     in_group = set(by_name)
 
     # -- the blocks ------------------------------------------------------------------------------------
@@ -505,6 +508,8 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
     # -- the run ----------------------------------------------------------------------------------------
     order = [plants[s.plant] for s in steps]
     step = math.gcd(*(entry.loop.assembler.step_ticks for entry in order))
+    hold_step = math.lcm(*(entry.loop.assembler.step_ticks for entry in order))  # a tick each plant steps at
+    stop_asked = False
     for entry in order:
         entry.clock.publish(0)
         flush_plant(entry)  # the taps' first check
@@ -613,7 +618,13 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
                     trim_chains(k)
                     check_internal(after)
                     yield Wait(None, time.monotonic())  # let the host see a stop and the other bodies run
+                    stop_asked = stop_asked or stop.requested()
             k += step
+            if stop_asked and k % hold_step == 0:  # a stop is a tick: every plant of the group holds at k
+                stop_asked = False
+                for entry in order:
+                    entry.clock.before_wait()
+                total = yield from stop.hold([(e.member.name, e.loop.assembler.step_ticks) for e in order], k)
             if max_rtf > 0:
                 ahead = k * scenario.T_u / max_rtf - (time.monotonic() - wall_start)
                 if ahead > 0:
@@ -637,7 +648,8 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
             f"DONE plant_simulator plant={entry.member.name} ticks={k} steps={k // entry.loop.assembler.step_ticks} "
             f"late_inputs=0 startup_s={startup_s:.3f} loop_wall_s={loop_wall:.3f} input_wait_s={wait_s:.3f} "
             f"blocks_s={blocks_s:.3f} "
-            f"first_input_boot_s={first_input_boot:.6f} last_tick_boot_s={last_tick_boot:.6f}")
+            f"first_input_boot_s={first_input_boot:.6f} last_tick_boot_s={last_tick_boot:.6f}"
+            + (f" stop={stop.by}" if stop.by else ""))
     for name, c in controllers.items():
         kind = kind_of(scenario.blocks[name].kind)
         ticks = -(-k // c.block.period_ticks) * c.block.period_ticks

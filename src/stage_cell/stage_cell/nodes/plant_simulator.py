@@ -14,7 +14,10 @@ the plant's clock topics every ``clock_period_s`` of simulated time. Topic names
 the scenario (:mod:`stage_cell.channels`).
 
 After its last tick the node prints ``DONE plant_simulator ...`` and stays up until it is stopped; an
-open-ended (interactive) run prints its ``DONE ... late_inputs=N stopped=1`` line when it is stopped.
+open-ended (interactive) run prints its ``DONE ... late_inputs=N stopped=1`` line when it is stopped where
+it stood (a second Ctrl-C, or no launcher). The launcher's stop is a tick (:mod:`stage_cell.launch.stop_tick`):
+after each log block the plant looks into ``stop_dir`` for a request, holds, and runs to the stop tick the
+launcher chose, which becomes its last (``DONE ... stop=user``).
 
 Parameters: ``scenario_file``; ``plant`` (instance name; default the only one);
 ``duration_ticks`` (-1: the scenario's duration, 0: run until stopped); ``input_timeout_s``;
@@ -22,7 +25,8 @@ Parameters: ``scenario_file``; ``plant`` (instance name; default the only one);
 ``clock_period_s`` (default 0.01) and ``clock_min_wall_s`` (default 0.01: ``/clock`` wakes every node with
 an executor, so a cell far faster than real time publishes it at most this often in wall time, and always
 before it waits); ``max_real_time_factor`` (0: as fast as possible, 1.0: real
-time); ``truth_subscribers`` / ``log_subscribers`` (subscribers to wait for before publishing logs).
+time); ``truth_subscribers`` / ``log_subscribers`` (subscribers to wait for before publishing logs);
+``stop_dir`` (the run's stop folder; empty: none).
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ from stage_cell.nodes.common import (
     LeanReceiver,
     NodeFailure,
     PlantClock,
+    StopWatch,
     Wait,
     announce_ready,
     block_rows,
@@ -84,6 +89,7 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     max_rtf = declare(node, "max_real_time_factor", 0.0)
     truth_subscribers = declare(node, "truth_subscribers", 0)
     log_subscribers = declare(node, "log_subscribers", 0)
+    stop = StopWatch(declare(node, "stop_dir", ""))  # the launcher's stop tick (stage_cell.launch.stop_tick)
 
     plant = scenario.plant_block(plant_name)
     outputs, inputs = plant.output_names, plant.input_names
@@ -187,6 +193,9 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
             if k - log_first >= log_ticks:
                 flush(log_first, log_states, log_applied, log_commanded, log_measured)
                 log_first, log_states, log_applied, log_commanded, log_measured = k, [], [], [], []
+                if stop.requested():  # a stop is a tick: hold here, then run to the one the launcher chose
+                    clock.before_wait()
+                    total = yield from stop.hold([(plant_name, step)], k)
             clock.advanced(k, step)
             if max_rtf > 0:
                 ahead = k * scenario.T_u / max_rtf - (time.monotonic() - wall_start)
@@ -205,7 +214,8 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     # loop_wall_s: from the first input (tick 0) to the last, i.e. steps - 1 lockstep round trips
     print(f"DONE {NAME} plant={plant_name} ticks={k} steps={k // step} late_inputs={late} startup_s={startup_s:.3f} "
           f"loop_wall_s={loop_end - wall_start:.3f} input_wait_s={wait_s:.3f} "
-          f"first_input_boot_s={first_input_boot:.6f} last_tick_boot_s={last_tick_boot:.6f}", flush=True)
+          f"first_input_boot_s={first_input_boot:.6f} last_tick_boot_s={last_tick_boot:.6f}"
+          + (f" stop={stop.by}" if stop.by else ""), flush=True)
     # Stay up until stopped, so that the reliable topics deliver what this node published last (waiting
     # for the acknowledgements instead takes up to a DDS heartbeat period, seconds); the launcher stops the
     # cell once the recorder says it holds every topic to the end (docs/ros_cell.md, "End of a run").
