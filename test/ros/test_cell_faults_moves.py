@@ -516,6 +516,9 @@ def test_rejected_moves_then_valid_move(repo: Path, ros_env: dict[str, str], tmp
         assert (action["start_tick"], action["end_tick"]) == (start, start + duration_ticks), action
         final_error = action["final_error"][AXIS]
         assert isinstance(final_error, float) and math.isfinite(final_error) and abs(final_error) < 1e-3, action
+        # beside its duration, the wall time the move took (from the feedback's pace; the cell runs at most at
+        # real time here, so never much less than the duration: a feedback block of 256 ticks is 0.085 s)
+        assert action["duration_s"] == 0.3 and action["wall_s"] > 0.3 - 256 / TICKS_PER_S, action
         for i in range(len(invalid)):
             assert re.search(rf"move 'bad-{i}' rejected: ", log.read_text()), log.read_text()
         assert launch.proc.poll() is None, launch.stderr
@@ -872,3 +875,96 @@ def test_a_second_ctrl_c_stops_at_once_where_the_cell_stands(
         _assert_bag_closed_and_readable(launch.run_dir / "bag", truth_topic=None)
     finally:
         launch.kill_everything()
+
+
+_STATUS = re.compile(r"^status: t = (?P<t>[0-9.]+) s simulated, (?P<rtf>[0-9.]+) x real time \(asked 1000\), "
+                     r"0 move\(s\) queued$", re.MULTILINE)
+_BEHIND = re.compile(r"^warning: the cell runs at (?P<rtf>[0-9.]+) x real time, below the 1000 x asked for: moves take "
+                     r"(?P<factor>[0-9.]+) x their duration in wall time(?:; process (?P<pid>\d+) \((?P<nodes>[^)]*)\) "
+                     r"uses (?P<use>\d+)% of a core and bounds the cell)?$", re.MULTILINE)
+
+
+def test_a_live_cell_prints_its_pace_and_warns_once_when_it_cannot_keep_the_pace_asked_for(
+    repo: Path, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """Paced at 1000 x real time, which this cell cannot do: status lines with the achieved pace, and one warning
+    with the factor by which moves take longer (and, if one process uses most of a core, that process)."""
+    launch = Launch(repo, ros_env, tmp_path, "--interactive", "--max-real-time-factor", "1000", "--status-period", "1")
+    try:
+        pids = launch.wait_ready()
+        _log_line(launch.stdout_path, _STATUS.pattern, 30.0)
+        _log_line(launch.stderr_path, _BEHIND.pattern, 30.0)
+        time.sleep(2.0)  # more status lines, no second warning
+        launch.proc.send_signal(signal.SIGINT)
+        assert launch.wait(60.0) == 0, (launch.stdout, launch.stderr)
+    finally:
+        launch.kill_everything()
+    (warning, *more) = list(_BEHIND.finditer(launch.stderr))
+    assert not more, launch.stderr
+    rtf = float(warning["rtf"])
+    assert 0 < rtf < 900 and float(warning["factor"]) == pytest.approx(1000 / rtf, rel=0.06), warning[0]
+    if warning["pid"]:
+        assert int(warning["pid"]) in pids.values() and 90 <= int(warning["use"]), warning[0]
+    lines = list(_STATUS.finditer(launch.stdout))
+    assert len(lines) >= 2 and all(float(a["t"]) <= float(b["t"]) for a, b in itertools.pairwise(lines)), lines
+    assert all(0 < float(line["rtf"]) < 900 for line in lines[1:]), launch.stdout
+
+
+_LEAD_PROBE = """
+import os, sys, time, signal
+import rclpy
+from rosgraph_msgs.msg import Clock
+fast, slow, pid, tick_ns, freeze_s = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5])
+rclpy.init()
+node = rclpy.create_node("lead_probe")
+seen = {fast: -1, slow: -1}
+def on(topic):
+    def cb(msg):
+        seen[topic] = max(seen[topic], round((msg.clock.sec * 1e9 + msg.clock.nanosec) / tick_ns))
+    return cb
+for topic in seen:
+    node.create_subscription(Clock, topic, on(topic), 100)
+deadline = time.monotonic() + 60
+while min(seen.values()) < 100 and time.monotonic() < deadline:
+    rclpy.spin_once(node, timeout_sec=0.05)
+os.kill(pid, signal.SIGSTOP)
+frozen = time.monotonic()
+lead = 0
+while time.monotonic() - frozen < freeze_s:
+    rclpy.spin_once(node, timeout_sec=0.01)
+    lead = max(lead, seen[fast] - seen[slow])
+os.kill(pid, signal.SIGCONT)
+print("LEAD", lead, seen[slow], seen[fast], flush=True)
+"""
+
+
+def test_a_plant_runs_at_most_max_lead_ticks_ahead_of_the_slowest_one(
+    python: str, repo: Path, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """Two independent plants in two processes; the one of the step stage is frozen (SIGSTOP) for 1.5 s: the
+    gantry, which would run 9000 ticks on at real time, stops at most ``max_lead_ticks`` (the default, two
+    chunks of 64 frames: 512 ticks) past the frozen plant's clock, and reaches that bound; thawed, the cell goes
+    on and a Ctrl-C stops both at one tick."""
+    scenario = "graph_two_plants"
+    cell = load_scenario(scenario)
+    bound = 2 * 64 * cell.lcm_ticks
+    launch = Launch(repo, ros_env, tmp_path, "--interactive", "--layout", "per-plant", scenario=scenario,
+                    nodes=_graph_nodes(scenario, "per-plant"))
+    try:
+        pids = launch.wait_ready()
+        probe = subprocess.run(
+            [python, "-c", _LEAD_PROBE, cell.clock_topics("gantry")[0], cell.clock_topics("step")[0],
+             str(pids["step.plant_simulator"]), str(float(cell.tick_s) * 1e9), "1.5"],
+            env=ros_env, capture_output=True, text=True, timeout=120)
+        assert probe.returncode == 0, probe.stdout + probe.stderr
+        lead, slow, fast = (int(v) for v in re.search(r"^LEAD (\d+) (\d+) (\d+)$", probe.stdout, re.M).groups())
+        assert lead <= bound, (lead, bound)
+        clock_ticks = round(0.01 / float(cell.T_u))  # the clock's period: what the probe may not have seen yet
+        assert fast - slow >= bound - clock_ticks, (fast, slow, bound)  # the bound stopped it, nothing else
+        time.sleep(0.5)
+        launch.proc.send_signal(signal.SIGINT)
+        assert launch.wait(60.0) == 0, (launch.stdout, launch.stderr)
+    finally:
+        launch.kill_everything()
+    stopped = _STOPPED.search(launch.stdout)
+    assert stopped and int(stopped["tick"]) > fast, launch.stdout

@@ -75,6 +75,7 @@ def _observer_check(scenario_name: str) -> tuple[np.ndarray, np.ndarray, list[np
     run = run_offline(scenario)
     master = run.plants["master"]
     block = scenario.build("sync")
+    block.estimates = []  # keep every x_hat[k]
     measured = master.signals["measured"]
     commanded = master.signals["inputs"][:, 0]
     for k in range(len(commanded)):

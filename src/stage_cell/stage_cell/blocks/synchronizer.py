@@ -99,8 +99,9 @@ class SynchronizerBlock:
 
     def reset(self) -> None:
         self.next_tick = 0
-        #: ``x_hat[k]`` of every tick so far (000 eq. (3.12)); the tests check its error against eq. (3.13)
-        self.estimates: list[np.ndarray] = []
+        #: ``x_hat[k]`` of every tick so far (000 eq. (3.12)) if set to a list (the tests check its error against
+        #: eq. (3.13)); None in a run, which keeps only the last n_d (an hour-long session must not grow memory)
+        self.estimates: list[np.ndarray] | None = None
         if self.observer is not None:
             n = max(self.observer.n_d, 1)
             self._estimates = deque([self._initial_state.copy()] * n, maxlen=n)
@@ -159,7 +160,8 @@ class SynchronizerBlock:
         self._previous_y = y
         self._estimates.append(x_hat)
         self._inputs.append(float(master_input))
-        self.estimates.append(x_hat)
+        if self.estimates is not None:
+            self.estimates.append(x_hat)
         if tick % self.stride_ticks:
             return []
         if len(nominal_inputs) != self.feedforward_ticks:

@@ -168,7 +168,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
         wait_recorded,
     )
     from stage_cell.launch.domain import lease_domain
-    from stage_cell.launcher import Cell, CellError, make_run_dir, supervise
+    from stage_cell.launcher import Cell, CellError, make_run_dir
 
     ensure_rclpy()
     scenario = _load(args.scenario)
@@ -202,7 +202,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
                 _print_how_to_reach(scenario, lease, rtf)
             try:
                 if args.interactive:
-                    supervise(cell, until=lambda: False)
+                    _supervise_live(cell, scenario, rtf, args.status_period)
                 else:
                     for label in plant_labels(scenario):
                         cell.wait_for_line(label, "DONE plant_simulator", timeout_s=float("inf"))
@@ -219,6 +219,35 @@ def cmd_launch(args: argparse.Namespace) -> int:
         lease.release()
     print(f"bag: {bag}")
     return 0
+
+
+def _supervise_live(cell: Cell, scenario: Scenario, rtf: float, status_period_s: float | None) -> None:
+    """Supervise an interactive cell until Ctrl-C: a status line every ``status_period_s`` (default: 5 s on a
+    terminal, else none) and the warning when it runs below the pace asked for (stage_cell.engine.live)."""
+    from stage_cell.engine.live import LiveStatus
+    from stage_cell.engine.ros import CellClient
+    from stage_cell.launcher import supervise
+
+    if status_period_s is None:
+        status_period_s = 5.0 if sys.stdout.isatty() else 0.0
+    processes: dict[int, list[str]] = {}
+    for label, pid in cell.pids.items():
+        processes.setdefault(pid, []).append(label)
+    client = CellClient()
+    try:
+        status = LiveStatus(client, scenario, rtf, processes, period_s=status_period_s)
+        next_poll = [time.monotonic()]
+
+        def report() -> bool:
+            if time.monotonic() >= next_poll[0]:
+                next_poll[0] += 0.25
+                for line, warning in status.poll():
+                    print(line, file=sys.stderr if warning else sys.stdout, flush=True)
+            return False
+
+        supervise(cell, until=report)
+    finally:
+        client.close()
 
 
 def _print_how_to_reach(scenario: Scenario, lease: DomainLease, rtf: float) -> None:
@@ -294,6 +323,20 @@ def _reach_cell(domain: int | None) -> int | str:
     return domain
 
 
+def _move_wall_s(paced: list[tuple[float, int]], start_tick: int, end_tick: int) -> float | None:
+    """The wall time a move of ticks ``start_tick .. end_tick`` took: its ticks at the pace of the cell between the
+    action's first feedback ``(wall s, tick)`` at or after its start and the first at or after its end (feedback
+    comes once per truth block); None when the feedback does not span the move."""
+    begin = next(((w, t) for w, t in paced if t >= start_tick), None)
+    end = next(((w, t) for w, t in paced if t >= end_tick), None)
+    if begin is None or end is None or end[1] <= begin[1]:
+        return None
+    ticks_per_s = (end[1] - begin[1]) / (end[0] - begin[0]) if end[0] > begin[0] else None
+    if not ticks_per_s:
+        return None
+    return (end_tick - start_tick) / ticks_per_s
+
+
 def cmd_move(args: argparse.Namespace) -> int:  # noqa: C901 - one branch per transport (topic, service, action)
     from stage_cell.blocks.moves import MoveRequest
     from stage_cell.engine.ros import CellClient, RunError, ensure_rclpy
@@ -329,7 +372,10 @@ def cmd_move(args: argparse.Namespace) -> int:  # noqa: C901 - one branch per tr
 
         shown: list[int] = []
 
+        paced: list[tuple[float, int]] = []  # (wall s, tick) of every feedback: the cell's pace during the move
+
         def feedback(fb: MoveAction.Feedback) -> None:
+            paced.append((time.monotonic(), int(fb.tick)))
             if args.json or (shown and shown[-1] == fb.tick):  # one line per tick of feedback
                 return
             shown.append(fb.tick)
@@ -345,19 +391,21 @@ def cmd_move(args: argparse.Namespace) -> int:  # noqa: C901 - one branch per tr
                    "end_tick": -1}
             print(json.dumps(out) if args.json else f"move {request.move_id!r} rejected: {result}")
             return 1
+        wall_s = _move_wall_s(paced, result.start_tick, result.end_tick)
         out = jsonable({
             "move_id": request.move_id, "accepted": True, "success": result.success, "reason": result.reason,
             "start_tick": result.start_tick, "end_tick": result.end_tick,
             "final_error": dict(zip(axes, result.final_error, strict=False)),
-            "settling_time_s": result.settling_time_s,
+            "settling_time_s": result.settling_time_s, "duration_s": request.duration_s, "wall_s": wall_s,
         })
         if args.json:
             print(json.dumps(out))
         elif result.success:
             settle = "never" if out["settling_time_s"] is None else f"{result.settling_time_s:.4f} s"
             errors = ", ".join(f"{a} {e:+.3e}" for a, e in zip(axes, result.final_error, strict=False))
-            print(f"move {request.move_id!r} done: ticks {result.start_tick} .. {result.end_tick}, "
-                  f"final error {errors}, settling {settle}")
+            took = "" if wall_s is None else f" took {wall_s:.3g} s of wall time"
+            print(f"move {request.move_id!r} done: ticks {result.start_tick} .. {result.end_tick} "
+                  f"({request.duration_s:g} s){took}, final error {errors}, settling {settle}")
             if result.reason:
                 print(f"note: {result.reason}")
         else:
@@ -652,6 +700,10 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
                         help="pace the plant at most X times real time (0: unlimited; default 1 with "
                              "--interactive, else 0)")
     launch.add_argument("--out", metavar="DIR", help=f"root of the run folders (default {DEFAULT_RUNS}/)")
+    launch.add_argument("--status-period", type=float, default=None, metavar="S",
+                        help="--interactive: print a status line (simulated time, achieved real-time factor, lag "
+                             "between plants in ticks, moves queued) every S seconds (default 5 on a terminal, "
+                             "else 0: none); a cell below 0.9 of the pace asked for is always warned of, once")
     launch.add_argument("--timeout", type=float, default=10.0, metavar="S",
                         help="seconds any lockstep wait may take before the run ends with an error (default 10)")
     add_layout_argument(launch)

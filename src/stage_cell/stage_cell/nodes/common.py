@@ -374,6 +374,72 @@ class StopWatch:
         return self.tick
 
 
+class LeadBound:
+    """A plant runs at most ``max_lead_ticks`` ahead of the slowest other plant of its cell (issue 26).
+
+    The others are the plants that step apart from it (in another process, or another lockstep of its
+    process); each publishes the tick it has reached on its clock topic (:class:`PlantClock`), never ahead
+    of what it simulated, so a plant that steps to ``k`` only while ``k <= slowest published + max_lead_ticks``
+    is never more than ``max_lead_ticks`` ahead of any of them, and whatever the lead fills (a stream's
+    samples, the messages queued for a slower reader) stays bounded. A plant that has to wait publishes its own
+    tick first, so two plants never wait for each other. Without other plants (``topics`` empty) it costs a
+    comparison per step.
+    """
+
+    def __init__(self, node: Node, topics: Sequence[str], tick_s: Fraction, max_lead_ticks: int) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        self.topics = list(topics)
+        self.max_lead = int(max_lead_ticks)
+        self._tick_ns = Fraction(tick_s) * 1_000_000_000
+        self._subs = [node.create_subscription(Clock, topic, lambda _m: None, 10) for topic in self.topics]
+        self.receiver = LeanReceiver(node, self._subs) if self._subs else None
+        self.latest = [0] * len(self.topics)  # what each has published (every plant starts at tick 0)
+        self.heard = [False] * len(self.topics)
+        self.limit = None if not self.topics else self.max_lead  # the furthest tick this plant may step to
+
+    def allows(self, tick: int) -> bool:
+        """Whether the plant may step to ``tick`` (the fast path: one comparison)."""
+        return self.limit is None or tick <= self.limit
+
+    def _update(self) -> None:
+        assert self.receiver is not None
+        for i, sub in enumerate(self._subs):
+            while (msg := self.receiver.take(sub)) is not None:
+                tick = round((msg.clock.sec * 1_000_000_000 + msg.clock.nanosec) / self._tick_ns)
+                self.latest[i], self.heard[i] = max(self.latest[i], tick), True
+        self.limit = min(self.latest) + self.max_lead
+
+    def wait(self, tick: int, at: int, publish_own: Callable[[], None], timeout_s: float,
+             startup_timeout_s: float, stop: StopWatch) -> Generator[Wait, None, None]:
+        """Wait (``yield from``) until the plant, at tick ``at`` (``publish_own`` puts it on its clock topics
+        first), may step to ``tick``; NodeFailure naming the slowest plant's clock topic after the timeout (the
+        startup timeout while that plant has published nothing).
+
+        A stop asked for (``stop``) ends the wait: the plant then runs on to its next log block and holds there,
+        while the plant it waits for may be holding already (the lead is then at most a log block more).
+        """
+        self._update()
+        if self.allows(tick) or stop.requested():
+            return
+        assert self.receiver is not None
+        publish_own()
+        slowest = min(range(len(self.topics)), key=self.latest.__getitem__)
+        limit = timeout_s if self.heard[slowest] else startup_timeout_s
+        deadline = time.monotonic() + limit
+        while True:
+            yield self.receiver.until(min(deadline, time.monotonic() + 0.05))  # the stop is a file: look for it
+            self._update()
+            if self.allows(tick) or stop.requested():
+                return
+            slowest = min(range(len(self.topics)), key=self.latest.__getitem__)
+            if time.monotonic() >= deadline:
+                raise NodeFailure(
+                    f"timeout after {limit:g} s waiting for {self.topics[slowest]} to reach tick "
+                    f"{tick - self.max_lead} (this plant at tick {at}, at most max_lead_ticks={self.max_lead} "
+                    f"ahead of the slowest plant)")
+
+
 class PlantClock:
     """A plant's ``/clock`` (and its own clock topic): every ``clock_ticks`` of simulated time, at most every
     ``min_wall_s`` of wall time, and the tick held back by that limit before the plant waits for anything.

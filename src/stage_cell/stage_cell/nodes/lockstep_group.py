@@ -48,6 +48,7 @@ from stage_cell.kinds.base import PLANT_SOURCE
 from stage_cell.nodes.common import (
     BlockWriter,
     Body,
+    LeadBound,
     LeanReceiver,
     NodeFailure,
     PlantClock,
@@ -271,7 +272,8 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
                      max_real_time_factor=declare(m.node, "max_real_time_factor", 0.0),
                      truth_subscribers=declare(m.node, "truth_subscribers", 0),
                      log_subscribers=declare(m.node, "log_subscribers", 0),
-                     stop_dir=declare(m.node, "stop_dir", ""))
+                     stop_dir=declare(m.node, "stop_dir", ""),
+                     max_lead_ticks=declare(m.node, "max_lead_ticks", 2 * 64 * frame))
         else:
             p["timeout_s"] = declare(m.node, "timeout_s", 10.0)
         if m.role == "controller":
@@ -510,6 +512,16 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
     step = math.gcd(*(entry.loop.assembler.step_ticks for entry in order))
     hold_step = math.lcm(*(entry.loop.assembler.step_ticks for entry in order))  # a tick each plant steps at
     stop_asked = False
+    # at most max_lead_ticks ahead of the cell's plants outside the group (LeadBound)
+    max_lead = params[first_plant.name]["max_lead_ticks"]
+    if max_lead < hold_step:
+        raise _Failed(first_plant, f"parameter max_lead_ticks: {max_lead} is below the step of {hold_step} ticks")
+    lead = LeadBound(first_plant.node, [scenario.clock_topics(p)[0] for p in scenario.plants if p not in in_group],
+                     tick_s, max_lead)
+
+    def publish_clocks(at: int) -> None:
+        for entry in order:
+            entry.clock.publish(at)
     for entry in order:
         entry.clock.publish(0)
         flush_plant(entry)  # the taps' first check
@@ -584,6 +596,9 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
 
     try:
         while total is None or k < total:
+            if not lead.allows(k + step):
+                yield from lead.wait(k + step, k, lambda at=k: publish_clocks(at), timeout, startup_timeout,
+                                     stop)
             if missing_feedforward(k):
                 yield from ensure_feedforward(k)
             if k == 0:  # the lockstep starts with the first tick: the wait for it is the cell's start-up

@@ -26,7 +26,8 @@ Parameters: ``scenario_file``; ``plant`` (instance name; default the only one);
 an executor, so a cell far faster than real time publishes it at most this often in wall time, and always
 before it waits); ``max_real_time_factor`` (0: as fast as possible, 1.0: real
 time); ``truth_subscribers`` / ``log_subscribers`` (subscribers to wait for before publishing logs);
-``stop_dir`` (the run's stop folder; empty: none).
+``stop_dir`` (the run's stop folder; empty: none); ``max_lead_ticks`` (how far the plant may run ahead of the
+slowest other plant of the cell, by their clock topics; default the preview window, 128 frames).
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ from stage_cell import channels
 from stage_cell.nodes.common import (
     BlockWriter,
     Body,
+    LeadBound,
     LeanReceiver,
     NodeFailure,
     PlantClock,
@@ -90,6 +92,10 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     truth_subscribers = declare(node, "truth_subscribers", 0)
     log_subscribers = declare(node, "log_subscribers", 0)
     stop = StopWatch(declare(node, "stop_dir", ""))  # the launcher's stop tick (stage_cell.launch.stop_tick)
+    # at most this far ahead of the cell's other plants (default: the preview window, two chunks of 64 frames)
+    max_lead = declare(node, "max_lead_ticks", 2 * 64 * frame)
+    if max_lead < step:
+        raise NodeFailure(f"parameter max_lead_ticks: {max_lead} is below the plant's step of {step} ticks")
 
     plant = scenario.plant_block(plant_name)
     outputs, inputs = plant.output_names, plant.input_names
@@ -106,6 +112,8 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     pub_truth = ports.publisher(channels.PORT_TRUTH)
     pub_log = ports.publisher(channels.PORT_MEASUREMENT_LOG)
     clock = PlantClock(node, scenario.clock_topics(plant_name), tick_s, clock_ticks, clock_min_wall_s)
+    lead = LeadBound(node, [scenario.clock_topics(p)[0] for p in scenario.plants if p != plant_name], tick_s,
+                     max_lead)
     subs = [ports.subscription_from(d.name) for d in drivers]
     input_topics = [next(e.topic for e in ports.edges if e.writer == d.name) for d in drivers]
     expected_channels = [channels.input_channels(d.drives) for d in drivers]
@@ -168,6 +176,9 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     startup_s = 0.0
     try:
         while total is None or k < total:
+            if not lead.allows(k + step):
+                yield from lead.wait(k + step, k, lambda at=k: clock.publish(at), input_timeout,
+                                     startup_timeout, stop)
             y = plant.measure()
             for period, pub, writer, _ in pub_measurements:
                 if k % period == 0:
