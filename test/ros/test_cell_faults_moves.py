@@ -856,17 +856,18 @@ def test_ctrl_c_stops_a_live_cell_at_one_tick_and_the_bag_holds_every_topic_up_t
 def test_a_second_ctrl_c_stops_at_once_where_the_cell_stands(
     repo: Path, ros_env: dict[str, str], tmp_path: Path,
 ) -> None:
-    """Two Ctrl-C in a row: no stop tick is waited for; the launcher says so, exits 0, no node is left and the bag
-    is closed and readable (its truth ends where the plant stood)."""
+    """A cell whose process is frozen (SIGSTOP) cannot hold at a tick; a second Ctrl-C while the launcher waits for
+    it stops at once where the cell stands: the launcher says so, exits 0, no node is left (the frozen one is
+    killed after the grace period) and the bag is closed and readable."""
     launch = Launch(repo, ros_env, tmp_path, "--interactive")
     try:
         pids = launch.wait_ready()
         _log_line(launch.stdout_path, r"^Ctrl-C stops the cell", 10.0)
         time.sleep(0.5)
-        # the second one while the first stop is under way (agreeing on a tick takes more than 0.05 s: the
-        # recorder reads the decision every 0.05 s, and the plant looks for the request after its log blocks)
+        os.kill(pids["plant_simulator"], signal.SIGSTOP)
         launch.proc.send_signal(signal.SIGINT)
-        time.sleep(0.02)
+        _log_line(launch.stdout_path, r"^stopping at a tick", 10.0)
+        time.sleep(0.5)  # the launcher waits for the frozen plant to hold
         launch.proc.send_signal(signal.SIGINT)
         assert launch.wait(30.0) == 0, (launch.stdout, launch.stderr)
         assert "stopped where it stood (a second Ctrl-C)" in launch.stdout, launch.stdout
@@ -923,7 +924,7 @@ def on(topic):
         seen[topic] = max(seen[topic], round((msg.clock.sec * 1e9 + msg.clock.nanosec) / tick_ns))
     return cb
 for topic in seen:
-    node.create_subscription(Clock, topic, on(topic), 100)
+    node.create_subscription(Clock, topic, on(topic), 10)
 deadline = time.monotonic() + 60
 while min(seen.values()) < 100 and time.monotonic() < deadline:
     rclpy.spin_once(node, timeout_sec=0.05)
@@ -943,8 +944,8 @@ def test_a_plant_runs_at_most_max_lead_ticks_ahead_of_the_slowest_one(
 ) -> None:
     """Two independent plants in two processes; the one of the step stage is frozen (SIGSTOP) for 1.5 s: the
     gantry, which would run 9000 ticks on at real time, stops at most ``max_lead_ticks`` (the default, two
-    chunks of 64 frames: 512 ticks) past the frozen plant's clock, and reaches that bound; thawed, the cell goes
-    on and a Ctrl-C stops both at one tick."""
+    chunks of 64 frames: 512 ticks) past what the frozen plant last said on its progress topic, and reaches that
+    bound; thawed, the cell goes on and a Ctrl-C stops both at one tick."""
     scenario = "graph_two_plants"
     cell = load_scenario(scenario)
     bound = 2 * 64 * cell.lcm_ticks
@@ -953,14 +954,14 @@ def test_a_plant_runs_at_most_max_lead_ticks_ahead_of_the_slowest_one(
     try:
         pids = launch.wait_ready()
         probe = subprocess.run(
-            [python, "-c", _LEAD_PROBE, cell.clock_topics("gantry")[0], cell.clock_topics("step")[0],
+            [python, "-c", _LEAD_PROBE, cell.progress_topic("gantry"), cell.progress_topic("step"),
              str(pids["step.plant_simulator"]), str(float(cell.tick_s) * 1e9), "1.5"],
             env=ros_env, capture_output=True, text=True, timeout=120)
         assert probe.returncode == 0, probe.stdout + probe.stderr
         lead, slow, fast = (int(v) for v in re.search(r"^LEAD (\d+) (\d+) (\d+)$", probe.stdout, re.M).groups())
         assert lead <= bound, (lead, bound)
-        clock_ticks = round(0.01 / float(cell.T_u))  # the clock's period: what the probe may not have seen yet
-        assert fast - slow >= bound - clock_ticks, (fast, slow, bound)  # the bound stopped it, nothing else
+        # the bound stopped it, nothing else: waiting, the gantry says its tick, at most a step below the bound
+        assert fast - slow >= bound - cell.input_assembler("gantry").step_ticks, (fast, slow, bound)
         time.sleep(0.5)
         launch.proc.send_signal(signal.SIGINT)
         assert launch.wait(60.0) == 0, (launch.stdout, launch.stderr)

@@ -66,6 +66,19 @@ def _cell_failure(exc: Exception, run_dir: Path | None) -> int:
     return 1
 
 
+def _interrupted(exc: KeyboardInterrupt, run_dir: Path | None) -> int:
+    """A run ended by Ctrl-C: at a tick every plant ran to (:class:`~stage_cell.engine.ros.StoppedAtTick`), or
+    where it stood (a second Ctrl-C, or before the cell ran); exit code 130, as a shell has it."""
+    from stage_cell.engine.ros import StoppedAtTick
+
+    how = f"the cell {exc}: every topic is in the bag up to it" if isinstance(exc, StoppedAtTick) else \
+        "the cell stopped where it stood"
+    print(f"\ninterrupted: {how}", file=sys.stderr)
+    if run_dir is not None:
+        print(f"bag: {run_dir / 'bag'}", file=sys.stderr)
+    return 130
+
+
 def _latest_run_dir(root: Path, scenario: str) -> Path | None:
     candidates = sorted(root.glob(f"*-{scenario}*"), key=lambda p: p.stat().st_mtime) if root.is_dir() else []
     return candidates[-1] if candidates else None
@@ -78,7 +91,6 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
     from stage_cell.engine.ros import (
         CellOptions,
         RunError,
-        StoppedAtTick,
         ensure_rclpy,
         is_commanded,
         print_progress_line,
@@ -106,12 +118,7 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
             sys.stderr.write("\n")
         return _cell_failure(exc, _latest_run_dir(root, scenario.name))
     except KeyboardInterrupt as exc:
-        at = f" {exc}: every topic is in the bag up to it" if isinstance(exc, StoppedAtTick) else ""
-        print(f"\ninterrupted: cell stopped{at}", file=sys.stderr)
-        run_dir = _latest_run_dir(root, scenario.name)
-        if run_dir is not None:
-            print(f"bag: {run_dir / 'bag'}", file=sys.stderr)
-        return 130
+        return _interrupted(exc, _latest_run_dir(root, scenario.name))
     if show:
         sys.stderr.write("\n")
     from stage_cell.analysis import RUN_METRIC_KEYS
@@ -803,6 +810,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
                           progress=print_progress_line if show else None)
         except (CellError, RunError) as exc:
             return _cell_failure(exc, _latest_run_dir(folder, name))
+        except KeyboardInterrupt as exc:
+            return _interrupted(exc, _latest_run_dir(folder, name))
         if show:
             sys.stderr.write("\n")
         print(f"  {run.sim_seconds:.4g} s simulated at {run.real_time_factor:.3f} x real time; bag {run.bag}")

@@ -378,29 +378,55 @@ class LeadBound:
     """A plant runs at most ``max_lead_ticks`` ahead of the slowest other plant of its cell (issue 26).
 
     The others are the plants that step apart from it (in another process, or another lockstep of its
-    process); each publishes the tick it has reached on its clock topic (:class:`PlantClock`), never ahead
-    of what it simulated, so a plant that steps to ``k`` only while ``k <= slowest published + max_lead_ticks``
-    is never more than ``max_lead_ticks`` ahead of any of them, and whatever the lead fills (a stream's
-    samples, the messages queued for a slower reader) stays bounded. A plant that has to wait publishes its own
-    tick first, so two plants never wait for each other. Without other plants (``topics`` empty) it costs a
-    comparison per step.
+    process). Each says how far it has simulated on its progress topic (:meth:`Scenario.progress_topic
+    <stage_cell.scenario.Scenario.progress_topic>`, ``rosgraph_msgs/Clock``) every quarter of the bound and
+    before it waits, never ahead of what it simulated; a plant that steps to ``k`` only while
+    ``k <= slowest heard + max_lead_ticks`` is never more than ``max_lead_ticks`` ahead of any of them, and
+    whatever the lead fills (a stream's samples, the messages queued for a slower reader) stays bounded. A plant
+    that has to wait says where it is first, so two plants never wait for each other. Without other plants
+    (``others`` empty) it publishes nothing and costs a comparison per step.
     """
 
-    def __init__(self, node: Node, topics: Sequence[str], tick_s: Fraction, max_lead_ticks: int) -> None:
+    def __init__(self, nodes: Sequence[tuple[Node, str]], others: Sequence[str], tick_s: Fraction,
+                 max_lead_ticks: int) -> None:
         from rosgraph_msgs.msg import Clock
 
-        self.topics = list(topics)
+        self.topics = list(others)
         self.max_lead = int(max_lead_ticks)
-        self._tick_ns = Fraction(tick_s) * 1_000_000_000
-        self._subs = [node.create_subscription(Clock, topic, lambda _m: None, 10) for topic in self.topics]
-        self.receiver = LeanReceiver(node, self._subs) if self._subs else None
-        self.latest = [0] * len(self.topics)  # what each has published (every plant starts at tick 0)
+        self._tick_s = Fraction(tick_s)
+        self._tick_ns = self._tick_s * 1_000_000_000
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        # the latest tick is all a reader needs: one message held (a reader that never waits never takes, and
+        # an hour-long session must not queue its messages)
+        qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+        self._subs = [nodes[0][0].create_subscription(Clock, topic, lambda _m: None, qos) for topic in self.topics]
+        # this plant's (or lockstep's) own progress topics, for the others (none to publish if there are none)
+        self._pubs = [node.create_publisher(Clock, topic, qos) for node, topic in nodes] if self.topics else []
+        self._msg = Clock()
+        self.receiver = LeanReceiver(nodes[0][0], self._subs) if self._subs else None
+        self.latest = [0] * len(self.topics)  # what each has said (every plant starts at tick 0)
         self.heard = [False] * len(self.topics)
         self.limit = None if not self.topics else self.max_lead  # the furthest tick this plant may step to
+        self._said = 0
+        self._every = max(1, self.max_lead // 4)
+        self.waits = 0  # how often, and how long (wall s), the plant waited for the others
+        self.wait_s = 0.0
 
     def allows(self, tick: int) -> bool:
         """Whether the plant may step to ``tick`` (the fast path: one comparison)."""
         return self.limit is None or tick <= self.limit
+
+    def advanced(self, tick: int) -> None:
+        """The plant reached ``tick``: said every quarter of the bound (one comparison otherwise)."""
+        if self._pubs and tick - self._said >= self._every:
+            self.say(tick)
+
+    def say(self, tick: int) -> None:
+        self._said = tick
+        self._msg.clock.sec, self._msg.clock.nanosec = stamp_of(tick, self._tick_s)
+        for publisher in self._pubs:
+            publisher.publish(self._msg)
 
     def _update(self) -> None:
         assert self.receiver is not None
@@ -410,11 +436,11 @@ class LeadBound:
                 self.latest[i], self.heard[i] = max(self.latest[i], tick), True
         self.limit = min(self.latest) + self.max_lead
 
-    def wait(self, tick: int, at: int, publish_own: Callable[[], None], timeout_s: float,
-             startup_timeout_s: float, stop: StopWatch) -> Generator[Wait, None, None]:
-        """Wait (``yield from``) until the plant, at tick ``at`` (``publish_own`` puts it on its clock topics
-        first), may step to ``tick``; NodeFailure naming the slowest plant's clock topic after the timeout (the
-        startup timeout while that plant has published nothing).
+    def wait(self, tick: int, at: int, timeout_s: float, startup_timeout_s: float,
+             stop: StopWatch) -> Generator[Wait, None, None]:
+        """Wait (``yield from``) until the plant, at tick ``at`` (said first), may step to ``tick``; NodeFailure
+        naming the slowest plant's progress topic after the timeout (the startup timeout while that plant has said
+        nothing).
 
         A stop asked for (``stop``) ends the wait: the plant then runs on to its next log block and holds there,
         while the plant it waits for may be holding already (the lead is then at most a log block more).
@@ -423,7 +449,17 @@ class LeadBound:
         if self.allows(tick) or stop.requested():
             return
         assert self.receiver is not None
-        publish_own()
+        self.say(at)
+        self.waits += 1
+        began = time.monotonic()
+        try:
+            yield from self._wait(tick, at, timeout_s, startup_timeout_s, stop)
+        finally:
+            self.wait_s += time.monotonic() - began
+
+    def _wait(self, tick: int, at: int, timeout_s: float, startup_timeout_s: float,
+              stop: StopWatch) -> Generator[Wait, None, None]:
+        assert self.receiver is not None
         slowest = min(range(len(self.topics)), key=self.latest.__getitem__)
         limit = timeout_s if self.heard[slowest] else startup_timeout_s
         deadline = time.monotonic() + limit

@@ -516,12 +516,8 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
     max_lead = params[first_plant.name]["max_lead_ticks"]
     if max_lead < hold_step:
         raise _Failed(first_plant, f"parameter max_lead_ticks: {max_lead} is below the step of {hold_step} ticks")
-    lead = LeadBound(first_plant.node, [scenario.clock_topics(p)[0] for p in scenario.plants if p not in in_group],
-                     tick_s, max_lead)
-
-    def publish_clocks(at: int) -> None:
-        for entry in order:
-            entry.clock.publish(at)
+    lead = LeadBound([(e.member.node, scenario.progress_topic(e.member.name)) for e in order],
+                     [scenario.progress_topic(p) for p in scenario.plants if p not in in_group], tick_s, max_lead)
     for entry in order:
         entry.clock.publish(0)
         flush_plant(entry)  # the taps' first check
@@ -597,8 +593,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
     try:
         while total is None or k < total:
             if not lead.allows(k + step):
-                yield from lead.wait(k + step, k, lambda at=k: publish_clocks(at), timeout, startup_timeout,
-                                     stop)
+                yield from lead.wait(k + step, k, timeout, startup_timeout, stop)
             if missing_feedforward(k):
                 yield from ensure_feedforward(k)
             if k == 0:  # the lockstep starts with the first tick: the wait for it is the cell's start-up
@@ -635,6 +630,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
                     yield Wait(None, time.monotonic())  # let the host see a stop and the other bodies run
                     stop_asked = stop_asked or stop.requested()
             k += step
+            lead.advanced(k)
             if stop_asked and k % hold_step == 0:  # a stop is a tick: every plant of the group holds at k
                 stop_asked = False
                 for entry in order:
@@ -662,7 +658,7 @@ def _run(members: list[Member], stack: ExitStack) -> Generator[Any, None, int]: 
         entry.member.say(
             f"DONE plant_simulator plant={entry.member.name} ticks={k} steps={k // entry.loop.assembler.step_ticks} "
             f"late_inputs=0 startup_s={startup_s:.3f} loop_wall_s={loop_wall:.3f} input_wait_s={wait_s:.3f} "
-            f"blocks_s={blocks_s:.3f} "
+            f"blocks_s={blocks_s:.3f} lead_waits={lead.waits} lead_wait_s={lead.wait_s:.3f} "
             f"first_input_boot_s={first_input_boot:.6f} last_tick_boot_s={last_tick_boot:.6f}"
             + (f" stop={stop.by}" if stop.by else ""))
     for name, c in controllers.items():

@@ -112,8 +112,8 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     pub_truth = ports.publisher(channels.PORT_TRUTH)
     pub_log = ports.publisher(channels.PORT_MEASUREMENT_LOG)
     clock = PlantClock(node, scenario.clock_topics(plant_name), tick_s, clock_ticks, clock_min_wall_s)
-    lead = LeadBound(node, [scenario.clock_topics(p)[0] for p in scenario.plants if p != plant_name], tick_s,
-                     max_lead)
+    lead = LeadBound([(node, scenario.progress_topic(plant_name))],
+                     [scenario.progress_topic(p) for p in scenario.plants if p != plant_name], tick_s, max_lead)
     subs = [ports.subscription_from(d.name) for d in drivers]
     input_topics = [next(e.topic for e in ports.edges if e.writer == d.name) for d in drivers]
     expected_channels = [channels.input_channels(d.drives) for d in drivers]
@@ -177,8 +177,7 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     try:
         while total is None or k < total:
             if not lead.allows(k + step):
-                yield from lead.wait(k + step, k, lambda at=k: clock.publish(at), input_timeout,
-                                     startup_timeout, stop)
+                yield from lead.wait(k + step, k, input_timeout, startup_timeout, stop)
             y = plant.measure()
             for period, pub, writer, _ in pub_measurements:
                 if k % period == 0:
@@ -208,6 +207,7 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
                     clock.before_wait()
                     total = yield from stop.hold([(plant_name, step)], k)
             clock.advanced(k, step)
+            lead.advanced(k)
             if max_rtf > 0:
                 ahead = k * scenario.T_u / max_rtf - (time.monotonic() - wall_start)
                 if ahead > 0:
@@ -224,7 +224,8 @@ def body(node: Node, stack: ExitStack) -> Body:  # noqa: C901, PLR0915 - the nod
     clock.publish(k)
     # loop_wall_s: from the first input (tick 0) to the last, i.e. steps - 1 lockstep round trips
     print(f"DONE {NAME} plant={plant_name} ticks={k} steps={k // step} late_inputs={late} startup_s={startup_s:.3f} "
-          f"loop_wall_s={loop_end - wall_start:.3f} input_wait_s={wait_s:.3f} "
+          f"loop_wall_s={loop_end - wall_start:.3f} input_wait_s={wait_s:.3f} lead_waits={lead.waits} "
+          f"lead_wait_s={lead.wait_s:.3f} "
           f"first_input_boot_s={first_input_boot:.6f} last_tick_boot_s={last_tick_boot:.6f}"
           + (f" stop={stop.by}" if stop.by else ""), flush=True)
     # Stay up until stopped, so that the reliable topics deliver what this node published last (waiting
