@@ -245,6 +245,8 @@ def _assert_bag_closed_and_readable(bag: Path, truth_topic: str | None = TOPIC_T
             msg = reader.deserialize(raw, connection.msgtype)
             if connection.msgtype == "stage_interfaces/msg/MoveRecord":  # the move log
                 assert msg.end_tick > msg.start_tick >= 0 and msg.source in ("service", "action", "topic"), msg
+            elif connection.msgtype == "sensor_msgs/msg/TimeReference":  # a plant's progress (several plants)
+                assert msg.source == connection.topic and msg.time_ref.sec > 0, msg
             else:
                 assert msg.num_samples * len(msg.channel_names) == len(msg.data), connection.topic
             counts[connection.topic] = counts.get(connection.topic, 0) + 1
@@ -914,17 +916,17 @@ def test_a_live_cell_prints_its_pace_and_warns_once_when_it_cannot_keep_the_pace
 _LEAD_PROBE = """
 import os, sys, time, signal
 import rclpy
-from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import TimeReference
 fast, slow, pid, tick_ns, freeze_s = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5])
 rclpy.init()
 node = rclpy.create_node("lead_probe")
 seen = {fast: -1, slow: -1}
 def on(topic):
     def cb(msg):
-        seen[topic] = max(seen[topic], round((msg.clock.sec * 1e9 + msg.clock.nanosec) / tick_ns))
+        seen[topic] = max(seen[topic], round((msg.header.stamp.sec * 1e9 + msg.header.stamp.nanosec) / tick_ns))
     return cb
 for topic in seen:
-    node.create_subscription(Clock, topic, on(topic), 10)
+    node.create_subscription(TimeReference, topic, on(topic), 10)
 deadline = time.monotonic() + 60
 while min(seen.values()) < 100 and time.monotonic() < deadline:
     rclpy.spin_once(node, timeout_sec=0.05)
@@ -969,3 +971,59 @@ def test_a_plant_runs_at_most_max_lead_ticks_ahead_of_the_slowest_one(
         launch.kill_everything()
     stopped = _STOPPED.search(launch.stdout)
     assert stopped and int(stopped["tick"]) > fast, launch.stdout
+
+
+def _lead_from_the_bag(bag: Path, tick_s: float) -> tuple[int, int]:
+    """The largest lead (ticks) of one plant over another, read from the plants' progress in the bag, and the last
+    tick said. Each progress message says a tick a plant had simulated (``header.stamp``) and the wall clock then
+    (``time_ref``); at the wall time of each, the other plant had simulated at least the last tick it had said
+    before, so the difference is at least the true lead at that moment and a bound of it from above."""
+    from rosbags.highlevel import AnyReader
+
+    said: dict[str, list[tuple[int, int]]] = {}  # topic -> (wall ns, tick), in wall order
+    with AnyReader([bag]) as reader:
+        connections = [c for c in reader.connections if c.msgtype == "sensor_msgs/msg/TimeReference"]
+        for connection, _, raw in reader.messages(connections=connections):
+            msg = reader.deserialize(raw, connection.msgtype)
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            wall = msg.time_ref.sec * 1_000_000_000 + msg.time_ref.nanosec
+            said.setdefault(connection.topic, []).append((wall, round(stamp * 1e-9 / tick_s)))
+    assert len(said) == 2, sorted(said)
+    lead, last = 0, 0
+    (a, a_said), (b, b_said) = said.items()
+    for mine, other in ((sorted(a_said), sorted(b_said)), (sorted(b_said), sorted(a_said))):
+        walls = [w for w, _ in other]
+        best = np.maximum.accumulate([t for _, t in other])
+        for wall, tick in mine:
+            j = int(np.searchsorted(walls, wall, side="right")) - 1
+            lead = max(lead, tick - (int(best[j]) if j >= 0 else 0))
+            last = max(last, tick)
+    return lead, last
+
+
+def test_the_lead_between_two_plants_stays_within_the_bound_in_a_60_s_interactive_run(
+    repo: Path, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """``graph_two_plants``, one process per node, as fast as it can for 60 s of wall time with a move: the
+    plants run at different speeds (the step stage's blocks take four times the gantry's), and the lead of one
+    over the other, read from their progress in the bag, never exceeds ``max_lead_ticks`` (512 by default)."""
+    scenario = "graph_two_plants"
+    cell = load_scenario(scenario)
+    bound = 2 * 64 * cell.lcm_ticks
+    launch = Launch(repo, ros_env, tmp_path, "--interactive", "--max-real-time-factor", "0", "--layout", "per-node",
+                    scenario=scenario, nodes=_graph_nodes(scenario, "per-node"))
+    try:
+        launch.wait_ready()
+        hint = _log_line(launch.stdout_path, _MOVE_HINT.pattern, 10.0)
+        rc, out, err = _run_cli(repo, ros_env, "move", f"{hint['axis']}=0.01", "--duration", "0.3",
+                                *(("--generator", hint["generator"]) if hint["generator"] else ()), "--json")
+        assert rc == 0 and json.loads(out.splitlines()[-1])["accepted"], (out, err)
+        time.sleep(60.0)
+        launch.proc.send_signal(signal.SIGINT)
+        assert launch.wait(60.0) == 0, (launch.stdout, launch.stderr)
+    finally:
+        launch.kill_everything()
+    assert _STOPPED.search(launch.stdout), launch.stdout + launch.stderr
+    lead, last = _lead_from_the_bag(launch.run_dir / "bag", float(cell.T_u))
+    assert last > 20 * bound, last  # the plants ran on well past the bound
+    assert 0 < lead <= bound, (lead, bound)

@@ -36,6 +36,8 @@ if TYPE_CHECKING:  # rosbags is imported where it is used
 SAMPLE_BLOCK = "stage_interfaces/msg/SampleBlock"
 MOVE_GOAL = "stage_interfaces/msg/MoveGoal"
 MOVE_RECORD = "stage_interfaces/msg/MoveRecord"
+#: A plant's progress (stage_cell.nodes.common.LeadBound): header.stamp simulated, time_ref the wall clock.
+PROGRESS = "sensor_msgs/msg/TimeReference"
 
 #: Topics of the single-loop short form (namespace ``stage``; :mod:`stage_cell.channels` names the
 #: topics of any graph and lists their channel layouts). Time series are SampleBlock; docs/ros_cell.md.

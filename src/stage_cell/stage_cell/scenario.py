@@ -218,9 +218,9 @@ class Scenario:
         return (own,) if own == "/clock" or not first else (own, "/clock")
 
     def progress_topic(self, plant: str) -> str:
-        """Where plant ``plant`` says, ``rosgraph_msgs/Clock``, how far it has simulated for the other plants' lead
-        bound (:class:`~stage_cell.nodes.common.LeadBound`): not its clock, which is throttled in wall time for
-        the nodes that spin an executor on it."""
+        """Where plant ``plant`` says (``sensor_msgs/TimeReference``) how far it has simulated, for the other plants'
+        lead bound (:class:`~stage_cell.nodes.common.LeadBound`): not its clock, which is throttled in wall time
+        for the nodes that spin an executor on it."""
         return self.plant_topic(plant, "progress")
 
     def node_name(self, name: str) -> str:

@@ -237,6 +237,8 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
         "topics": recorded_topics(scenario),
         "truth_topics": [scenario.plant_topic(p, channels.PORT_TRUTH) for p in scenario.plants],
         "move_log_topics": move_log_topics(scenario),
+        # the plants' progress, in a cell of several (the lead between them, nodes.common.LeadBound)
+        "progress_topics": [scenario.progress_topic(p) for p in scenario.plants] if len(scenario.plants) > 1 else [""],
     }, stop_last=True, cpus=others)]
     for plant in scenario.plants:
         nodes.append(NodeSpec("plant_simulator", PLANT_MODULE, {

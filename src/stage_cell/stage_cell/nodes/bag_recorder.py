@@ -21,7 +21,8 @@ so a recorder that crashes loses at most that much; ``stagecell recover BAG`` th
 the bag readable (:func:`stage_cell.bag.recover_bag`).
 
 Parameters: ``bag_path`` (must not exist), ``topics`` (SampleBlock topics to record),
-``move_log_topics`` (MoveRecord topics: the trajectory generators' accepted moves),
+``move_log_topics`` (MoveRecord topics: the trajectory generators' accepted moves), ``progress_topics``
+(the plants' progress in a cell of several, sensor_msgs/TimeReference: the lead between them),
 ``truth_topics`` (those that carry a plant's truth), ``run_metadata`` (JSON stored in
 metadata.yaml ``custom_data``; a ``duration_ticks`` of null, for an open-ended
 interactive run, is replaced at close by the end of the recorded truth, or by the stop tick); ``stop_dir``
@@ -37,7 +38,7 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from stage_cell.bag import MOVE_RECORD, RECORDED_TOPICS, SAMPLE_BLOCK, TOPIC_TRUTH, BagWriter, Completion
+from stage_cell.bag import MOVE_RECORD, PROGRESS, RECORDED_TOPICS, SAMPLE_BLOCK, TOPIC_TRUTH, BagWriter, Completion
 from stage_cell.nodes.common import announce_ready, declare, fail, reliable_qos, spin_until_stopped
 from stage_cell.nodes.host import run_node
 
@@ -121,6 +122,7 @@ class _Recording:
 
 def _run(node: Node, stack: ExitStack) -> int:
     from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import TimeReference
     from stage_interfaces.msg import MoveRecord, SampleBlock
     from std_srvs.srv import Trigger
 
@@ -130,7 +132,9 @@ def _run(node: Node, stack: ExitStack) -> int:
     metadata = json.loads(declare(node, "run_metadata", "{}"))
     topics = list(declare(node, "topics", list(RECORDED_TOPICS)))
     move_logs = [t for t in declare(node, "move_log_topics", [""]) if t]
-    writer = BagWriter(path, {**{topic: SAMPLE_BLOCK for topic in topics}, **{t: MOVE_RECORD for t in move_logs}})
+    progress = [t for t in declare(node, "progress_topics", [""]) if t]
+    writer = BagWriter(path, {**{topic: SAMPLE_BLOCK for topic in topics}, **{t: MOVE_RECORD for t in move_logs},
+                              **{t: PROGRESS for t in progress}})
     writer.set_run_metadata(metadata)
     recording = _Recording(writer, metadata, topics, set(declare(node, "truth_topics", [TOPIC_TRUTH])),
                            declare(node, "flush_period_s", 1.0))
@@ -142,6 +146,9 @@ def _run(node: Node, stack: ExitStack) -> int:
     for topic in move_logs:  # written as they come; not part of the completion handshake
         node.create_subscription(MoveRecord, topic, lambda data, t=topic: recording.write_record(t, data), qos,
                                  raw=True)
+    for topic in progress:  # the plants' progress (simulated stamp, wall time_ref): the lead between them
+        node.create_subscription(TimeReference, topic, lambda data, t=topic: recording.write_record(t, data),
+                                 qos, raw=True)
 
     def on_stop(_request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         stop_requested.append(True)

@@ -58,6 +58,15 @@ def stamp_ns(tick: int, tick_s: Fraction) -> int:
     return quotient
 
 
+def progress_qos(depth: int) -> QoSProfile:
+    """A plant's progress topic (:class:`LeadBound`): reliable, keep-last ``depth``. The latest tick is all a
+    plant reads (depth 1: one that never waits never takes, and an hour-long session must not queue its
+    messages); its publisher keeps 100 for the recorder, which takes every one (keep-all, reliable_qos)."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+
+
 def stamp_of(tick: int, tick_s: Fraction) -> tuple[int, int]:
     """``tick * T_u`` as (sec, nanosec), exactly (rounded to the nanosecond)."""
     return divmod(stamp_ns(tick, tick_s), 1_000_000_000)
@@ -379,9 +388,11 @@ class LeadBound:
 
     The others are the plants that step apart from it (in another process, or another lockstep of its
     process). Each says how far it has simulated on its progress topic (:meth:`Scenario.progress_topic
-    <stage_cell.scenario.Scenario.progress_topic>`, ``rosgraph_msgs/Clock``) every quarter of the bound and
-    before it waits, never ahead of what it simulated; a plant that steps to ``k`` only while
-    ``k <= slowest heard + max_lead_ticks`` is never more than ``max_lead_ticks`` ahead of any of them, and
+    <stage_cell.scenario.Scenario.progress_topic>`, ``sensor_msgs/TimeReference``: ``header.stamp`` the tick's
+    simulated time, ``time_ref`` the wall clock then, ``source`` the topic; recorded, so the lead can be read
+    from the bag) every quarter of the bound and before it waits, never ahead of what it simulated; a plant that
+    steps to ``k`` only while ``k <= slowest heard + max_lead_ticks`` is never more than ``max_lead_ticks`` ahead
+    of any of them, and
     whatever the lead fills (a stream's samples, the messages queued for a slower reader) stays bounded. A plant
     that has to wait says where it is first, so two plants never wait for each other. Without other plants
     (``others`` empty) it publishes nothing and costs a comparison per step.
@@ -389,21 +400,18 @@ class LeadBound:
 
     def __init__(self, nodes: Sequence[tuple[Node, str]], others: Sequence[str], tick_s: Fraction,
                  max_lead_ticks: int) -> None:
-        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import TimeReference
 
         self.topics = list(others)
         self.max_lead = int(max_lead_ticks)
         self._tick_s = Fraction(tick_s)
         self._tick_ns = self._tick_s * 1_000_000_000
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-        # the latest tick is all a reader needs: one message held (a reader that never waits never takes, and
-        # an hour-long session must not queue its messages)
-        qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
-        self._subs = [nodes[0][0].create_subscription(Clock, topic, lambda _m: None, qos) for topic in self.topics]
+        self._subs = [nodes[0][0].create_subscription(TimeReference, topic, lambda _m: None, progress_qos(1))
+                      for topic in self.topics]
         # this plant's (or lockstep's) own progress topics, for the others (none to publish if there are none)
-        self._pubs = [node.create_publisher(Clock, topic, qos) for node, topic in nodes] if self.topics else []
-        self._msg = Clock()
+        self._pubs = [(node.create_publisher(TimeReference, topic, progress_qos(100)), topic)
+                      for node, topic in nodes] if self.topics else []
+        self._msg = TimeReference()
         self.receiver = LeanReceiver(nodes[0][0], self._subs) if self._subs else None
         self.latest = [0] * len(self.topics)  # what each has said (every plant starts at tick 0)
         self.heard = [False] * len(self.topics)
@@ -424,15 +432,19 @@ class LeadBound:
 
     def say(self, tick: int) -> None:
         self._said = tick
-        self._msg.clock.sec, self._msg.clock.nanosec = stamp_of(tick, self._tick_s)
-        for publisher in self._pubs:
-            publisher.publish(self._msg)
+        msg = self._msg
+        msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_of(tick, self._tick_s)
+        msg.time_ref.sec, msg.time_ref.nanosec = divmod(time.time_ns(), 1_000_000_000)
+        for publisher, topic in self._pubs:
+            msg.source = topic
+            publisher.publish(msg)
 
     def _update(self) -> None:
         assert self.receiver is not None
         for i, sub in enumerate(self._subs):
             while (msg := self.receiver.take(sub)) is not None:
-                tick = round((msg.clock.sec * 1_000_000_000 + msg.clock.nanosec) / self._tick_ns)
+                stamp = msg.header.stamp
+                tick = round((stamp.sec * 1_000_000_000 + stamp.nanosec) / self._tick_ns)
                 self.latest[i], self.heard[i] = max(self.latest[i], tick), True
         self.limit = min(self.latest) + self.max_lead
 
