@@ -727,7 +727,11 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
 
                 done = _wait_until_recorded(cell, scenario, labels, client, report)
             except KeyboardInterrupt:  # a stop is a tick; a second Ctrl-C (or no agreement) stops where it stands
-                tick = stop_at_a_tick(cell, scenario, scenario.duration_ticks)
+                try:
+                    tick = stop_at_a_tick(cell, scenario, scenario.duration_ticks)
+                except StopTimeout as exc:
+                    print(f"warning: {exc}; stopping where it stands", file=sys.stderr, flush=True)
+                    raise KeyboardInterrupt from None
                 cell.stop(together=True)
                 raise StoppedAtTick(tick, tick * tick_s) from None
             cell.stop(together=True)  # the bag holds everything: no need to stop the recorder last
