@@ -38,11 +38,15 @@ MASTER_SLAVE_ROS = ("master_slave_ver1_disturbed", "master_slave_ver3_disturbed"
 #: The other master-slave scenarios are these graphs with other truth models (nominal; friction and
 #: 1 nm encoders, both also in scenarios above), or two independent loops (Ver. 2, as
 #: graph_two_plants); the offline engine covers them (test/unit/test_master_slave.py).
-MASTER_SLAVE_OFFLINE = ("master_slave_ver1", "master_slave_ver2", "master_slave_ver2_disturbed", "master_slave_ver3",
+MASTER_SLAVE_OFFLINE = ("master_slave_ver1", "master_slave_ver1_friction", "master_slave_ver2",
+                        "master_slave_ver2_disturbed", "master_slave_ver2_friction", "master_slave_ver3",
                         "master_slave_ver3_friction", "master_slave_ver4", "master_slave_ver4_friction")
 #: 000 Ch. 4 through ROS: the attitude controller at T_y = 16 T_u with the disturbance-preview VSPTC, which
 #: reads the scan axis's feedforward stream, beside the scan axis's loop at T_y = T_u on one plant.
 AFLV_ROS = ("aflv_vsptc",)
+#: Single-loop scenarios added after the metrics of test/data/metrics_before_graph.json were recorded: compared
+#: with the offline engine only (issue 25: 000 Sec. 2.7's single-rate case with feedback).
+SINGLE_LOOP_LATER = ("step_stage_singlerate_vsptc_fb",)
 #: The same graph with other attitude feedback and no preview; offline: test/unit/test_aflv_cell.py.
 AFLV_OFFLINE = ("aflv_pi", "aflv_multirate_fb", "aflv_singlerate_fb")
 #: 000 Ch. 9 through ROS: the proposed system on the 4-DOF Nano-stage II, one coordinate_servo process with
@@ -104,13 +108,14 @@ def _assert_metrics(got: dict, want: dict, what: str, rounding_floor: float = 1e
 
 def test_the_suite_covers_every_shipped_scenario() -> None:
     assert sorted(scenario_names()) == sorted([*BEFORE_GRAPH, *GRAPHS, *MASTER_SLAVE_ROS, *MASTER_SLAVE_OFFLINE,
-                                               *AFLV_ROS, *AFLV_OFFLINE, *NANO2_ROS, *NANO2_OFFLINE])
+                                               *AFLV_ROS, *AFLV_OFFLINE, *NANO2_ROS, *NANO2_OFFLINE,
+                                               *SINGLE_LOOP_LATER])
 
 
 #: Every shipped scenario runs through ROS in the default layout (the composed cell makes that affordable; the
 #: other layouts run a representative set, test_layouts.py).
 EVERY_SCENARIO = [*GRAPHS, *MASTER_SLAVE_ROS, *MASTER_SLAVE_OFFLINE, *AFLV_ROS, *AFLV_OFFLINE, *NANO2_ROS,
-                  *NANO2_OFFLINE, *sorted(BEFORE_GRAPH)]
+                  *NANO2_OFFLINE, *sorted(BEFORE_GRAPH), *SINGLE_LOOP_LATER]
 
 
 @pytest.fixture(scope="module")

@@ -92,6 +92,17 @@ def test_step_stage_with_feedback_settles_within_the_000_spec() -> None:
     assert settle is not None and settle < 0.15
 
 
+def test_step_stage_with_feedback_the_single_rate_method_errs_more_and_settles_later() -> None:
+    """000 Sec. 2.7, Fig. 2.17: with feedback, the single-rate method settles into 0.5 um after more than 200 ms,
+    the multirate one in 15 ms. This model predicts the order (README, seed table): the single-rate method errs
+    17 x more during the move (55 against 3.3 um) and settles later, 42.0 against 36.8 ms after the move. Not the
+    200 ms; a likely cause, not checked yet: the P-PI loop here is about 11 Hz (000 Sec. 2.5.1 says about 3 Hz)."""
+    single, multi = _metrics("step_stage_singlerate_vsptc_fb")["P_x"], _metrics("step_stage_multirate_vsptc_fb")["P_x"]
+    assert single.max_error > 10 * multi.max_error, (single.max_error, multi.max_error)
+    assert single.settling_time is not None and multi.settling_time is not None
+    assert single.settling_time > multi.settling_time, (single.settling_time, multi.settling_time)
+
+
 # --------------------------------------------------------------------------------------------
 # the virtual position (000 eq. (2.13)-(2.16))
 

@@ -28,6 +28,7 @@ FUSED_PLANTS: dict[str, tuple[str, ...]] = {
     "graph_two_plants": ("gantry",),  # the step stage: a disturbance and a disturbance observer
     "master_slave_ver2": ("slave",),  # the master: its dead time and the feedforward lead
     "master_slave_ver2_disturbed": ("slave",),
+    "master_slave_ver2_friction": ("slave",),
     "step_stage_multirate_vsptc": ("stage",),
     "step_stage_singlerate_vsptc": ("stage",),
     "xthy_conventional_1": ("stage",),

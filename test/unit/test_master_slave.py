@@ -60,6 +60,22 @@ def test_the_friction_cases_keep_the_order_of_ver_3_and_4() -> None:
     assert ver4["max_error"] < ver3["max_error"] and ver4["rms_error"] < ver3["rms_error"]
 
 
+def test_with_the_masters_friction_ver_4_is_best_and_ver_3_beats_ver_1_and_2() -> None:
+    """000 Sec. 3.7, Fig. 3.7, with the master's friction: "Ver. 2 is large, Ver. 3 slightly better than Ver. 1,
+    Ver. 4 best". What this model predicts (README, seed table): Ver. 4 best and Ver. 3 below Ver. 1 and Ver. 2,
+    as printed. Not as printed: Ver. 3 is far (not slightly) below Ver. 1, and Ver. 1 is the largest. Its error
+    is the lag of a feedback-only slave on the chosen move (Table 3.1 is missing: 100 mm in 0.4 s), which is
+    there without the friction too (``master_slave_ver1``); Ver. 2's is the friction's alone (2.6e-11 m without
+    it, against 6.5e-6 m with it)."""
+    sync = {v: _sync(f"master_slave_ver{v}_friction") for v in (1, 2, 3, 4)}
+    for key in ("max_error", "rms_error"):
+        order = sorted(sync, key=lambda v: sync[v][key])
+        assert order == [4, 3, 2, 1], (key, {v: s[key] for v, s in sync.items()})
+    nominal = {v: _sync(f"master_slave_ver{v}") for v in (1, 2)}
+    assert nominal[1]["max_error"] > 0.5 * sync[1]["max_error"]  # Ver. 1: mostly the lag, friction or not
+    assert nominal[2]["max_error"] < 1e-4 * sync[2]["max_error"]  # Ver. 2: the friction's alone
+
+
 def test_the_disturbance_and_friction_are_in_the_master_truth_only() -> None:
     scenario = load_scenario("master_slave_ver4_disturbed")
     master, slave = scenario.plants["master"].truth, scenario.plants["slave"].truth
