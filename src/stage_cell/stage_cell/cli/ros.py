@@ -22,6 +22,8 @@ from stage_cell.engine.layouts import add_intra_process_argument, add_layout_arg
 from stage_cell.json_values import jsonable
 
 if TYPE_CHECKING:  # the commands import what they need (rclpy first, see above)
+    from collections.abc import Callable
+
     from stage_interfaces.action import Move as MoveAction
 
     from stage_cell.engine.ros import RosRun
@@ -440,12 +442,7 @@ def _pingpong(mode: str, count: int, cpus: tuple[int, ...] | None) -> dict:
         echo = subprocess.Popen([*module, "echo", "--mode", mode, "--count", str(count)], stdout=echo_log,
                                 stderr=subprocess.STDOUT, env=env, preexec_fn=pin)
         try:
-            ping = subprocess.run([*module, "ping", "--mode", mode, "--count", str(count)], capture_output=True,
-                                  text=True, env=env, timeout=300, preexec_fn=pin)
-            if ping.returncode != 0:
-                raise RuntimeError(f"pingpong ({mode}) failed: {ping.stderr.strip()[-2000:]}")
-            line = [ln for ln in ping.stdout.splitlines() if ln.startswith("{")][-1]
-            return json.loads(line)
+            return _figures_of([*module, "ping", "--mode", mode, "--count", str(count)], env, pin, mode)
         finally:
             try:
                 echo.wait(timeout=10)
@@ -462,11 +459,45 @@ def _composed_floor(count: int, cpus: tuple[int, ...] | None) -> dict:
         if cpus:
             os.sched_setaffinity(0, cpus)
 
-    proc = subprocess.run([sys.executable, "-m", "stage_cell.nodes.pingpong", "composed", "--count", str(count)],
-                          capture_output=True, text=True, env=env, timeout=300, preexec_fn=pin)
-    if proc.returncode != 0:
-        raise RuntimeError(f"pingpong (composed) failed: {proc.stderr.strip()[-2000:]}")
-    return json.loads([ln for ln in proc.stdout.splitlines() if ln.startswith("{")][-1])
+    return _figures_of([sys.executable, "-m", "stage_cell.nodes.pingpong", "composed", "--count", str(count)], env,
+                       pin, "composed")
+
+
+def _figures_of(command: list[str], env: dict[str, str], pin: Callable[[], None], what: str,
+                timeout_s: float = 300.0) -> dict:
+    """The JSON line a ping-pong process prints (``stage_cell.nodes.pingpong``), as soon as it is printed.
+
+    The process then has 10 s to exit; one that does not is killed with a note. Measured once on this machine:
+    a ping process hung with a core busy in rclpy's ``destroy_node`` after it had printed its figures, which
+    are then kept (a teardown does not change them).
+    """
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        proc = subprocess.Popen(command, stdout=out, stderr=err, env=env, preexec_fn=pin)
+        deadline = time.monotonic() + timeout_s
+        try:
+            while True:
+                out.seek(0)
+                lines = [ln for ln in out.read().decode(errors="replace").splitlines() if ln.startswith("{")]
+                if lines:
+                    figures = json.loads(lines[-1])
+                    break
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    err.seek(0)
+                    why = err.read().decode(errors="replace").strip()[-2000:]
+                    state = f"exited with code {proc.returncode}" if proc.poll() is not None else \
+                        f"printed nothing in {timeout_s:g} s"
+                    raise RuntimeError(f"pingpong ({what}) {state}: {why}")
+                time.sleep(0.05)
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                print(f"note: pingpong ({what}) did not exit within 10 s of printing its figures (its rclpy "
+                      "teardown hung); killed, its figures kept", file=sys.stderr)
+            return figures
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
 
 
 def _layout_figures(run: RosRun, floor_s: float, floor_mode: str) -> dict:
