@@ -973,11 +973,12 @@ def test_a_plant_runs_at_most_max_lead_ticks_ahead_of_the_slowest_one(
     assert stopped and int(stopped["tick"]) > fast, launch.stdout
 
 
-def _lead_from_the_bag(bag: Path, tick_s: float) -> tuple[int, int]:
+def _lead_from_the_bag(bag: Path, tick_s: float, before_ns: int) -> tuple[int, int]:
     """The largest lead (ticks) of one plant over another, read from the plants' progress in the bag, and the last
-    tick said. Each progress message says a tick a plant had simulated (``header.stamp``) and the wall clock then
-    (``time_ref``); at the wall time of each, the other plant had simulated at least the last tick it had said
-    before, so the difference is at least the true lead at that moment and a bound of it from above."""
+    tick said, over what they said before wall time ``before_ns``. Each progress message says a tick a plant had
+    simulated (``header.stamp``) and the wall clock then (``time_ref``); at the wall time of each, the other plant
+    had simulated at least the last tick it had said before, so the difference is at least the true lead at that
+    moment and a bound of it from above."""
     from rosbags.highlevel import AnyReader
 
     said: dict[str, list[tuple[int, int]]] = {}  # topic -> (wall ns, tick), in wall order
@@ -987,7 +988,8 @@ def _lead_from_the_bag(bag: Path, tick_s: float) -> tuple[int, int]:
             msg = reader.deserialize(raw, connection.msgtype)
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
             wall = msg.time_ref.sec * 1_000_000_000 + msg.time_ref.nanosec
-            said.setdefault(connection.topic, []).append((wall, round(stamp * 1e-9 / tick_s)))
+            if wall < before_ns:
+                said.setdefault(connection.topic, []).append((wall, round(stamp * 1e-9 / tick_s)))
     assert len(said) == 2, sorted(said)
     lead, last = 0, 0
     (a, a_said), (b, b_said) = said.items()
@@ -1006,7 +1008,8 @@ def test_the_lead_between_two_plants_stays_within_the_bound_in_a_60_s_interactiv
 ) -> None:
     """``graph_two_plants``, one process per node, as fast as it can for 60 s of wall time with a move: the
     plants run at different speeds (the step stage's blocks take four times the gantry's), and the lead of one
-    over the other, read from their progress in the bag, never exceeds ``max_lead_ticks`` (512 by default)."""
+    over the other, read from their progress in the bag, never exceeds ``max_lead_ticks`` (512 by default) until
+    the stop is asked for."""
     scenario = "graph_two_plants"
     cell = load_scenario(scenario)
     bound = 2 * 64 * cell.lcm_ticks
@@ -1024,6 +1027,8 @@ def test_the_lead_between_two_plants_stays_within_the_bound_in_a_60_s_interactiv
     finally:
         launch.kill_everything()
     assert _STOPPED.search(launch.stdout), launch.stdout + launch.stderr
-    lead, last = _lead_from_the_bag(launch.run_dir / "bag", float(cell.T_u))
+    # until the stop was asked for: a stop lifts the bound (a plant waiting on it runs on to its next log block)
+    asked = (launch.run_dir / "stop" / "request").stat().st_mtime_ns
+    lead, last = _lead_from_the_bag(launch.run_dir / "bag", float(cell.T_u), asked)
     assert last > 20 * bound, last  # the plants ran on well past the bound
     assert 0 < lead <= bound, (lead, bound)

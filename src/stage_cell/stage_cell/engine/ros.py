@@ -618,7 +618,15 @@ def stop_at_a_tick(cell: Cell, scenario: Scenario, duration_ticks: int | None, h
     if duration_ticks is not None:
         tick = min(tick, duration_ticks)
     folder.decide(tick, "user")
-    wait_recorded(cell, complete_timeout_s)
+    # every plant's DONE line, then the recorder's COMPLETE: the plant publishes its last blocks before it says
+    # DONE, so the recorder may complete first, and a stop then would cut the DONE line off
+    deadline = time.monotonic() + complete_timeout_s
+    for label in labels.values():
+        try:
+            cell.wait_for_line(label, "DONE plant_simulator", timeout_s=max(0.0, deadline - time.monotonic()))
+        except TimeoutError:
+            raise RunError(f"{label} did not reach the stop tick {tick} within {complete_timeout_s:g} s") from None
+    wait_recorded(cell, max(1.0, deadline - time.monotonic()))
     return tick
 
 
