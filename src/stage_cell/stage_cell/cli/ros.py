@@ -90,14 +90,7 @@ def _latest_run_dir(root: Path, scenario: str) -> Path | None:
 
 
 def cmd_run_ros(args: argparse.Namespace) -> int:
-    from stage_cell.engine.ros import (
-        CellOptions,
-        RunError,
-        ensure_rclpy,
-        is_commanded,
-        print_progress_line,
-        run_ros,
-    )
+    from stage_cell.engine.ros import CellOptions, RunError, ensure_rclpy, is_commanded, print_progress_line, run_ros
     from stage_cell.launcher import CellError
 
     ensure_rclpy()
@@ -186,10 +179,9 @@ def cmd_launch(args: argparse.Namespace) -> int:
     rtf = args.max_real_time_factor
     if rtf is None:
         rtf = 1.0 if args.interactive else 0.0
-    if not (math.isfinite(rtf) and rtf >= 0):
-        return _error(f"--max-real-time-factor must be >= 0 (0: unlimited), got {rtf}")
-    if (args.through_dds or args.separate_bodies) and args.layout == "per-node":
-        return _error("--through-dds, --separate-bodies: they apply to the composed layouts (single, per-plant)")
+    wrong = _launch_option_error(args, rtf)
+    if wrong:
+        return _error(wrong)
     options = CellOptions(interactive=args.interactive, max_real_time_factor=rtf, timeout_s=args.timeout,
                           network=args.network, layout=args.layout, intra_process=not args.through_dds,
                           step_together=step_together(args))
@@ -228,6 +220,17 @@ def cmd_launch(args: argparse.Namespace) -> int:
         lease.release()
     print(f"bag: {bag}")
     return 0
+
+
+def _launch_option_error(args: argparse.Namespace, rtf: float) -> str | None:
+    """What is wrong with ``stagecell launch``'s options, if anything."""
+    if not (math.isfinite(rtf) and rtf >= 0):
+        return f"--max-real-time-factor must be >= 0 (0: unlimited), got {rtf}"
+    if (args.through_dds or args.separate_bodies) and args.layout == "per-node":
+        return "--through-dds, --separate-bodies: they apply to the composed layouts (single, per-plant)"
+    if args.status_period is not None and not (math.isfinite(args.status_period) and args.status_period >= 0):
+        return f"--status-period must be >= 0 seconds (0: no status line), got {args.status_period}"
+    return None
 
 
 def _supervise_live(cell: Cell, scenario: Scenario, rtf: float, status_period_s: float | None) -> None:
@@ -817,14 +820,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from datetime import datetime
 
     from stage_cell.analysis import BagError, load_run, metric_table, write_report
-    from stage_cell.engine.ros import (
-        CellOptions,
-        RunError,
-        ensure_rclpy,
-        is_commanded,
-        print_progress_line,
-        run_ros,
-    )
+    from stage_cell.engine.ros import CellOptions, RunError, ensure_rclpy, is_commanded, print_progress_line, run_ros
     from stage_cell.launcher import CellError
 
     ensure_rclpy()
