@@ -916,28 +916,36 @@ def test_a_live_cell_prints_its_pace_and_warns_once_when_it_cannot_keep_the_pace
 _LEAD_PROBE = """
 import os, sys, time, signal
 import rclpy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import TimeReference
 fast, slow, pid, tick_ns, freeze_s = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5])
 rclpy.init()
 node = rclpy.create_node("lead_probe")
-seen = {fast: -1, slow: -1}
+said = {fast: [], slow: []}  # topic -> (tick, wall ns said)
 def on(topic):
     def cb(msg):
-        seen[topic] = max(seen[topic], round((msg.header.stamp.sec * 1e9 + msg.header.stamp.nanosec) / tick_ns))
+        tick = round((msg.header.stamp.sec * 1e9 + msg.header.stamp.nanosec) / tick_ns)
+        said[topic].append((tick, msg.time_ref.sec * 1_000_000_000 + msg.time_ref.nanosec))
     return cb
-for topic in seen:
-    node.create_subscription(TimeReference, topic, on(topic), 10)
-deadline = time.monotonic() + 60
-while min(seen.values()) < 100 and time.monotonic() < deadline:
-    rclpy.spin_once(node, timeout_sec=0.05)
+qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+for topic in said:
+    node.create_subscription(TimeReference, topic, on(topic), qos)
+def spin_until(done, timeout_s):
+    deadline = time.monotonic() + timeout_s
+    while not done() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.01)
+spin_until(lambda: all(said.values()) and min(max(t for t, _ in s) for s in said.values()) >= 100, 60)
 os.kill(pid, signal.SIGSTOP)
-frozen = time.monotonic()
-lead = 0
-while time.monotonic() - frozen < freeze_s:
-    rclpy.spin_once(node, timeout_sec=0.01)
-    lead = max(lead, seen[fast] - seen[slow])
+frozen_ns = time.time_ns()
+time.sleep(freeze_s)
+thawed_ns = time.time_ns()
 os.kill(pid, signal.SIGCONT)
-print("LEAD", lead, seen[slow], seen[fast], flush=True)
+# delivery is reliable and in order per writer, and the probe may lag behind both (a busy machine): take until
+# each plant has said something after the thaw, so everything said before it is in
+spin_until(lambda: all(s and s[-1][1] > thawed_ns for s in said.values()), 60)
+slow_tick = max((t for t, w in said[slow] if w < frozen_ns), default=-1)  # the last the frozen plant said
+fast_tick = max((t for t, w in said[fast] if w < thawed_ns), default=-1)  # the furthest the other said, frozen
+print("LEAD", fast_tick - slow_tick, slow_tick, fast_tick, flush=True)
 """
 
 
@@ -947,7 +955,9 @@ def test_a_plant_runs_at_most_max_lead_ticks_ahead_of_the_slowest_one(
     """Two independent plants in two processes; the one of the step stage is frozen (SIGSTOP) for 1.5 s: the
     gantry, which would run 9000 ticks on at real time, stops at most ``max_lead_ticks`` (the default, two
     chunks of 64 frames: 512 ticks) past what the frozen plant last said on its progress topic, and reaches that
-    bound; thawed, the cell goes on and a Ctrl-C stops both at one tick."""
+    bound; thawed, the cell goes on and a Ctrl-C stops both at one tick. The lead is read from every message
+    both said (``time_ref``: when), taken after the thaw: a probe that compared what it had taken so far could
+    see the fast plant's latest beside the frozen one's older messages, still queued for it on a busy machine."""
     scenario = "graph_two_plants"
     cell = load_scenario(scenario)
     bound = 2 * 64 * cell.lcm_ticks
@@ -960,7 +970,7 @@ def test_a_plant_runs_at_most_max_lead_ticks_ahead_of_the_slowest_one(
              str(pids["step.plant_simulator"]), str(float(cell.tick_s) * 1e9), "1.5"],
             env=ros_env, capture_output=True, text=True, timeout=120)
         assert probe.returncode == 0, probe.stdout + probe.stderr
-        lead, slow, fast = (int(v) for v in re.search(r"^LEAD (\d+) (\d+) (\d+)$", probe.stdout, re.M).groups())
+        lead, slow, fast = (int(v) for v in re.search(r"^LEAD (-?\d+) (-?\d+) (-?\d+)$", probe.stdout, re.M).groups())
         assert lead <= bound, (lead, bound)
         # the bound stopped it, nothing else: waiting, the gantry says its tick, at most a step below the bound
         assert fast - slow >= bound - cell.input_assembler("gantry").step_ticks, (fast, slow, bound)

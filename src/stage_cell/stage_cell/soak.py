@@ -153,9 +153,10 @@ class _Sender:
         if source == "action":
             goal = MoveAction.Goal()
             _fill_move(goal, request)
-            handle = self._wait(self.action.send_goal_async(goal), "move goal")
+            # on the client's spin thread: rclpy's ActionClient could drop the response otherwise (rclpy#1123)
+            handle = self._wait(self.cell.on_spin_thread(self.action.send_goal_async, goal), "move goal")
             if handle.accepted:
-                self.results[request.move_id] = handle.get_result_async()
+                self.results[request.move_id] = self.cell.on_spin_thread(handle.get_result_async)
             return bool(handle.accepted), -1
         msg = MoveGoal()
         _fill_move(msg, request)

@@ -367,6 +367,19 @@ class CellClient:
             except Exception:  # noqa: BLE001 - the context went away (Ctrl-C): stop spinning
                 return
 
+    def on_spin_thread(self, call: Callable[..., Future], *args: Any, **kwargs: Any) -> Future:
+        """``call(*args, **kwargs)`` run by the executor's thread; returns the future it returned.
+
+        rclpy's ``ActionClient`` files a request's future only after sending it, without a lock (rclpy#1123,
+        fixed after the Jazzy wheels): a response taken by the spinning thread in between is dropped ("Ignoring
+        unexpected goal response") and the future never completes, which a busy machine makes likely. Sent from
+        the one thread that also takes the responses, the request is filed before its response can be taken.
+        """
+        task = self._executor.create_task(call, *args, **kwargs)
+        if not _wait_until(task.done, 10.0):
+            raise RunError(f"the client's executor did not run {getattr(call, '__name__', call)} within 10 s")
+        return task.result()
+
     def _on_clock(self, msg: Clock) -> None:
         self.sim_time_s = msg.clock.sec + msg.clock.nanosec * 1e-9
 
@@ -447,12 +460,12 @@ class CellClient:
             goal = Move.Goal()
             _fill_move(goal, request)
             callback = (lambda fb: on_feedback(fb.feedback)) if on_feedback else None
-            future = client.send_goal_async(goal, feedback_callback=callback)
+            future = self.on_spin_thread(client.send_goal_async, goal, feedback_callback=callback)
             handle = _wait_future(future, timeout_s, f"action {action} goal")
             if not handle.accepted:
                 _wait_until(lambda: bool(reasons), 2.0)
                 return reasons[0] if reasons else "rejected by the trajectory generator (no reason received)"
-            result_future = handle.get_result_async()
+            result_future = self.on_spin_thread(handle.get_result_async)
             return _wait_future(result_future, timeout_s, f"action {action} result").result
         finally:
             client.destroy()
