@@ -2,6 +2,14 @@ description: >
   Step (XY) stage, X axis: ball-screw two-inertia system (000 Sec. 2.4.1, Fig. 2.3,
   eq. (2.5)-(2.6)). The model is built from the equations of motion in
   stage_cell.core.models.step_stage, which reproduce the printed coefficients.
+  The feedback bandwidth: 000 Sec. 2.5.1 says the machine's tuned P-PI loop is "only about 3 Hz"
+  (Fig. 2.9 (b)); the scenarios' chosen gains (kp_pos 30000) give 10.7 Hz (-3 dB of y_ref -> y,
+  continuous, nominal plant), and they keep it. At 3 Hz (kp_pos 11000, nothing else changed) the
+  multirate and single-rate VSPTC settle into 0.5 um in 140 and 149 ms on this truth model against
+  36.8 and 42.0 ms: no order changes and neither comes nearer the text's 15 ms and > 200 ms, because
+  what sets the settling here is the truth model's chosen parameter errors, which the text's
+  "sufficiently adjusted" feedforward (Sec. 2.9) did not have; and 10.7 Hz meets the 150 ms spec of
+  Sec. 2.6 with margin (test_feedforward.py::test_the_step_stages_p_pi_loop_is_11_hz...).
 model: step_stage
 nominal:
   M_px_kg: 266.0                 # 000 Sec. 2.4.1: mass of the moving part of the X axis

@@ -1,8 +1,9 @@
 description: >
   nano2_ptc_decoupling with the linear motors' force ripple of 000 Sec. 9.5: the 2nd harmonic of their
   unbalanced three phases makes the x error vibrate at 5 Hz in the constant-velocity regions
-  (Fig. 9.8(b)). Modelled as a 5 Hz sinusoid in time on both motor currents (at the 0.1 m/s cruise a
-  position-periodic ripple is this line; in the accelerations it would sweep, which is left out).
+  (Fig. 9.8(b)). Modelled as it arises, periodic in each mover's position (x1, x2): a 20 mm period
+  (chosen, the text gives the 5 Hz at the chosen 0.1 m/s cruise, not the motors' pole pitch) is the
+  5 Hz line at the cruise and sweeps through lower frequencies in the accelerations.
   `stagecell analyze` of its bag shows the line in the x error spectrum.
 periods:
   T_u_s: 0.0002                  # 000 Table 9.1: T_u = T_y = 0.2 ms
@@ -13,9 +14,11 @@ plants:
     truth: modelled
     coordinates: nano_stage2
     truth_additions:             # 000 Sec. 9.5: "vibrating at 5 Hz ... unbalanced three phase of the linear motors"
-      periodic_input_disturbances:   # chosen: 1 mA per motor (0.04 N from the 20 N/A pair) at 5 Hz, in time
-        - {input: u_x1_A, frequency_hz: 5.0, amplitude_N: 0.001}
-        - {input: u_x2_A, frequency_hz: 5.0, amplitude_N: 0.001}
+      # chosen: 1 mA per motor (0.04 N from the 20 N/A pair; amplitude_N is in the input's unit, A here), a 20 mm
+      # period in the motor's own position: 0.1 m/s / 0.02 m = 5 Hz at the cruise
+      position_periodic_input_disturbances:
+        - {input: u_x1_A, position_output: x1, wavelength_m: 0.02, amplitude_N: 0.001}
+        - {input: u_x2_A, position_output: x2, wavelength_m: 0.02, amplitude_N: 0.001}
 blocks:
   trajectory:
     kind: trajectory

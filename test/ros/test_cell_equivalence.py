@@ -45,8 +45,9 @@ MASTER_SLAVE_OFFLINE = ("master_slave_ver1", "master_slave_ver1_friction", "mast
 #: reads the scan axis's feedforward stream, beside the scan axis's loop at T_y = T_u on one plant.
 AFLV_ROS = ("aflv_vsptc",)
 #: Single-loop scenarios added after the metrics of test/data/metrics_before_graph.json were recorded: compared
-#: with the offline engine only (issue 25: 000 Sec. 2.7's single-rate case with feedback).
-SINGLE_LOOP_LATER = ("step_stage_singlerate_vsptc_fb",)
+#: with the offline engine only (issue 25: 000 Sec. 2.7's single-rate case with feedback, Sec. 2.9's
+#: observer-regulator).
+SINGLE_LOOP_LATER = ("step_stage_singlerate_vsptc_fb", "step_stage_observer_regulator")
 #: The same graph with other attitude feedback and no preview; offline: test/unit/test_aflv_cell.py.
 AFLV_OFFLINE = ("aflv_pi", "aflv_multirate_fb", "aflv_singlerate_fb")
 #: 000 Ch. 9 through ROS: the proposed system on the 4-DOF Nano-stage II, one coordinate_servo process with

@@ -96,11 +96,101 @@ def test_step_stage_with_feedback_the_single_rate_method_errs_more_and_settles_l
     """000 Sec. 2.7, Fig. 2.17: with feedback, the single-rate method settles into 0.5 um after more than 200 ms,
     the multirate one in 15 ms. This model predicts the order (README, seed table): the single-rate method errs
     17 x more during the move (55 against 3.3 um) and settles later, 42.0 against 36.8 ms after the move. Not the
-    200 ms; a likely cause, not checked yet: the P-PI loop here is about 11 Hz (000 Sec. 2.5.1 says about 3 Hz)."""
+    200 ms: see the next test, the loop's bandwidth does not explain it."""
     single, multi = _metrics("step_stage_singlerate_vsptc_fb")["P_x"], _metrics("step_stage_multirate_vsptc_fb")["P_x"]
     assert single.max_error > 10 * multi.max_error, (single.max_error, multi.max_error)
     assert single.settling_time is not None and multi.settling_time is not None
     assert single.settling_time > multi.settling_time, (single.settling_time, multi.settling_time)
+
+
+def _step_stage_variant(tmp_path: Path, name: str, trajectory: dict | None = None, feedback: dict | None = None,
+                        duration_s: float | None = None) -> RunResult:
+    """``name`` with some trajectory or feedback keys changed (a scenario file of its own in ``tmp_path``)."""
+    data = yaml.safe_load((REPO / "config" / "scenarios" / f"{name}.yaml").read_text())
+    data["trajectory"].update(trajectory or {})
+    data["feedback"].update(feedback or {})
+    if duration_s is not None:
+        data["duration_s"] = duration_s
+    path = tmp_path / f"{name}_variant.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return run_offline(load_scenario(str(path)))
+
+
+def _after_the_move(run: RunResult, t_d: float) -> float:
+    """Largest |P_x error| from the positioning time ``t_d`` on."""
+    return float(np.max(np.abs(run.error("P_x")[run.ticks * run.tick_period_s >= t_d])))
+
+
+def test_singlerate_vsptc_errs_by_the_holds_half_sample_and_what_is_left_after_the_move_grows_with_the_jerk(
+    tmp_path: Path,
+) -> None:
+    """000 Sec. 2.6, Fig. 2.16: "After 0.5 s, the tracking error of the singlerate vibration suppression PTC is
+    over 0.5 um". Not reproduced (README, seed table), and why. During the move the error is the zero-order
+    hold's half sample: the input sampled from the continuous inverse (000 eq. (2.10)-(2.11)) acts T_u / 2 late,
+    so the error is v T_u / 2 (predicted 55.6 um at the chosen move's 0.667 m/s, 55.2 um here). What is left
+    after the move (Tustin's N[z] against N(s)) scales with the move's peak jerk, 0.7-1.25e-9 m per m/s^3 on
+    this plant: 82 nm on the chosen move (jerk 96 m/s^3), 79 nm on the full stroke of 0.3 m over the 0.5 s that
+    000 Sec. 2.9 calls the acceleration and deceleration time (t_con = 0, jerk 111 m/s^3), and over 0.5 um
+    only on a move of 0.05 s ramps (jerk 1026 m/s^3, 1.28 um), which the text does not support. It also grows
+    with the motor's viscosity C_ms, which the text does not print (chosen, config/plants/step_stage.yaml)."""
+    name = "step_stage_singlerate_vsptc"
+    shipped = _run(name)
+    spec = load_scenario(name).T_u
+    move = yaml.safe_load((REPO / "config" / "scenarios" / f"{name}.yaml").read_text())["trajectory"]
+    moves = {"chosen": (move["distance"], move["t_acc_s"], move["t_con_s"], move["t_dec_s"]),
+             "full stroke, t_con 0": (0.3, 0.25, 0.0, 0.25), "0.05 s ramps": (0.2, 0.05, 0.4, 0.05)}
+
+    def peak(derivative: int, args: tuple[float, float, float, float]) -> float:
+        grid = np.linspace(0.0, sum(args[1:]), 200_001)
+        return float(np.max(np.abs(accel_cruise_decel(0.0, *args).evaluate(grid, derivative))))
+
+    v_max = peak(1, moves["chosen"])
+    assert float(np.max(np.abs(shipped.error("P_x")))) == pytest.approx(v_max * spec / 2, rel=0.01)
+    left = {label: _after_the_move(shipped if label == "chosen" else _step_stage_variant(
+        tmp_path, name, dict(zip(("distance", "t_acc_s", "t_con_s", "t_dec_s"), args, strict=True))), sum(args[1:]))
+        for label, args in moves.items()}
+    jerk = {label: peak(3, args) for label, args in moves.items()}
+    assert left["chosen"] < 0.5e-6 and left["full stroke, t_con 0"] < 0.5e-6 < left["0.05 s ramps"], left
+    for label in moves:  # 0.7-1.25e-9 m per m/s^3 of peak jerk on the three: it scales with it, not exactly
+        assert 0.5e-9 < left[label] / jerk[label] < 2e-9, (label, left[label], jerk[label])
+
+
+def _pppi_position_bandwidth_hz(name: str, kp_pos: float | None = None) -> float:
+    """-3 dB bandwidth of the step stage's P-PI loop from y_ref to y (000 Fig. 2.9 (b)), continuous, on the
+    nominal plant: u = C_w(s) (C_Px(s) (y_ref - y) - omega) (000 Sec. 2.5.1, Fig. 2.8)."""
+    import control
+
+    from stage_cell.core.feedback import pppi_continuous
+    from stage_cell.core.lti import to_control
+
+    data = yaml.safe_load((REPO / "config" / "scenarios" / f"{name}.yaml").read_text())["feedback"]
+    system = load_scenario(name).plant.nominal.system
+    plant = to_control(system)[[system.output_names.index("P_x"), system.output_names.index("omega")], :]
+    controller = to_control(pppi_continuous(kp_pos or data["kp_pos"], data["lpf_hz"], data["kv"],
+                                            data["integral_hz"], data["lead_zero_hz"], data["lead_pole_hz"]))
+    loop = control.feedback(plant * controller, np.eye(2))
+    assert max(control.poles(loop).real) < 0
+    return float(control.bandwidth(loop[0, 0])) / (2 * math.pi)
+
+
+def test_the_step_stages_p_pi_loop_is_11_hz_and_at_the_texts_3_hz_both_methods_settle_in_about_140_ms(
+    tmp_path: Path,
+) -> None:
+    """000 Sec. 2.5.1: the experiment's loop is "only about 3 Hz" (Fig. 2.9 (b)); the chosen gains give 10.7 Hz.
+    With kp_pos 11000 (3 Hz, nothing else changed) the multirate method settles in 140 ms and the single-rate one
+    in 149 ms after the move (36.8 and 42.0 ms at 10.7 Hz): the order stays, neither reaches the text's 15 ms
+    and > 200 ms. What sets the settling here is the chosen truth model's parameter errors (with the nominal
+    parameters both settle at the positioning time, with or without the friction, which the 100 Hz disturbance
+    observer takes out); the text's 15 ms needs a feedforward "sufficiently adjusted" to the real stage
+    (000 Sec. 2.9). The scenarios keep the 10.7 Hz loop (config/plants/step_stage.yaml says why)."""
+    assert _pppi_position_bandwidth_hz("step_stage_multirate_vsptc_fb") == pytest.approx(10.7, abs=0.1)
+    assert _pppi_position_bandwidth_hz("step_stage_multirate_vsptc_fb", 11000.0) == pytest.approx(2.95, abs=0.05)
+    settle = {}
+    for name in ("step_stage_singlerate_vsptc_fb", "step_stage_multirate_vsptc_fb"):
+        run = _step_stage_variant(tmp_path, name, feedback={"kp_pos": 11000.0}, duration_s=1.2)
+        settle[name] = run.metrics()["P_x"].settling_time
+        assert settle[name] is not None and 0.12 < settle[name] < 0.16, settle
+    assert settle["step_stage_singlerate_vsptc_fb"] > settle["step_stage_multirate_vsptc_fb"], settle
 
 
 # --------------------------------------------------------------------------------------------

@@ -8,6 +8,7 @@ offline: test/ros/test_cell_equivalence.py.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -106,7 +107,38 @@ def test_the_ripple_shows_a_5_hz_line_in_the_x_error(runs: dict[str, CellRun]) -
     at_5_hz = amplitude[np.argmin(np.abs(frequencies - 5.0))]
     assert lines["x"]["amplitude"] > 10 * at_5_hz, (lines["x"], at_5_hz)
     # off by default: the plant file has no ripple
-    assert not load_scenario("nano2_ptc_decoupling").plant_instance.truth.periodic
+    plain_truth = load_scenario("nano2_ptc_decoupling").plant_instance.truth
+    assert not plain_truth.periodic and not plain_truth.ripple
+    assert [r.input_index for r in scenario.plant_instance.truth.ripple] == [0, 1]  # u_x1_A, u_x2_A
+
+
+def test_the_ripple_is_periodic_in_each_movers_position_and_held_over_the_tick() -> None:
+    """000 Sec. 9.5: the force ripple of a linear motor is periodic in its mover's position: the applied input is
+    ``u + a sin(2 pi p / wavelength)`` with ``p`` the motor's encoder (x1, x2) at the tick's start, ZOH-exact over
+    the tick; two positions a wavelength apart get the same force, half a wavelength apart the opposite."""
+    from stage_cell.blocks.plant import PlantBlock
+
+    truth = load_scenario("nano2_ptc_ripple").plant_instance.truth
+    outputs = truth.system.output_names
+    first = truth.ripple[0]
+    assert first.position_row == tuple(float(c) for c in truth.system.C[outputs.index("x1")])
+    assert first.radians_per_unit == pytest.approx(2 * np.pi / 0.02) and first.amplitude == 0.001
+    n = truth.system.n_states
+
+    def applied_at(x1: float) -> tuple[float, ...]:
+        # a state whose x1 output is x1 (least squares on the x1 row of C), at rest otherwise
+        state = np.linalg.lstsq(truth.system.C[[outputs.index("x1"), outputs.index("x2")]], [x1, x1], rcond=None)[0]
+        block = PlantBlock(replace(truth, initial_state=tuple(state), disturbances=(), periodic=(), quantization=(),
+                                   noise_std=()), T_U)
+        assert len(block.state) == n
+        _, applied = block.advance([(0.0,) * truth.system.n_inputs])
+        return applied[0]
+
+    quarter = applied_at(0.005)  # a quarter wavelength: the full amplitude on both x motors
+    assert quarter[0] == pytest.approx(0.001, rel=1e-9) and quarter[1] == pytest.approx(0.001, rel=1e-9)
+    assert all(u == 0.0 for u in quarter[2:])  # the z motors have no ripple here
+    np.testing.assert_allclose(applied_at(0.025)[:2], quarter[:2], rtol=1e-9)  # a wavelength on: the same
+    np.testing.assert_allclose(applied_at(0.015)[:2], [-0.001, -0.001], rtol=1e-9)  # half on: opposite
 
 
 def test_the_servo_reads_the_encoders_only_and_drives_the_six_actuators() -> None:

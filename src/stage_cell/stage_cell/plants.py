@@ -18,7 +18,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from stage_cell.blocks.plant import CoulombFriction, PeriodicDisturbance, StepDisturbance, TruthModel
+from stage_cell.blocks.plant import CoulombFriction, PeriodicDisturbance, PositionRipple, StepDisturbance, TruthModel
 from stage_cell.config import ConfigError, Section, load_yaml, resolve
 from stage_cell.core.aflv import Asperity, SurfaceShape
 from stage_cell.core.models import MODEL_BUILDERS, PlantModel
@@ -60,6 +60,20 @@ class FrictionSpec:
 
 
 @dataclass(frozen=True)
+class PositionRippleSpec:
+    """``truth.position_periodic_input_disturbances[i]``: ``amplitude sin(2 pi p / wavelength + phase)`` on
+    ``input``, ``p`` the output ``position_output`` (000 Sec. 9.5: a linear motor's force ripple, periodic in
+    its position). ``amplitude`` is in the input's unit."""
+
+    input: str
+    position_output: str
+    wavelength_m: float
+    amplitude: float
+    phase_deg: float
+    key: str
+
+
+@dataclass(frozen=True)
 class TruthSpec:
     """The plant file's ``truth`` section, checked; :func:`truth_model` turns it into ticks of a given T_u."""
 
@@ -71,12 +85,14 @@ class TruthSpec:
     noise: dict[str, float] = field(default_factory=dict)
     noise_seed: int = 0
     friction: tuple[FrictionSpec, ...] = ()
+    ripple: tuple[PositionRippleSpec, ...] = ()
 
     def with_additions(self, additions: TruthSpec) -> TruthSpec:
         """This truth model with a scenario's additions: more disturbances and friction, other sensors."""
         return dataclasses.replace(
             self, disturbances=self.disturbances + additions.disturbances, periodic=self.periodic + additions.periodic,
-            friction=self.friction + additions.friction, quantization={**self.quantization, **additions.quantization},
+            friction=self.friction + additions.friction, ripple=self.ripple + additions.ripple,
+            quantization={**self.quantization, **additions.quantization},
             noise={**self.noise, **additions.noise},
             noise_seed=additions.noise_seed if additions.noise else self.noise_seed,
         )
@@ -326,6 +342,14 @@ def _truth_spec(truth: Section, file: str, inputs: tuple[str, ...], outputs: tup
             item.number("value", minimum=0.0), item.number("smoothing_velocity", positive=True), item.path,
         ))
         item.done()
+    ripple = []
+    for item in _listed(truth, "position_periodic_input_disturbances"):
+        ripple.append(PositionRippleSpec(
+            item.string("input", inputs[0], choices=inputs), item.string("position_output", choices=outputs),
+            item.number("wavelength_m", positive=True), item.number("amplitude_N"), item.number("phase_deg", 0.0),
+            item.path,
+        ))
+        item.done()
     quantization = truth.number_map("output_quantization", {})
     noise = truth.number_map("output_noise_std", {})
     for key in (*quantization, *noise):
@@ -334,7 +358,7 @@ def _truth_spec(truth: Section, file: str, inputs: tuple[str, ...], outputs: tup
     return TruthSpec(
         file=file, input_dead_time_s=None if dead == 0.0 else truth.exact("input_dead_time_s"),
         disturbances=tuple(disturbances), periodic=tuple(periodic), quantization=quantization, noise=noise,
-        noise_seed=truth.integer("noise_seed", 0), friction=tuple(friction),
+        noise_seed=truth.integer("noise_seed", 0), friction=tuple(friction), ripple=tuple(ripple),
     )
 
 
@@ -357,7 +381,7 @@ def truth_model(plant: PlantConfig, tick_s: Fraction, initial_state: tuple[float
         delay = round(ratio)
     inputs = plant.truth.system.input_names
 
-    def index(item: StepDisturbanceSpec | PeriodicDisturbanceSpec) -> int:
+    def index(item: StepDisturbanceSpec | PeriodicDisturbanceSpec | PositionRippleSpec) -> int:
         if item.input not in inputs:  # a plant_channel kept other inputs only
             raise ConfigError(file, f"{item.key}.input", f"{item.input!r} is not an input here: {list(inputs)}")
         return inputs.index(item.input)
@@ -384,6 +408,11 @@ def truth_model(plant: PlantConfig, tick_s: Fraction, initial_state: tuple[float
                         item.value, item.smoothing_velocity)
         for item in spec.friction
     )
+    ripple = tuple(
+        PositionRipple(index(item), tuple(float(c) for c in plant.truth.system.C[outputs.index(item.position_output)]),
+                       item.amplitude, 2 * math.pi / item.wavelength_m, math.radians(item.phase_deg))
+        for item in spec.ripple
+    )
     C = plant.truth.system.C
     surface = tuple(
         (outputs.index(shape.output), tuple(float(c) for c in C[outputs.index(shape.position_output)]), shape)
@@ -391,6 +420,7 @@ def truth_model(plant: PlantConfig, tick_s: Fraction, initial_state: tuple[float
     )
     return TruthModel(
         system=plant.truth.system, input_delay_ticks=delay, disturbances=tuple(disturbances), friction=friction,
+        ripple=ripple,
         quantization=tuple(spec.quantization.items()), noise_std=tuple(spec.noise.items()),
         noise_seed=spec.noise_seed, periodic=tuple(periodic), initial_state=tuple(initial_state), surface=surface,
     )

@@ -57,6 +57,23 @@ class CoulombFriction:
 
 
 @dataclass(frozen=True)
+class PositionRipple:
+    """A force periodic in a position, ``amplitude sin(2 pi p / wavelength + phase)`` on input ``input_index``.
+
+    The linear motors' force ripple of 000 Sec. 9.5 (the second harmonic of their unbalanced three phases,
+    periodic in the mover's position: at a constant speed v a line at v / wavelength). ``p = position_row . x``
+    at the start of each tick; the force is held over the tick, so the ZOH step stays exact for it, as for
+    :class:`CoulombFriction`. ``radians_per_unit = 2 pi / wavelength``.
+    """
+
+    input_index: int
+    position_row: tuple[float, ...]
+    amplitude: float
+    radians_per_unit: float
+    phase_rad: float = 0.0
+
+
+@dataclass(frozen=True)
 class TruthModel:
     """What the simulator integrates and how it measures.
 
@@ -65,7 +82,7 @@ class TruthModel:
     (000 Table 8.1: 0.6 ms), ``quantization`` the encoder resolution per output,
     ``noise_std`` white measurement noise per output (seeded), ``periodic`` sinusoidal input
     disturbances (:class:`PeriodicDisturbance`), ``friction`` velocity-dependent input forces
-    (:class:`CoulombFriction`).
+    (:class:`CoulombFriction`), ``ripple`` position-periodic input forces (:class:`PositionRipple`).
     """
 
     system: StateSpace
@@ -77,6 +94,7 @@ class TruthModel:
     initial_state: tuple[float, ...] = ()
     periodic: tuple[PeriodicDisturbance, ...] = ()
     friction: tuple[CoulombFriction, ...] = ()
+    ripple: tuple[PositionRipple, ...] = ()
     #: output disturbances that are a function of a position: ``(output index, position row, shape)``
     #: with ``position = row . x`` (the stage surface the AF/LV image sensor sees, 000 Sec. 4.3)
     surface: tuple[tuple[int, tuple[float, ...], SurfaceShape], ...] = ()
@@ -158,7 +176,8 @@ class PlantBlock:
         # the surface's position as the few state terms it has (the scan axis's x: one term)
         self._surface = tuple((index, tuple((i, float(c)) for i, c in enumerate(row) if c), shape)
                               for index, row, shape in truth.surface)
-        self._modifies_input = bool(truth.input_delay_ticks or truth.disturbances or truth.periodic or truth.friction)
+        self._modifies_input = bool(truth.input_delay_ticks or truth.disturbances or truth.periodic or truth.friction
+                                    or truth.ripple)
         self.reset()
 
     @property
@@ -189,7 +208,7 @@ class PlantBlock:
         """This plant's tick as a :class:`LinearStep`, or ``None`` if it is not one.
 
         ``None`` when the applied input differs from the commanded one (dead time,
-        disturbances, friction: :attr:`modifies_input`) or an output is a function of the
+        disturbances, friction, ripple: :attr:`modifies_input`) or an output is a function of the
         position (a surface, 000 Sec. 4.3); a loop written from the declaration then gives
         :meth:`measure` and :meth:`advance` bit for bit. Its ``standard_normal`` is this
         generator's: valid until the next :meth:`reset`.
@@ -271,16 +290,19 @@ class PlantBlock:
         applied = self._applied(list(rows)) if self._modifies_input else rows
         x, advance, m = self._x, self._advance, self.n_inputs
         states = []
-        friction = self.truth.friction
-        if friction:
+        friction, ripple = self.truth.friction, self.truth.ripple
+        if friction or ripple:
             applied = list(applied)
         for j, u in enumerate(applied):
             states.append(x)
-            if friction:
+            if friction or ripple:  # forces of the state at the tick's start, held over the tick
                 u = list(u)
                 for f in friction:
                     v = sum(c * xi for c, xi in zip(f.velocity_row, x, strict=True))
                     u[f.input_index] -= f.value * math.tanh(v / f.smoothing_velocity)
+                for r in ripple:
+                    position = sum(c * xi for c, xi in zip(r.position_row, x, strict=True))
+                    u[r.input_index] += r.amplitude * math.sin(r.radians_per_unit * position + r.phase_rad)
                 u = applied[j] = tuple(u)
             if len(u) != m:
                 raise ValueError(f"plant input at tick {self.tick} must have {m} values, got {u}")

@@ -19,7 +19,7 @@ The short form's ``feedback`` section is the same with the law under ``kind``. L
 velocity loop), ``pid`` (pole placement on a mass, 000 eq. (8.3)-(8.4); ``mass_kg`` and ``viscosity`` default to the
 rigid-body model of the plant's nominal transfer function), ``i_pd`` (000 Sec. 9.4.1: the same
 pole placement on a mass on a spring, ``1 / (M s^2 + C s + K)`` from the transfer function), ``observer_regulator``
-(000 Sec. 2.5.2), ``pid_notch`` and ``src_simo`` (000 Sec. 8.4: self resonance cancellation).
+(000 Sec. 2.9, eq. (2.22)-(2.24)), ``pid_notch`` and ``src_simo`` (000 Sec. 8.4: self resonance cancellation).
 Options: ``disturbance_observer`` (000 Sec. 2.5.5, eq. (2.18)-(2.20)), ``series_filter`` (003
 eq. (1): a peak filter after the controller), ``velocity_observer`` (000 Ch. 7: minimum-order,
 full-order or LSSCO velocity estimate in the loop). Every law is SISO: it drives one input.
@@ -90,7 +90,7 @@ class IPDSpec:
 
 @dataclass(frozen=True)
 class ObserverRegulatorSpec:
-    """000 Sec. 2.5.2: state feedback with an observer on the discretized plant."""
+    """000 Sec. 2.9, eq. (2.22)-(2.24): state feedback with an observer on the discretized plant."""
 
     output: str
     observer_pole_hz: float
