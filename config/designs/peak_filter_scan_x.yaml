@@ -16,7 +16,8 @@ peak_frequency_hz: 6.54          # 003 Sec. 4.2: w_x = 41.1 rad/s, where the sca
 conditions:
   gain_margin_db: 4.0            # 003 Sec. 4.2: g_m (circle condition, eq. (14)-(15))
   phase_margin_deg: 20.0         # 003 Sec. 4.2: Phi_m
-  beta_db: 6.0                   # 003 Sec. 4.2 / eq. (22): minimum peak gain rho/eta >= beta
+  beta_db: 6.0                   # 003 Sec. 4.2 / eq. (22) "0 <= beta eta <= rho <= 1": minimum peak gain rho/eta >= beta
+                                 # (binds at 003's optimum, rho/eta = 6.00 dB; not at ours: see `binding` in --json)
   gershgorin_band: [0.5, 2.0]    # 003 Sec. 4.2: generalized Gershgorin bands on f_c/2 <= f < 2 f_c, lambda = 0 elsewhere
 initial:                         # 003 Sec. 4.2: rho_x^ini, eta_x^ini (a feasible point)
   rho: 1.0e-2

@@ -69,10 +69,14 @@ truth:
   output_noise_std:
     x: 2.0e-9                    # chosen: 2 nm laser-interferometer noise (white, seeded)
   noise_seed: 3
-  periodic_input_disturbances:   # 003 Sec. 4.2 / Fig. 9, 17: repetitive disturbance while scanning
-    - {input: f_x, amplitude_N: 0.8, frequency_hz: 6.54, phase_deg: 0.0}   # the peak (cogging), 003 Sec. 4.2
-    - {input: f_x, amplitude_N: 0.25, frequency_hz: 5.3, phase_deg: 40.0}  # coarse-stage / ground vibration
-    - {input: f_x, amplitude_N: 0.3, frequency_hz: 7.6, phase_deg: 110.0}  # (003 Sec. 4.2: 5-10 Hz band)
-    - {input: f_x, amplitude_N: 0.2, frequency_hz: 9.1, phase_deg: 200.0}
+  # 003 Sec. 4.2 / Fig. 9, 17: repetitive disturbance while scanning. 003 Sec. 4.2 on its source: "The
+  # main reason of the disturbance in the frequency range of from 5 Hz to 10 Hz is the vibrations from
+  # a coarse stage and a ground transmitted through the gravity canceller [24]" (cogging is named only
+  # as an example of a repetitive disturbance of the scan stage, Sec. 2.2, not for this band).
+  periodic_input_disturbances:
+    - {input: f_x, amplitude_N: 0.8, frequency_hz: 6.54, phase_deg: 0.0}   # the peak: 003 Sec. 4.2 w_x = 41.1 rad/s,
+    - {input: f_x, amplitude_N: 0.25, frequency_hz: 5.3, phase_deg: 40.0}  # where the error spectrum is largest;
+    - {input: f_x, amplitude_N: 0.3, frequency_hz: 7.6, phase_deg: 110.0}  # all four: coarse-stage / ground
+    - {input: f_x, amplitude_N: 0.2, frequency_hz: 9.1, phase_deg: 200.0}  # vibration (003 Sec. 4.2: 5-10 Hz)
 travel_limits:
   x: [-0.1, 1.8]                 # [m] (chosen: a long FPD scan stroke)

@@ -131,6 +131,26 @@ def test_dichotomy_stops_at_the_ratio_with_a_feasible_optimum() -> None:
         pf.design_peak_filter(problem, 0.01, 0.004, 1e9, 1e10)
 
 
+def test_binding_report_names_the_zero_slack_constraints_and_a_stale_alpha_ng() -> None:
+    """On the synthetic problem the optimum sits on rho <= 1 (eq. (22)) with slack in (19)-(21).
+
+    The first trial alpha failed from the initial point; later points are feasible there, and the
+    report must say so (``earlier_operating_point``) instead of naming (19) as binding.
+    """
+    problem = _problem()
+    out = pf.design_peak_filter(problem, 0.01, 0.004, 1e5, 1e8, 1.01)
+    report = pf.binding_constraints(problem, out)
+    slack, _ = pf.constraint_slacks(problem, out.alpha, out.rho, out.eta)
+    assert report.active == [n for n in pf.CONSTRAINT_PARTS if slack[n] <= pf.ACTIVE_TOL] == ["rho_max_22"]
+    assert report.active_by_dual == ["rho_max_22"]
+    assert 0 <= slack["rho_max_22"] < 1e-6 and 1 - out.rho == pytest.approx(slack["rho_max_22"], rel=1e-12)
+    assert min(v for n, v in slack.items() if n != "rho_max_22") > 1e-3
+    assert report.alpha_range["limited_by"] == "earlier_operating_point"
+    assert pf.check_constraints(problem, out.alpha_ng, out.rho, out.eta).satisfied
+    assert report.rho_over_eta == pytest.approx(out.rho / out.eta) and report.rho_over_eta > problem.beta
+    assert "beta_22" not in report.active and not report.as_dict()["beta_ratio"]["binding"]
+
+
 def test_stability_from_data_counts_encirclements() -> None:
     theta = np.linspace(0, 2 * np.pi, 400)
     base = np.ones(400, dtype=complex)

@@ -154,6 +154,28 @@ def test_plant_file_by_path_loads(tmp_path: Path) -> None:
     assert load_scenario(str(_write(tmp_path, scenario))).plant.model == "xthy_stage"
 
 
+def test_a_plant_with_a_base_is_the_base_with_its_own_sections_and_bad_bases_name_the_key(tmp_path: Path) -> None:
+    """``base: <plant>``: the base's sections where the file gives none (xthy_stage_g12_error: another truth)."""
+    from stage_cell.plants import load_plant
+
+    derived, base = load_plant("xthy_stage_g12_error"), load_plant("xthy_stage")
+    assert derived.name == "xthy_stage_g12_error" and derived.nominal_parameters == base.nominal_parameters
+    assert derived.travel_limits == base.travel_limits and derived.actuator_limits == base.actuator_limits
+    assert derived.truth_spec.disturbances == () and base.truth_spec.disturbances  # its own truth section
+    # a truth parameter the builder does not take, named with its key; the builder's options are listed
+    data = yaml.safe_load((PLANTS / "xthy_stage_g12_error.yaml").read_text())
+    data["truth"]["parameters"]["g21_error"] = 0.1
+    with pytest.raises(ConfigError, match=r"truth\.parameters\.g21_error.*takes \['g_m_s2', 'g12_error'\]"):
+        load_plant(str(_write(tmp_path, data, "plant.yaml")))
+    with pytest.raises(ConfigError, match=r"base: a plant cannot be its own base"):
+        load_plant(str(_write(tmp_path, {**data, "base": "own"}, "own.yaml")))
+    chained = _write(tmp_path, {"base": "xthy_stage_g12_error"}, "chained.yaml")
+    with pytest.raises(ConfigError, match=r"base: 'xthy_stage_g12_error' has a base of its own"):
+        load_plant(str(chained))
+    with pytest.raises(ConfigError, match=r"file not found|xthy_stage_nowhere"):
+        load_plant(str(_write(tmp_path, {"base": "xthy_stage_nowhere"}, "missing.yaml")))
+
+
 # --------------------------------------------------------------------------------------------
 # the command line
 

@@ -15,6 +15,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 
@@ -121,8 +122,13 @@ class PlantConfig:
 
 
 def load_plant(name_or_path: str) -> PlantConfig:
+    """A plant file (``config/plants/<name>.yaml``), checked.
+
+    A file with ``base: <plant>`` is that plant with the sections it gives in place of the base's, section by
+    section (e.g. the same stage and another ``truth``); its name is its own, its errors name it.
+    """
     path = resolve("plants", name_or_path)
-    root = load_yaml(path)
+    root = _with_base(load_yaml(path))
     description = root.raw("description", "")  # noqa: F841 - documentation only
     model = root.string("model", choices=tuple(MODEL_BUILDERS))
     builder = MODEL_BUILDERS[model]
@@ -132,9 +138,14 @@ def load_plant(name_or_path: str) -> PlantConfig:
     truth = root.section("truth", required=False)
     truth_params = dict(nominal_parameters)
     overrides = truth.section("parameters", required=False)
+    # the nominal model's parameters, and the builder's own options that only a truth model sets (a
+    # modelling error such as xthy_stage's g12_error)
+    options = [name for name, p in inspect.signature(builder).parameters.items()
+               if p.default is not inspect.Parameter.empty and name not in nominal_parameters]
     for key in overrides.keys():
-        if key not in nominal_parameters:
-            raise overrides.error(key, f"unknown parameter; the nominal model has {sorted(nominal_parameters)}")
+        if key not in nominal_parameters and key not in options:
+            raise overrides.error(key, f"unknown parameter; the nominal model has {sorted(nominal_parameters)}"
+                                       + (f", and {builder.__name__} takes {options}" if options else ""))
         truth_params[key] = overrides.number(key)
     overrides.done()
     truth_model = _build_model(builder, truth_params, overrides)
@@ -169,6 +180,20 @@ def load_plant(name_or_path: str) -> PlantConfig:
         state_references=state_references, travel_limits=travel_limits, motion_limits=motion_limits,
         actuator_limits=actuator_limits, initial_position=initial_position, surface=surface,
     )
+
+
+def _with_base(root: Section) -> Section:
+    """``root`` with the sections of the plant its ``base`` names where it gives none (one level)."""
+    if not root.has("base"):
+        return root
+    base_name = root.string("base")
+    if base_name == Path(root.file).stem:
+        raise root.error("base", "a plant cannot be its own base")
+    base = load_yaml(resolve("plants", base_name))
+    if base.has("base"):
+        raise root.error("base", f"{base_name!r} has a base of its own; one level only")
+    merged = Section({**base.data, **{k: v for k, v in root.data.items() if k != "base"}}, root.file)
+    return merged
 
 
 def load_coordinates(name_or_path: str, plant: PlantConfig) -> PlantModel:

@@ -175,6 +175,7 @@ def xthy_stage(
     L_g2_m: float,
     L_fx_m: float,
     g_m_s2: float = GRAVITY_M_S2,
+    g12_error: float = 0.0,
 ) -> PlantModel:
     """Translation x / pitching theta_y of the fine stage (002 eq. (17)-(19), Table 1).
 
@@ -188,6 +189,13 @@ def xthy_stage(
     equations of motion give ``K_theta_y + L_fx L_m K_x1 - L_g2 M_x2 g``. This
     module follows the equations of motion; ``transfer_functions`` holds the
     corrected g_11 (and ``printed_g11_numerator`` the printed one).
+
+    ``g12_error`` (a truth model's, 002 Sec. 4.3: "the modeling error of g_12 may worse the tracking
+    error of x_m"): the system's g_12 = x_m / tau_y (eq. (21)) is ``1 + g12_error`` times the printed
+    one and g_11, g_21, g_22 stay exact. No parameter of eq. (17)-(19) can do that (with D(s), g_21 and
+    g_22 fitted, as 002 Sec. 4.1 did, only L_m is left, and it moves x_m by Delta L_m theta_y), so a
+    second copy of the dynamics, driven by tau_y alone, adds ``g12_error`` times its x_m to x_m
+    (8 states; the transfer functions stay the printed ones: the design model never has this term).
     """
     M1, M2, J, L, Lm, Lfx, g = (
         M_x1_kg, M_x2_kg, J_theta_y_kg_m2, L_g2_m, L_m_m, L_fx_m, g_m_s2,
@@ -233,7 +241,26 @@ def xthy_stage(
         ("x_m", "f_x_N"): (np.array([1.0]), np.array([M1 + M2, Cx, Kx])),
         ("theta_y", "tau_y_Nm"): (np.array([1.0]), np.array([M2 * L**2 + J, Ct, Kt - M2 * L * g])),
     }
+    if g12_error:
+        system = _with_extra_path(system, "x_m", "tau_y_Nm", g12_error, "g12")
     return PlantModel(system, tfs, ("x_m", "theta_y"), diagonal)
+
+
+def _with_extra_path(system: StateSpace, output: str, input_name: str, gain: float, prefix: str) -> StateSpace:
+    """``system`` plus ``gain`` times its own ``output / input_name`` path (a parallel copy, its states
+    named ``<prefix>_<state>``): that one path is ``1 + gain`` times as large, every other stays."""
+    n = system.n_states
+    i, j = system.output_names.index(output), system.input_names.index(input_name)
+    copy_b = np.zeros_like(system.B)
+    copy_b[:, j] = system.B[:, j]
+    copy_c = np.zeros_like(system.C)
+    copy_c[i] = gain * system.C[i]
+    zeros = np.zeros((n, n))
+    return StateSpace(
+        np.block([[system.A, zeros], [zeros, system.A]]), np.vstack([system.B, copy_b]),
+        np.hstack([system.C, copy_c]), system.D, input_names=system.input_names, output_names=system.output_names,
+        state_names=(*system.state_names, *(f"{prefix}_{s}" for s in system.state_names)),
+    )
 
 
 def printed_g11_numerator(params: Mapping[str, float]) -> np.ndarray:

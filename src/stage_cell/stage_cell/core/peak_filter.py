@@ -19,6 +19,9 @@ output-disturbance spectrum ``d(j w_k)`` estimated from a scan, eq. (10). No mod
   paper's YALMIP + MOSEK).
 * :func:`design_peak_filter` -- the dichotomy on ``alpha`` (003 Sec. 4.2) until
   ``alpha_ng / alpha_ok <= 1.01``.
+* :func:`constraint_slacks`, :func:`binding_constraints` -- which constraints bind at the returned
+  optimum: the slack of each part of (19)-(22) (and of the alpha range), cross-checked with the
+  solver's dual values, and the peak gain ``rho/eta`` against ``beta`` (eq. (22)).
 * :func:`winding_number`, :func:`stability_from_data` -- closed-loop stability from the data by the
   (generalized) Nyquist criterion relative to the loop without the filter.
 
@@ -47,6 +50,19 @@ Real = NDArray[np.float64]
 
 #: names of the constraints of 003 problem (18)-(22), in the order checked
 CONSTRAINTS = ("sensitivity_19", "circle_20", "gershgorin_21", "parameters_22")
+#: the parts reported by :func:`binding_constraints`: (19)-(21), and (22) ``0 <= beta eta <= rho <= 1``
+#: split into ``0 <= beta eta`` (``eta_min_22``), ``beta eta <= rho`` (``beta_22``: peak gain
+#: ``rho/eta >= beta``) and ``rho <= 1`` (``rho_max_22``)
+CONSTRAINT_PARTS = ("sensitivity_19", "circle_20", "gershgorin_21", "eta_min_22", "beta_22", "rho_max_22")
+#: bounds of the dichotomy's search range (003 Sec. 4.2: ``alpha_x^min``, ``alpha_x^max``)
+ALPHA_BOUNDS = ("alpha_min", "alpha_max")
+#: a constraint part is reported active when its slack (the scaled values of
+#: :func:`constraint_values`, dimensionless) is at most this; the CCP step keeps a margin of 1e-7
+#: (relative to ``|F_d(j w_k, 1)|``), so an active part shows a slack of order 1e-7
+ACTIVE_TOL = 1e-5
+#: a constraint part is active by the solver when the sum of its dual values exceeds this (the
+#: objective of the CCP step is ``rho``; active parts have duals of order 0.1-10, inactive ones 1e-8)
+DUAL_TOL = 1e-6
 
 
 # --------------------------------------------------------------------------------------------------
@@ -262,7 +278,12 @@ class LinearizedProblem:
     ``x0`` itself stays feasible (the plane touches at ``x0``): the objective never worsens and every
     iterate satisfies (19)-(21). Each constraint ``k`` is divided by ``|F_d(j w_k, 1)|`` for scaling;
     ``margin`` (relative to that scale) keeps the solution strictly inside, so that the solver's
-    tolerance does not show up as a violation in the strict independent check.
+    tolerance does not show up as a violation in the strict independent check; the parameter
+    constraints (22) keep the same margin (``margin <= beta eta <= rho - margin``, ``rho <= 1 - margin``)
+    so that a binding ``beta`` passes the strict check too.
+
+    After each feasible solve, :attr:`duals` holds the sum of the dual values of each part of
+    :data:`CONSTRAINT_PARTS` and :attr:`dual_frequency_hz` the frequency of the largest one.
 
     Objective at fixed ``alpha``: maximize ``rho`` ("the feasible set of the parameter with larger
     rho in the current operating point", 003 Sec. 4.2).
@@ -290,24 +311,33 @@ class LinearizedProblem:
         lin1 = self.q["g1_0"] + self.q["g1_rho"] * self.rho + self.q["g1_eta"] * self.eta
         lin2 = self.q["g2_0"] + self.q["g2_rho"] * self.rho + self.q["g2_eta"] * self.eta
         dis = p.disturbance
-        constraints = [
+        named = {
             # (26): |W_S F_d| <= Re(...) ; W_S = alpha |d|
-            cp.SOC(lin1 - margin, self.alpha * cp.vstack([dis * cn + 0 * self.eta, cp.multiply(dis * hn, self.eta)])),
+            "sensitivity_19": cp.SOC(lin1 - margin, self.alpha * cp.vstack([dis * cn + 0 * self.eta,
+                                                                            cp.multiply(dis * hn, self.eta)])),
             # (27): r_m |F_d| <= Re(...)
-            cp.SOC(lin2 - margin, p.r_m * fd),
-            0 <= p.beta * self.eta, p.beta * self.eta <= self.rho, self.rho <= 1,
-        ]
-        if np.any(p.lam > 0):
-            use = np.nonzero(p.lam > 0)[0]
+            "circle_20": cp.SOC(lin2 - margin, p.r_m * fd),
+            # (22): 0 <= beta eta <= rho <= 1, with the margin
+            "eta_min_22": margin <= p.beta * self.eta,
+            "beta_22": p.beta * self.eta <= self.rho - margin,
+            "rho_max_22": self.rho <= 1 - margin,
+        }
+        self._points = {name: np.arange(K) for name in ("sensitivity_19", "circle_20")}
+        use = np.nonzero(p.lam > 0)[0]
+        if use.size:
             lam = p.lam[use]
             lf = cp.vstack([
                 lam * self._a[use].real + cp.multiply(lam * self._b[use].real, self.rho),
                 lam * self._a[use].imag + cp.multiply(lam * self._b[use].imag, self.rho),
             ])
             # (28): r_g |F_d| = lambda |L F_n| <= Re(...)
-            constraints.append(cp.SOC(lin1[use] - margin, lf))
-        self._cvx = cp.Problem(cp.Maximize(self.rho), constraints)
+            named["gershgorin_21"] = cp.SOC(lin1[use] - margin, lf)
+            self._points["gershgorin_21"] = use
+        self._named = named
+        self._cvx = cp.Problem(cp.Maximize(self.rho), list(named.values()))
         self.solves = 0
+        self.duals: dict[str, float] = {}
+        self.dual_frequency_hz: dict[str, float | None] = {}
 
     def linearize(self, rho0: float, eta0: float) -> None:
         """Set the planes of eq. (26)-(28) at ``(rho0, eta0)``."""
@@ -332,7 +362,22 @@ class LinearizedProblem:
             return None
         if self._cvx.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or self.rho.value is None:
             return None
+        self._record_duals()
         return float(self.rho.value), float(self.eta.value)
+
+    def _record_duals(self) -> None:
+        """Sum (and place of the largest) of the dual values of each constraint part after a solve."""
+        duals: dict[str, float] = dict.fromkeys(CONSTRAINT_PARTS, 0.0)
+        where: dict[str, float | None] = dict.fromkeys(CONSTRAINT_PARTS)
+        for name, constraint in self._named.items():
+            value = constraint.dual_value
+            if isinstance(value, list):  # SOC: [multipliers of the cone heights t_k, of the vectors]
+                t = np.asarray(value[0], dtype=float)
+                duals[name] = float(np.sum(t))
+                where[name] = float(self.problem.frequencies_hz[self._points[name][int(np.argmax(t))]])
+            else:
+                duals[name] = float(value)
+        self.duals, self.dual_frequency_hz = duals, where
 
 
 # --------------------------------------------------------------------------------------------------
@@ -369,6 +414,12 @@ class DesignOutcome:
     iterations: list[AlphaIteration] = field(default_factory=list)
     solves: int = 0
     upper_bound_reached: bool = False
+    alpha_min: float = math.nan
+    alpha_max: float = math.nan
+    #: dual values of the CCP solve that returned ``(rho, eta)`` (:attr:`LinearizedProblem.duals`);
+    #: empty when no trial alpha was feasible (the point is the initial one, never solved for)
+    duals: dict[str, float] = field(default_factory=dict)
+    dual_frequency_hz: dict[str, float | None] = field(default_factory=dict)
 
     @property
     def ratio(self) -> float:
@@ -424,6 +475,8 @@ def design_peak_filter(
     step = LinearizedProblem(problem, solver)
     ok, ng, rho, eta = alpha_min, alpha_max, rho0, eta0
     iterations: list[AlphaIteration] = []
+    duals: dict[str, float] = {}
+    dual_frequency: dict[str, float | None] = {}
     while ng / ok > ratio_stop:
         alpha = math.sqrt(ok * ng)
         result = ccp_iterate(step, alpha, rho, eta, max_ccp_steps)
@@ -432,9 +485,122 @@ def design_peak_filter(
         else:
             rho, eta, steps, _ = result
             ok, feasible = alpha, True
+            # the last feasible solve of ccp_iterate is the one that gave (rho, eta)
+            duals, dual_frequency = dict(step.duals), dict(step.dual_frequency_hz)
         iterations.append(AlphaIteration(len(iterations) + 1, alpha, feasible, rho, eta, steps, ok, ng))
     return DesignOutcome(ok, rho, eta, ng, iterations, step.solves, upper_bound_reached=ng == alpha_max
-                         and all(it.feasible for it in iterations))
+                         and all(it.feasible for it in iterations), alpha_min=alpha_min, alpha_max=alpha_max,
+                         duals=duals, dual_frequency_hz=dual_frequency)
+
+
+# --------------------------------------------------------------------------------------------------
+# which constraints bind at the optimum
+# --------------------------------------------------------------------------------------------------
+
+
+def constraint_slacks(
+    problem: PeakFilterProblem, alpha: float, rho: float, eta: float, response: Complex | None = None
+) -> tuple[dict[str, float], dict[str, float | None]]:
+    """Slack of each part of :data:`CONSTRAINT_PARTS` (``>= 0`` satisfied) and where it is smallest.
+
+    The slack is minus the largest value of :func:`constraint_values` over the frequency points
+    for (19)-(21) (dimensionless: scaled by ``1 + |L F|``), and minus the value of each of the three
+    inequalities of (22) ``0 <= beta eta <= rho <= 1`` (``rho, eta`` are at most 1).
+
+    Returns ``(slack, frequency_hz)``; the frequency is ``None`` for the parts of (22).
+    """
+    if response is None:
+        response = problem.filter_response(rho, eta)
+    values = constraint_values(problem, alpha, response, rho, eta)
+    slack: dict[str, float] = {}
+    where: dict[str, float | None] = {}
+    for name in CONSTRAINT_PARTS[:3]:
+        k = int(np.argmax(values[name]))
+        slack[name], where[name] = -float(values[name][k]), float(problem.frequencies_hz[k])
+    for name, value in zip(CONSTRAINT_PARTS[3:], values["parameters_22"], strict=True):
+        slack[name], where[name] = -float(value), None
+    return slack, where
+
+
+@dataclass
+class BindingConstraints:
+    """Which constraints bind at the optimum of :func:`design_peak_filter` (:func:`binding_constraints`)."""
+
+    active: list[str]
+    active_by_dual: list[str] | None
+    slack: dict[str, float]
+    slack_frequency_hz: dict[str, float | None]
+    dual: dict[str, float]
+    dual_frequency_hz: dict[str, float | None]
+    alpha_range: dict[str, float | bool | str | None]
+    rho_over_eta: float
+    rho_over_eta_db: float
+    beta: float
+    beta_db: float
+    tolerance: float
+    dual_tolerance: float
+
+    def as_dict(self) -> dict:
+        return {
+            "active": self.active, "active_by_dual": self.active_by_dual,
+            "tolerance": self.tolerance, "dual_tolerance": self.dual_tolerance,
+            "slack": self.slack, "slack_frequency_hz": self.slack_frequency_hz,
+            "dual": self.dual, "dual_frequency_hz": self.dual_frequency_hz, "alpha_range": self.alpha_range,
+            "beta_ratio": {"rho_over_eta": self.rho_over_eta, "rho_over_eta_db": self.rho_over_eta_db,
+                           "beta": self.beta, "beta_db": self.beta_db,
+                           "excess_db": self.rho_over_eta_db - self.beta_db,
+                           "binding": "beta_22" in self.active},
+        }
+
+
+def binding_constraints(
+    problem: PeakFilterProblem,
+    outcome: DesignOutcome,
+    response: Complex | None = None,
+    tol: float = ACTIVE_TOL,
+    dual_tol: float = DUAL_TOL,
+) -> BindingConstraints:
+    """The constraints active at the returned optimum ``(alpha, rho, eta)`` of :func:`design_peak_filter`.
+
+    ``active`` lists the parts of :data:`CONSTRAINT_PARTS` whose slack (:func:`constraint_slacks`,
+    with ``response``, e.g. the implemented filter's, or eq. (1)) is at most ``tol``, followed by an
+    alpha bound of the search range (003 Sec. 4.2) when it stopped the dichotomy: ``alpha_max`` when
+    no trial was infeasible (``alpha_ng`` is still ``alpha_max``), ``alpha_min`` when none was
+    feasible (the optimum is the initial point). ``active_by_dual`` lists the parts whose summed
+    dual value in the CCP solve that returned the point exceeds ``dual_tol`` (``None`` if no solve
+    returned it).
+
+    ``alpha_range["limited_by"]`` says what stopped alpha: ``alpha_max`` / ``alpha_min`` as above;
+    ``final_point`` when the returned filter itself fails a constraint at ``alpha_ng`` (the active
+    constraints bound alpha there); ``earlier_operating_point`` when the returned filter meets every
+    constraint at ``alpha_ng``: the CCP step that failed at ``alpha_ng`` started from the operating
+    point of an earlier iteration, and 003's dichotomy (Sec. 4.2) never retries an ``alpha_ng``.
+
+    The peak gain ``rho/eta`` (the gain of eq. (1) at ``w``) is reported against ``beta``: eq. (22)
+    ``beta eta <= rho`` is ``rho/eta >= beta``, the "minimum gain of the peak filter" of 003 Sec. 4.2.
+    """
+    slack, where = constraint_slacks(problem, outcome.alpha, outcome.rho, outcome.eta, response)
+    active = [name for name in CONSTRAINT_PARTS if slack[name] <= tol]
+    at_max = outcome.alpha_ng >= outcome.alpha_max
+    at_min = outcome.alpha <= outcome.alpha_min
+    active += [name for name, hit in zip(ALPHA_BOUNDS, (at_min, at_max), strict=True) if hit]
+    by_dual = [name for name in CONSTRAINT_PARTS if outcome.duals[name] > dual_tol] if outcome.duals else None
+    feasible_at_ng: bool | None = None
+    if at_max or at_min:
+        limited_by = "alpha_max" if at_max else "alpha_min"
+    else:
+        if response is None:
+            response = problem.filter_response(outcome.rho, outcome.eta)
+        feasible_at_ng = check_constraints(problem, outcome.alpha_ng, outcome.rho, outcome.eta, response).satisfied
+        limited_by = "earlier_operating_point" if feasible_at_ng else "final_point"
+    ratio = outcome.rho / outcome.eta if outcome.eta > 0 else math.inf
+    return BindingConstraints(
+        active, by_dual, slack, where, dict(outcome.duals), dict(outcome.dual_frequency_hz),
+        {"min": outcome.alpha_min, "max": outcome.alpha_max, "alpha": outcome.alpha, "alpha_ng": outcome.alpha_ng,
+         "at_min": at_min, "at_max": at_max, "final_point_feasible_at_alpha_ng": feasible_at_ng,
+         "limited_by": limited_by},
+        ratio, 20 * math.log10(ratio), problem.beta, 20 * math.log10(problem.beta), tol, dual_tol,
+    )
 
 
 # --------------------------------------------------------------------------------------------------

@@ -2,7 +2,8 @@
 
 spec -> the data files (FRF of ``P`` and ``C``, scanning error regions; never the model) ->
 :mod:`stage_cell.core.peak_filter` (problem (18)-(22), CCP (23)-(28), dichotomy on alpha,
-independent constraint check, stability from data) -> a :class:`~stage_cell.design.DesignResult`.
+independent constraint check, the constraints binding at the optimum (``binding``: slack and duals,
+rho/eta against beta), stability from data) -> a :class:`~stage_cell.design.DesignResult`.
 The validation then runs the scan scenario through the offline engine without and with the designed
 filter in series with ``C_x`` (003 Sec. 4.4-4.5, Fig. 16-17) and compares the error spectra.
 """
@@ -41,6 +42,50 @@ def _load(path: Path, keys: tuple[str, ...], spec: Section, key: str) -> dict:
         if missing:
             raise spec.error(key, f"{path} lacks {missing}")
         return {k: data[k] for k in data.files}
+
+
+@dataclasses.dataclass
+class ProblemData:
+    """Problem (18)-(22) of 003 built from the data files, with what the report needs besides it."""
+
+    problem: pf.PeakFilterProblem
+    P: np.ndarray
+    C: np.ndarray
+    sample_time_s: float
+    period_s: float | None
+    crossover_hz: float
+    spectrum_frequency_hz: np.ndarray
+    spectrum: np.ndarray
+    error_abs: np.ndarray
+
+
+def problem_from_data(
+    frd: dict, scan: dict, axis_index: int, peak_frequency_hz: float, gain_margin_db: float,
+    phase_margin_deg: float, beta_db: float, band: tuple[float, float] = (0.5, 2.0),
+    implementation: str = "tustin_prewarp",
+) -> ProblemData:
+    """The data of 003 problem (18)-(22) for axis ``axis_index`` from the loaded ``frd`` and ``scan`` files.
+
+    ``|d_l| = |1 + P_ll C_l| |e_l|`` (eq. (10) with the scan data of axis ``l`` only), ``|W_S| = alpha |d_l|``
+    (eq. (12)); ``(sigma, r_m)`` from ``g_m, Phi_m`` (eq. (14)-(15)); ``lambda`` (eq. (16)) on the band
+    ``band`` times ``f_c`` (Sec. 4.2); ``beta = 10^(beta_db/20)`` (eq. (22), Sec. 4.2).
+    """
+    f = np.asarray(frd["frequencies_hz"], dtype=float)
+    P, C = np.asarray(frd["P"]), np.asarray(frd["C"])
+    T_s = float(frd["sample_time_s"])
+    loop = P[:, axis_index, axis_index] * C[:, axis_index]  # P_ll C_l
+    spec_f, spec_e = pf.region_spectrum(scan["error_regions"], float(scan["sample_time_s"]))
+    e_abs = np.interp(f, spec_f, spec_e)  # |e_l(j w_k)| from the averaged region spectra
+    # eq. (10): d = S^{-1} e with S^{-1} = I + P C (no filter); the scan data hold axis l only,
+    # so d_l = (1 + P_ll C_l) e_l.
+    disturbance = np.abs(1.0 + loop) * e_abs
+    sigma, r_m = pf.circle_condition(gain_margin_db, phase_margin_deg)
+    f_c = pf.gain_crossover_hz(f, loop)
+    lam = pf.gershgorin_lambda(f, pf.interaction_index(P), f_c, (band[0], band[1]))
+    period = T_s if implementation == "tustin_prewarp" else None
+    problem = pf.PeakFilterProblem(f, loop, disturbance, lam, 2 * math.pi * peak_frequency_hz, sigma, r_m,
+                                   10 ** (beta_db / 20), pf.filter_frequency_points(f, peak_frequency_hz, period))
+    return ProblemData(problem, P, C, T_s, period, f_c, spec_f, spec_e, e_abs)
 
 
 def _peak_bin(freqs: np.ndarray, f0: float) -> int:
@@ -110,7 +155,8 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:  # noqa: PLR0915
     f0 = spec.number("peak_frequency_hz", positive=True)
     cond = spec.section("conditions")
     gm_db, phim = cond.number("gain_margin_db", positive=True), cond.number("phase_margin_deg", positive=True)
-    beta = 10 ** (cond.number("beta_db", positive=True) / 20)
+    beta_db = cond.number("beta_db", positive=True)
+    beta = 10 ** (beta_db / 20)
     band = cond.numbers("gershgorin_band")
     if len(band) != 2 or not 0 < band[0] < band[1]:
         raise cond.error("gershgorin_band", f"expected [low, high] multiples of f_c, got {band}")
@@ -136,24 +182,12 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:  # noqa: PLR0915
     spec.done()
 
     # ---- data (003 Sec. 4.2) ------------------------------------------------------------------
-    f = np.asarray(frd["frequencies_hz"], dtype=float)
-    P, C = np.asarray(frd["P"]), np.asarray(frd["C"])
-    T_s = float(frd["sample_time_s"])
-    loop = P[:, l, l] * C[:, l]  # P_ll C_l
-    T_e = float(scan["sample_time_s"])
-    spec_f, spec_e = pf.region_spectrum(scan["error_regions"], T_e)
-    e_abs = np.interp(f, spec_f, spec_e)  # |e_l(j w_k)| from the averaged region spectra
-    # eq. (10): d = S^{-1} e with S^{-1} = I + P C (no filter); the scan data hold axis l only,
-    # so d_l = (1 + P_ll C_l) e_l.
-    disturbance = np.abs(1.0 + loop) * e_abs
-    sigma, r_m = pf.circle_condition(gm_db, phim)
-    f_c = pf.gain_crossover_hz(f, loop)
-    lam_all = pf.interaction_index(P)
-    lam = pf.gershgorin_lambda(f, lam_all, f_c, (band[0], band[1]))
-    omega = 2 * math.pi * f0
-    period = T_s if implementation == "tustin_prewarp" else None
-    problem = pf.PeakFilterProblem(f, loop, disturbance, lam, omega, sigma, r_m, beta,
-                                   pf.filter_frequency_points(f, f0, period))
+    built = problem_from_data(frd, scan, l, f0, gm_db, phim, beta_db, (band[0], band[1]), implementation)
+    problem, P, C, T_s, period, f_c = built.problem, built.P, built.C, built.sample_time_s, built.period_s, \
+        built.crossover_hz
+    f, loop, disturbance, lam, sigma, r_m = (problem.frequencies_hz, problem.loop, problem.disturbance, problem.lam,
+                                             problem.sigma, problem.r_m)
+    spec_f, spec_e, e_abs = built.spectrum_frequency_hz, built.spectrum, built.error_abs
 
     # ---- optimization (003 eq. (18)-(28), Sec. 4.2) ------------------------------------------
     outcome = pf.design_peak_filter(problem, rho0, eta0, alpha_min, alpha_max, stop_ratio, solver)
@@ -166,6 +200,7 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:  # noqa: PLR0915
         implemented = pf.peak_filter_discrete(f0, rho, eta, period)
     response = implemented.frequency_response(f)[:, 0, 0]
     check = pf.check_constraints(problem, alpha, rho, eta, response)
+    binding = pf.binding_constraints(problem, outcome, response)
     check_initial = pf.check_constraints(problem, alpha_min, rho0, eta0)
 
     # ---- stability from the data (generalized Nyquist relative to the loop without F) ----------
@@ -213,6 +248,9 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:  # noqa: PLR0915
         # from the operating point of its iteration, not a global bound
         "alpha_bound_of_final_filter": float(np.min(np.abs(1 + loop * response) / disturbance)),
         "peak_gain_db": 20 * math.log10(rho / eta),
+        # which constraints bind at (alpha, rho, eta): slack <= tolerance (implemented filter's response),
+        # cross-checked by the duals of the CCP solve that returned the point; rho/eta against beta (eq. (22))
+        "binding": binding.as_dict(),
         "upper_bound_reached": outcome.upper_bound_reached,
         "iterations": [{**dataclasses.asdict(it), "ratio": it.ratio} for it in outcome.iterations],
         "solver": solver, "convex_solves": outcome.solves,
@@ -260,6 +298,7 @@ def _table(d: dict) -> list[str]:
     lines += [
         f"optimum: alpha {d['alpha']:.6g} (ng {d['alpha_ng']:.6g}, ratio {d['ratio']:.4f}), rho {d['rho']:.6f}, "
         f"eta {d['eta']:.6f}, peak gain {d['peak_gain_db']:.2f} dB ({d['convex_solves']} convex solves, {d['solver']})",
+        _binding_line(d["binding"]),
         f"constraint check ({chk['frequency_points']} points, implemented filter): "
         f"{'all satisfied' if chk['all_satisfied'] else 'VIOLATED'}; worst "
         + ", ".join(f"{k} {v:.3g}" for k, v in chk["worst"].items()),
@@ -271,6 +310,21 @@ def _table(d: dict) -> list[str]:
         f"RMS {sp['rms_before']:.3e} -> {sp['rms_after']:.3e} m",
     ]
     return lines
+
+
+def _binding_line(b: dict) -> str:
+    """``binding at the optimum: ...`` for the table."""
+    def name(part: str) -> str:
+        where = b["slack_frequency_hz"].get(part)
+        return f"{part} at {where:.2f} Hz" if where is not None else part
+
+    r = b["beta_ratio"]
+    return (f"binding at the optimum (slack <= {b['tolerance']:g}): " + (", ".join(map(name, b["active"])) or "none")
+            + f" (by dual > {b['dual_tolerance']:g}: "
+            + (", ".join(b["active_by_dual"]) if b["active_by_dual"] is not None else "no solve") + "); "
+            + f"rho/eta {r['rho_over_eta']:.4f} = {r['rho_over_eta_db']:.3f} dB vs beta {r['beta_db']:.3f} dB "
+            + f"({r['excess_db']:+.3f} dB, {'binding' if r['binding'] else 'not binding'}); "
+            + f"alpha limited by {b['alpha_range']['limited_by']}")
 
 
 def _plots(plots_dir: Path, d: dict, problem: pf.PeakFilterProblem, response: np.ndarray, f: np.ndarray,
