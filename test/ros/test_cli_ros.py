@@ -41,6 +41,27 @@ def test_demo_compares_conventional_and_multirate_through_the_cell(
     assert all(read_run_metadata(b)["engine"] == "ros" for b in bags)
 
 
+def test_bench_ros_table_of_listed_scenarios_and_an_unknown_name_is_refused(
+    repo: Path, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    """``--scenario A,B``: the table of docs/ros_cell.md for those scenarios (one row each, its real-time factor
+    through ROS beside the offline block path's); a name that is not shipped: exit 2 naming it, nothing run."""
+    command = [str(repo / ".venv/bin/stagecell"), "bench", "--engine", "ros", "--layout", "single", "--out",
+               str(tmp_path)]
+    bad = subprocess.run([*command, "--scenario", "xthy_conventional_1,no_such_cell"], capture_output=True,
+                         text=True, env=ros_env, timeout=120, cwd=repo)
+    assert bad.returncode == 2 and "no shipped scenario ['no_such_cell']" in bad.stderr, bad.stderr
+    assert not list(tmp_path.iterdir())
+    proc = subprocess.run([*command, "--scenario", "xthy_conventional_1,xthy_mimo_ptc_22"], capture_output=True,
+                          text=True, env=ros_env, timeout=300, cwd=repo)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    rows = [line.split(" | ") for line in proc.stdout.splitlines() if line.startswith("| xthy_")]
+    assert [row[0] for row in rows] == ["| xthy_conventional_1", "| xthy_mimo_ptc_22"], proc.stdout
+    for row in rows:
+        assert float(row[1]) == 0.04 and float(row[2]) > 0 and float(row[3]) > 0, row  # sim s, ROS, offline
+        assert row[4].startswith("single: "), row
+
+
 def test_bench_ros_measures_floor_cell_and_ratio_per_layout(repo: Path, ros_env: dict[str, str],
                                                             tmp_path: Path) -> None:
     """--layout all: every layout against its own floor (two processes for per-node, two nodes of one process

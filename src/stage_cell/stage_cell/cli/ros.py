@@ -513,8 +513,8 @@ def _layout_figures(run: RosRun, floor_s: float, floor_mode: str) -> dict:
     }
 
 
-def _bench_table(args: argparse.Namespace, layouts: list[str]) -> int:
-    """``--scenario all``: every shipped scenario's real-time factor per layout, as a Markdown table.
+def _bench_table(args: argparse.Namespace, layouts: list[str], names: list[str]) -> int:
+    """``--scenario all`` (or ``A,B,...``): each scenario's real-time factor per layout, as a Markdown table.
 
     Beside them, the offline engine's real-time factor with every block stepped by itself (the
     same block code, no transport: what the computation alone allows) and, for the fastest
@@ -525,11 +525,11 @@ def _bench_table(args: argparse.Namespace, layouts: list[str]) -> int:
     from stage_cell.engine.offline import run_offline
     from stage_cell.engine.ros import CellOptions, RunError, is_commanded, run_ros
     from stage_cell.launcher import CellError
-    from stage_cell.scenario import load_scenario, scenario_names
+    from stage_cell.scenario import load_scenario
 
     root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="stagecell-bench-"))
     rows = []
-    for name in sorted(scenario_names()):
+    for name in names:
         scenario = load_scenario(name)
         offline = run_offline(scenario, fuse=False)
         row = {"scenario": name, "sim_seconds": scenario.duration_ticks * scenario.T_u,
@@ -616,8 +616,16 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, th
 
     ensure_rclpy()
     layouts = list(LAYOUTS) if args.layout == "all" else [args.layout]
-    if args.scenario == "all":
-        return _bench_table(args, layouts)
+    if args.scenario == "all" or "," in args.scenario:
+        from stage_cell.scenario import scenario_names
+
+        names = sorted(scenario_names()) if args.scenario == "all" else args.scenario.split(",")
+        unknown = [n for n in names if n not in scenario_names()]
+        if unknown:
+            print(f"error: --scenario: no shipped scenario {unknown}; shipped: {', '.join(scenario_names())}",
+                  file=sys.stderr)
+            return 2
+        return _bench_table(args, layouts, names)
     scenario = _load(args.scenario)
     if scenario is None:
         return 2

@@ -175,8 +175,9 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
     bench.add_argument("--round-trips", type=int, default=3000, help="ros: ping-pong round trips per mode")
     bench.add_argument("--out", metavar="DIR", help="ros: root of the run folder (default: a temporary folder)")
     bench.add_argument("--scenario", default=BENCH_SCENARIO,
-                       help=f"scenario to time (default {BENCH_SCENARIO}); ros: 'all' prints every shipped "
-                            "scenario's real-time factor per --layout as a Markdown table (docs/ros_cell.md)")
+                       help=f"scenario to time (default {BENCH_SCENARIO}); ros: 'all' (or a comma-separated "
+                            "list A,B,...) prints every shipped (or each listed) scenario's real-time factor per "
+                            "--layout as a Markdown table (docs/ros_cell.md)")
     bench.add_argument("--repeat", type=int, default=15, help="timed runs (default 15)")
     bench.add_argument("--block-path", action="store_true",
                        help="offline: also time the engine with every block stepped by itself (no fused "
