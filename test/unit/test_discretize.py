@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 from scipy.signal import cont2discrete
 
 from stage_cell.core.discretize import tustin, zoh, zoh_matrices
@@ -120,3 +121,78 @@ def test_non_positive_or_non_finite_period_raises(period: float) -> None:
 def test_prewarp_outside_zero_to_nyquist_raises(prewarp_hz: float) -> None:
     with pytest.raises(ValueError, match="prewarp"):
         tustin(_random_stable_system(), PERIOD_S, prewarp_hz=prewarp_hz)
+
+
+# --------------------------------------------------------------------------------------------
+# PWM hold (000 Sec. 5.4.1, eq. (5.3)-(5.4))
+
+#: 000 Table 5.1 (rigid Nano-stage): L [H], R [Ohm], M [kg], B [N/(m/s)], K_t [N/A], K_e [V/(m/s)]
+NANO_STAGE = {"L": 6.4e-3, "R": 13.1, "M": 14.3, "B": 22.8, "K_t": 28.5, "K_e": 9.5}
+CARRIER_S = 0.2e-3  # 000 Sec. 5.2: 2 ms is ten carrier periods
+V_DC = 60.0  # 000 Sec. 5.6
+
+
+def _q_axis_model() -> StateSpace:
+    """000 eq. (5.7)-(5.8): y / V_inv = K_t / (M L s^3 + (M R + L B) s^2 + (B R + K_e K_t) s), x = [y, y', y'']."""
+    p = NANO_STAGE
+    ml = p["M"] * p["L"]
+    a1, a2 = (p["B"] * p["R"] + p["K_e"] * p["K_t"]) / ml, (p["M"] * p["R"] + p["L"] * p["B"]) / ml
+    A = [[0, 1, 0], [0, 0, 1], [0, -a1, -a2]]
+    return StateSpace(A, [[0], [0], [p["K_t"] / ml]], [[1, 0, 0]], [[0]], input_names=("V_inv",),
+                      output_names=("y",))
+
+
+def test_pwm_hold_is_eq_5_4() -> None:
+    from scipy.linalg import expm
+
+    from stage_cell.core.discretize import pwm_hold
+
+    plant = _q_axis_model()
+    model = pwm_hold(plant, CARRIER_S, V_DC)
+    np.testing.assert_array_equal(model.C, plant.C)
+    assert model.dt == CARRIER_S and model.input_names == ("V_inv_switching_time_s",)
+    _assert_matrices_close(model.A, expm(plant.A * CARRIER_S), 1e-13)
+    _assert_matrices_close(model.B, expm(plant.A * CARRIER_S / 2) @ plant.B * V_DC, 1e-13)
+
+
+@pytest.mark.parametrize("share", [1e-3, 0.1, 0.5, 1.0, -0.3])
+def test_a_centred_pulse_moves_the_state_as_its_exact_integral_and_eq_5_4_to_third_order(share: float) -> None:
+    """The exact pulse (:func:`pwm_pulse_input_matrix`) against an ODE solver, and against the PWM-hold model's
+    ``b_s Delta T``: they differ by ``e^{A T/2} A^2 b E Delta T^3 / 24`` to fifth order (the centred pulse has no
+    second-order term), which is why eq. (5.4) is linear in the switching time."""
+    from scipy.linalg import expm
+
+    from stage_cell.core.discretize import pwm_hold, pwm_pulse_input_matrix
+
+    plant = _q_axis_model()
+    dT = share * CARRIER_S
+    x0 = np.array([1e-6, 2e-4, -0.05])
+    exact = pwm_pulse_input_matrix(plant.A, plant.B, CARRIER_S, V_DC, dT)[:, 0]
+    on = ((CARRIER_S - abs(dT)) / 2, (CARRIER_S + abs(dT)) / 2)
+
+    def rhs(t: float, x: np.ndarray) -> np.ndarray:
+        u = V_DC * np.sign(dT) if on[0] <= t < on[1] else 0.0
+        return plant.A @ x + plant.B[:, 0] * u
+
+    end = x0
+    for t0, t1 in ((0.0, on[0]), on, (on[1], CARRIER_S)):  # piecewise, so the solver never steps over an edge
+        if t1 > t0:
+            end = solve_ivp(rhs, (t0, t1), end, method="DOP853", rtol=1e-12, atol=1e-18).y[:, -1]
+    np.testing.assert_allclose(end, expm(plant.A * CARRIER_S) @ x0 + exact, rtol=1e-9, atol=1e-15)
+    linear = pwm_hold(plant, CARRIER_S, V_DC).B[:, 0] * dT
+    cubic = expm(plant.A * CARRIER_S / 2) @ plant.A @ plant.A @ plant.B[:, 0] * V_DC * dT**3 / 24
+    scale = np.abs(exact) + 1e-300
+    assert np.max(np.abs(exact - linear - cubic) / scale) < 0.05 * max(np.max(np.abs(cubic) / scale), 1e-12) + 1e-9
+
+
+def test_pwm_hold_refuses_feedthrough_a_bad_amplitude_and_a_pulse_longer_than_the_period() -> None:
+    from stage_cell.core.discretize import pwm_hold, pwm_pulse_input_matrix
+
+    plant = _q_axis_model()
+    with pytest.raises(ValueError, match="feedthrough"):
+        pwm_hold(StateSpace(plant.A, plant.B, plant.C, [[1.0]]), CARRIER_S, V_DC)
+    for bad in (0.0, -60.0, math.nan):
+        with pytest.raises(ValueError, match="amplitude"):
+            pwm_hold(plant, CARRIER_S, bad)
+    with pytest.raises(ValueError, match="exceeds the carrier period"):
+        pwm_pulse_input_matrix(plant.A, plant.B, CARRIER_S, V_DC, 1.01 * CARRIER_S)

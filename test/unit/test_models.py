@@ -243,3 +243,25 @@ def test_gantry_primary_resonance_is_17_hz() -> None:
     assert len(modes) == 1
     assert abs(modes[0] - 17.0) <= 1.0
     assert abs(_peak_of_compensated_response_hz(model, "X2", 5.0, 60.0) - 17.0) <= 1.0
+
+
+def test_the_pwm_q_axis_model_is_eq_5_7_and_its_current_output_eq_5_9() -> None:
+    """000 eq. (5.7)-(5.10) with Table 5.1: the canonical form's position and current responses equal the
+    printed transfer functions, and both equal the motor's equations ``L i' = V - R i - K_e v``,
+    ``M v' = K_t i - B v`` solved at each frequency (eq. (5.10)'s ``J`` is the mass ``M``)."""
+    from stage_cell.core.models import pwm_q_axis_model
+
+    L, R, M, B, Kt, Ke = 6.4e-3, 13.1, 14.3, 22.8, 28.5, 9.5
+    model = pwm_q_axis_model(L, R, M, B, Kt, Ke)
+    assert model.output_names == ("y", "i_q") and model.input_names == ("V_inv",)
+    den = [M * L, M * R + L * B, B * R + Ke * Kt, 0.0]
+    for f in (0.3, 10.0, 300.0, 2500.0):
+        s = 2j * np.pi * f
+        y, i = (model.C @ np.linalg.solve(s * np.eye(3) - model.A, model.B))[:, 0]
+        assert y == pytest.approx(Kt / np.polyval(den, s), rel=1e-12)  # eq. (5.7)
+        assert i == pytest.approx((M * s**2 + B * s) / np.polyval(den, s), rel=1e-12)  # eq. (5.9)
+        # the motor's two equations at s: (L s + R) i + K_e s y = V = 1, (M s^2 + B s) y = K_t i
+        physical = np.linalg.solve([[L * s + R, Ke * s], [-Kt, M * s**2 + B * s]], [1.0, 0.0])
+        np.testing.assert_allclose([i, y], physical, rtol=1e-12)
+    with pytest.raises(ValueError, match="need L, M, K_t > 0"):
+        pwm_q_axis_model(0.0, R, M, B, Kt, Ke)

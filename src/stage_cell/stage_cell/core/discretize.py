@@ -1,10 +1,12 @@
-"""Discretization: zero-order hold, Tustin with optional prewarp (000 Sec. 2.5).
+"""Discretization: zero-order hold, PWM hold, Tustin with optional prewarp (000 Sec. 2.5, 5.4.1).
 
 ZOH is the exact sampled plant under a held input (000 eq. (2.1), 002 eq. (3)-(4):
 ``A_s = e^{A_c T_u}``, ``b_s = int_0^T_u e^{A_c tau} b_c dtau``), computed from one
-matrix exponential of the augmented matrix ``[[A, B], [0, 0]] T``. Tustin is the
-bilinear transform used for the controllers and the filters ``N(s)`` (eq. 2.11)
-and the LPF of eq. (2.16).
+matrix exponential of the augmented matrix ``[[A, B], [0, 0]] T``. The PWM hold is the
+sampled plant whose input is the width of a pulse of fixed height ``E`` centred in the
+carrier period (000 eq. (5.3)-(5.4), Fig. 5.4): what an inverter can output is 0 or
+``+-E``, not an arbitrary held value. Tustin is the bilinear transform used for the
+controllers and the filters ``N(s)`` (eq. 2.11) and the LPF of eq. (2.16).
 """
 
 from __future__ import annotations
@@ -44,6 +46,62 @@ def zoh(system: StateSpace, period_s: float) -> StateSpace:
         Ad, Bd, system.C, system.D, period_s,
         system.input_names, system.output_names, system.state_names,
     )
+
+
+def pwm_hold(system: StateSpace, period_s: float, amplitude: float,
+             input_names: tuple[str, ...] | None = None) -> StateSpace:
+    """PWM-hold discretization (000 eq. (5.3)-(5.4)): the input is the switching time ``Delta T[k]``.
+
+    Over each carrier period ``T_u`` the input is a pulse of height ``E`` (``amplitude``, V) and width
+    ``|Delta T[k]|`` centred in the period (``-E`` when ``Delta T[k] < 0``), zero otherwise (Fig. 5.4).
+    Then ``A_s = e^{A_c T_u}``, ``b_s = e^{A_c T_u / 2} b_c E``, ``c_s = c_c``: the pulse's effect on
+    the state at the end of the period to first order in its width. The centred pulse makes the
+    second-order term vanish (:func:`pwm_pulse_input_matrix` is the exact one: they differ by
+    ``A_c^2 b_c E Delta T^3 / 24`` and higher odd powers), so the model is linear in ``Delta T``.
+
+    Parameters
+    ----------
+    system : StateSpace
+        Continuous-time system whose inputs are the voltages the pulses apply (no feedthrough).
+    period_s : float
+        The carrier period ``T_u`` in seconds.
+    amplitude : float
+        The pulse height ``E`` (the inverter's DC voltage, ``V_dc`` for a dq model, Sec. 5.4.4).
+    input_names : tuple of str, optional
+        Names of the switching-time inputs (default ``<input>_switching_time_s``).
+    """
+    _check_continuous(system, period_s)
+    if not (np.isfinite(amplitude) and amplitude > 0):
+        raise ValueError(f"pulse amplitude E must be a positive number of volts, got {amplitude!r}")
+    if np.any(system.D):
+        raise ValueError("a PWM-hold model needs a system without direct feedthrough (D = 0)")
+    from scipy.linalg import expm  # at use: see zoh_matrices
+
+    half = expm(system.A * (period_s / 2))
+    names = input_names if input_names is not None else tuple(f"{n}_switching_time_s" for n in system.input_names)
+    return StateSpace(
+        half @ half, half @ system.B * amplitude, system.C, system.D, period_s,
+        names, system.output_names, system.state_names,
+    )
+
+
+def pwm_pulse_input_matrix(A: np.ndarray, B: np.ndarray, period_s: float, amplitude: float,
+                           switching_time_s: float) -> np.ndarray:
+    """The exact effect of one centred pulse on the state at the end of the carrier period.
+
+    ``x[k+1] = e^{A T_u} x[k] + (this) 1``: the integral of ``e^{A (T_u - tau)} B E sign(Delta T)`` over
+    ``tau`` in ``[(T_u - |Delta T|) / 2, (T_u + |Delta T|) / 2]``, from one augmented matrix exponential
+    of width ``|Delta T|`` (the ZOH of the pulse) carried over the last ``(T_u - |Delta T|) / 2``.
+    :func:`pwm_hold`'s ``b_s Delta T`` is its first-order term. ``|Delta T| <= T_u``.
+    """
+    width = abs(float(switching_time_s))
+    if not width <= period_s:
+        raise ValueError(f"switching time {switching_time_s!r} s exceeds the carrier period {period_s} s")
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    _, pulse = zoh_matrices(A, B, width)
+    from scipy.linalg import expm  # at use: see zoh_matrices
+
+    return expm(A * ((period_s - width) / 2)) @ pulse * (amplitude * np.sign(switching_time_s))
 
 
 def tustin(system: StateSpace, period_s: float, prewarp_hz: float | None = None) -> StateSpace:

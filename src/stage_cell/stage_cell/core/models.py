@@ -469,6 +469,32 @@ def linear_motor_stage(M_kg: float, B_N_s_per_m: float, K_t_N_per_A: float) -> P
     return _rigid_stage(K_t_N_per_A / M_kg, B_N_s_per_m / M_kg, "i_A")
 
 
+def pwm_q_axis_model(L_H: float, R_ohm: float, M_kg: float, B_N_s_per_m: float, K_t_N_per_A: float,
+                     K_e_V_s_per_m: float) -> StateSpace:
+    """The rigid Nano-stage's q axis from the inverter voltage (000 Sec. 5.4.3, eq. (5.7)-(5.10), Fig. 5.5).
+
+    ``L i' = V_inv - R i - K_e y'`` and ``M y'' + B y' = K_t i`` give eq. (5.7),
+    ``y / V_inv = K_t / (M L s^3 + (M R + L B) s^2 + (B R + K_e K_t) s)``, in the controllable canonical
+    form of eq. (5.8) with ``x = [y, y', y'']``; the current is ``i = (B y' + M y'') / K_t``, eq. (5.10)
+    (the text prints ``J`` for the stage's mass ``M``), so that ``i / V_inv`` is eq. (5.9). Input
+    ``V_inv`` [V]; outputs ``y`` [m] and ``i_q`` [A]. :func:`stage_cell.core.discretize.pwm_hold` with
+    ``E = V_dc`` turns it into the model the multirate PWM feedforward inverts (eq. (5.3)).
+    """
+    values = {"L": L_H, "R": R_ohm, "M": M_kg, "B": B_N_s_per_m, "K_t": K_t_N_per_A, "K_e": K_e_V_s_per_m}
+    if not all(math.isfinite(v) for v in values.values()) or not (L_H > 0 and M_kg > 0 and K_t_N_per_A > 0
+                                                                  and R_ohm >= 0 and B_N_s_per_m >= 0
+                                                                  and K_e_V_s_per_m >= 0):
+        raise ValueError(f"need L, M, K_t > 0 and R, B, K_e >= 0 (finite), got {values}")
+    ml = M_kg * L_H
+    A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0],
+                  [0.0, -(B_N_s_per_m * R_ohm + K_e_V_s_per_m * K_t_N_per_A) / ml,
+                   -(M_kg * R_ohm + L_H * B_N_s_per_m) / ml]])
+    B = np.array([[0.0], [0.0], [K_t_N_per_A / ml]])
+    C = np.array([[1.0, 0.0, 0.0], [0.0, B_N_s_per_m / K_t_N_per_A, M_kg / K_t_N_per_A]])
+    return StateSpace(A, B, C, np.zeros((2, 1)), input_names=("V_inv",), output_names=("y", "i_q"),
+                      state_names=("y", "dy", "ddy"))
+
+
 #: The AF/LV attitude axes of :func:`aflv_scan_stage` and the unit of their input and output.
 AFLV_AXES: dict[str, str] = {"pitch": "rad", "roll": "rad", "height": "m"}
 
