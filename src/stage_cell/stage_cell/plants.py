@@ -19,7 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from stage_cell.blocks.plant import CoulombFriction, PeriodicDisturbance, PositionRipple, StepDisturbance, TruthModel
+from stage_cell.blocks.plant import (
+    CoulombFriction,
+    Inverter,
+    PeriodicDisturbance,
+    PositionRipple,
+    StepDisturbance,
+    TruthModel,
+)
 from stage_cell.config import ConfigError, Section, load_yaml, resolve
 from stage_cell.core.aflv import Asperity, SurfaceShape
 from stage_cell.core.models import MODEL_BUILDERS, PlantModel
@@ -87,6 +94,8 @@ class TruthSpec:
     noise_seed: int = 0
     friction: tuple[FrictionSpec, ...] = ()
     ripple: tuple[PositionRippleSpec, ...] = ()
+    #: ``truth.inverter``: (hold, electrical angle [deg]) of an inverter-fed plant (000 Ch. 5), None: none
+    inverter: tuple[str, float] | None = None
 
     def with_additions(self, additions: TruthSpec) -> TruthSpec:
         """This truth model with a scenario's additions: more disturbances and friction, other sensors."""
@@ -119,6 +128,8 @@ class PlantConfig:
     #: the stage surface the image sensor sees, per output (000 Sec. 4.3, 4.7): in the truth model
     #: with its asperity; its waves are the surface map an AF/LV preview knows
     surface: tuple[SurfaceShape, ...] = ()
+    #: the parameters the truth model was built from (the nominal ones with the truth's overrides)
+    truth_parameters: dict[str, float] = field(default_factory=dict)
 
 
 def load_plant(name_or_path: str) -> PlantConfig:
@@ -179,6 +190,7 @@ def load_plant(name_or_path: str) -> PlantConfig:
         truth=truth_model, truth_spec=truth_spec, velocity_outputs=velocity_outputs,
         state_references=state_references, travel_limits=travel_limits, motion_limits=motion_limits,
         actuator_limits=actuator_limits, initial_position=initial_position, surface=surface,
+        truth_parameters=truth_params,
     )
 
 
@@ -333,10 +345,10 @@ def truth_additions(section: Section, plant: PlantConfig) -> TruthSpec:
     Disturbances and friction are conditions of a run, not of the stage, so a scenario adds them
     to the plant file's truth model (000 Sec. 3.6: a 0.01 N m step on the master during the move).
     """
-    if section.has("input_dead_time_s") or section.has("parameters"):
-        key = "input_dead_time_s" if section.has("input_dead_time_s") else "parameters"
-        raise section.error(key, "the dead time and the parameters are the plant's: set them in its plant file "
-                                 f"{plant.file}")
+    for key in ("input_dead_time_s", "parameters", "inverter"):
+        if section.has(key):
+            raise section.error(key, "the dead time, the parameters and the inverter are the plant's: set them in "
+                                     f"its plant file {plant.file}")
     system = plant.nominal.system
     spec = _truth_spec(section, section.file, system.input_names, system.output_names)
     section.done()
@@ -375,6 +387,11 @@ def _truth_spec(truth: Section, file: str, inputs: tuple[str, ...], outputs: tup
             item.path,
         ))
         item.done()
+    inverter = None
+    section = truth.section("inverter", required=False)
+    if section.data:
+        inverter = (section.string("hold", choices=("pwm", "svm")), section.number("electrical_angle_deg", 0.0))
+    section.done()
     quantization = truth.number_map("output_quantization", {})
     noise = truth.number_map("output_noise_std", {})
     for key in (*quantization, *noise):
@@ -383,7 +400,7 @@ def _truth_spec(truth: Section, file: str, inputs: tuple[str, ...], outputs: tup
     return TruthSpec(
         file=file, input_dead_time_s=None if dead == 0.0 else truth.exact("input_dead_time_s"),
         disturbances=tuple(disturbances), periodic=tuple(periodic), quantization=quantization, noise=noise,
-        noise_seed=truth.integer("noise_seed", 0), friction=tuple(friction), ripple=tuple(ripple),
+        noise_seed=truth.integer("noise_seed", 0), friction=tuple(friction), ripple=tuple(ripple), inverter=inverter,
     )
 
 
@@ -438,6 +455,18 @@ def truth_model(plant: PlantConfig, tick_s: Fraction, initial_state: tuple[float
                        item.amplitude, 2 * math.pi / item.wavelength_m, math.radians(item.phase_deg))
         for item in spec.ripple
     )
+    inverter = None
+    if spec.inverter is not None:
+        hold, angle_deg = spec.inverter
+        parameters = plant.truth_parameters
+        if "V_dc_V" not in parameters or "carrier_period_s" not in parameters:
+            raise ConfigError(file, "truth.inverter", f"the {plant.model} model has no V_dc_V and carrier_period_s: "
+                                                      "an inverter needs a model whose inputs are switching times")
+        if abs(parameters["carrier_period_s"] - T_u) > 1e-12 * T_u:
+            raise ConfigError(file, "truth.inverter", f"the carrier period {parameters['carrier_period_s']} s is not "
+                                                      f"the cell's T_u = {T_u} s: the switching times are per T_u")
+        inverter = Inverter(parameters["V_dc_V"], math.radians(angle_deg), hold,
+                            (inputs.index("dT_d_s"), inputs.index("dT_q_s")))
     C = plant.truth.system.C
     surface = tuple(
         (outputs.index(shape.output), tuple(float(c) for c in C[outputs.index(shape.position_output)]), shape)
@@ -445,7 +474,7 @@ def truth_model(plant: PlantConfig, tick_s: Fraction, initial_state: tuple[float
     )
     return TruthModel(
         system=plant.truth.system, input_delay_ticks=delay, disturbances=tuple(disturbances), friction=friction,
-        ripple=ripple,
+        ripple=ripple, inverter=inverter,
         quantization=tuple(spec.quantization.items()), noise_std=tuple(spec.noise.items()),
         noise_seed=spec.noise_seed, periodic=tuple(periodic), initial_state=tuple(initial_state), surface=surface,
     )

@@ -74,6 +74,35 @@ class PositionRipple:
 
 
 @dataclass(frozen=True)
+class Inverter:
+    """The commanded inputs are switching times of a voltage-source inverter (000 Ch. 5).
+
+    The plant's continuous model applies the average voltage ``V_dc dT / T_u`` of each carrier period
+    (:func:`stage_cell.core.models.nano_stage_pwm`); with an inverter the truth applies the pulses:
+
+    - ``hold="pwm"``: each switching time as one pulse of ``+-V_dc`` centred in the period, to first order
+      in its width: 000 eq. (5.3)-(5.4) itself, ``b_s = e^{A T_u / 2} b V_dc`` (linear: the plant keeps its
+      :class:`LinearStep`);
+    - ``hold="svm"``: the space-vector pattern of the d and q switching times (000 Sec. 5.4.4,
+      :func:`stage_cell.core.svm.svm_pulses`) at the electrical angle, each of its segments integrated
+      exactly (the pattern, not its average or its first order, is what the stage sees).
+
+    ``inputs``: the indices of the d and q switching times among the plant's inputs.
+    """
+
+    dc_voltage: float
+    electrical_angle_rad: float
+    hold: str  # "pwm" | "svm"
+    inputs: tuple[int, int] = (0, 1)
+
+    def __post_init__(self) -> None:
+        if self.hold not in ("pwm", "svm"):
+            raise ValueError(f"inverter hold must be 'pwm' or 'svm', got {self.hold!r}")
+        if not (math.isfinite(self.dc_voltage) and self.dc_voltage > 0):
+            raise ValueError(f"the inverter's DC voltage must be positive, got {self.dc_voltage!r}")
+
+
+@dataclass(frozen=True)
 class TruthModel:
     """What the simulator integrates and how it measures.
 
@@ -95,6 +124,8 @@ class TruthModel:
     periodic: tuple[PeriodicDisturbance, ...] = ()
     friction: tuple[CoulombFriction, ...] = ()
     ripple: tuple[PositionRipple, ...] = ()
+    #: the inputs are an inverter's switching times, applied as its pulses (None: as the continuous model says)
+    inverter: Inverter | None = None
     #: output disturbances that are a function of a position: ``(output index, position row, shape)``
     #: with ``position = row . x`` (the stage surface the AF/LV image sensor sees, 000 Sec. 4.3)
     surface: tuple[tuple[int, tuple[float, ...], SurfaceShape], ...] = ()
@@ -160,6 +191,13 @@ class PlantBlock:
         if np.any(discrete.D):
             raise ValueError("the truth model must be strictly proper (D = 0) to be measured before the input")
         n, m = discrete.n_states, discrete.n_inputs
+        self._pulses = None
+        if truth.inverter is not None:
+            discrete, self._pulses = _with_inverter(truth.system, discrete, truth.inverter, tick_period_s)
+            if self._pulses is not None and (truth.input_delay_ticks or truth.disturbances or truth.periodic
+                                             or truth.friction or truth.ripple):
+                raise ValueError("a truth with the inverter's pulses (hold: svm) takes no input dead time, "
+                                 "disturbances, friction or ripple on its switching times")
         self._C = discrete.C
         # x[k+1] = [A_s B_s] [x[k]; u[k]] and y[k] = C x[k], as straight-line code (see straightline);
         # the offline engine's fused loop (engine.fused_loop) writes out the same two products.
@@ -177,7 +215,7 @@ class PlantBlock:
         self._surface = tuple((index, tuple((i, float(c)) for i, c in enumerate(row) if c), shape)
                               for index, row, shape in truth.surface)
         self._modifies_input = bool(truth.input_delay_ticks or truth.disturbances or truth.periodic or truth.friction
-                                    or truth.ripple)
+                                    or truth.ripple or self._pulses is not None)
         self.reset()
 
     @property
@@ -280,6 +318,20 @@ class PlantBlock:
             inputs = [tuple(u) for u in inputs]
         return inputs
 
+    def _advance_by_pulses(self, rows: Sequence[tuple[float, ...]]) -> tuple[list[tuple[float, ...]],
+                                                                            list[tuple[float, ...]]]:
+        """:meth:`advance` through the inverter's space-vector pulses (``Inverter.hold == "svm"``)."""
+        assert self._pulses is not None
+        states, x = [], np.asarray(self._x, dtype=float)
+        for k, u in enumerate(rows):
+            if len(u) != self.n_inputs or not all(math.isfinite(v) for v in u):
+                raise ValueError(f"plant input at tick {self.tick + k} must be {self.n_inputs} finite values, got {u}")
+            states.append(tuple(float(v) for v in x))
+            x = self._pulses.step(x, u)
+        self._x = tuple(float(v) for v in x)
+        self.tick += len(rows)
+        return states, list(rows)
+
     def advance(self, inputs: Sequence[Sequence[float]]) -> tuple[list[tuple[float, ...]], list[tuple[float, ...]]]:
         """Hold each input row over one T_u (ZOH-exact). Returns (state at each tick, applied inputs).
 
@@ -287,6 +339,8 @@ class PlantBlock:
         the state is then left as it was before the call.
         """
         rows = inputs if isinstance(inputs[0], tuple) else [tuple(u) for u in inputs]
+        if self._pulses is not None:
+            return self._advance_by_pulses(rows)
         applied = self._applied(list(rows)) if self._modifies_input else rows
         x, advance, m = self._x, self._advance, self.n_inputs
         states = []
@@ -316,3 +370,56 @@ class PlantBlock:
         self._x = x
         self.tick += len(applied)
         return states, applied
+
+
+class _PulseSteps:
+    """One carrier period of an inverter's space-vector pattern, integrated segment by segment (exact)."""
+
+    def __init__(self, system: StateSpace, inverter: Inverter, period_s: float) -> None:
+        self.A = np.asarray(system.A, dtype=float)
+        # the continuous model applies V_dc dT / T_u: per volt, its input matrix is B T_u / V_dc (d, q columns)
+        d, q = inverter.inputs
+        self.per_volt = np.asarray(system.B, dtype=float)[:, [d, q]] * (period_s / inverter.dc_voltage)
+        self.inverter, self.period_s = inverter, period_s
+        self.cos, self.sin = math.cos(inverter.electrical_angle_rad), math.sin(inverter.electrical_angle_rad)
+        self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    def _segment(self, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+        from stage_cell.core.discretize import zoh_matrices
+
+        step = self._cache.get(duration_s)
+        if step is None:
+            step = zoh_matrices(self.A, self.per_volt, duration_s)
+            if len(self._cache) < 64:  # the zero-vector and full-period segments repeat; the rest rarely do
+                self._cache[duration_s] = step
+        return step
+
+    def step(self, x: np.ndarray, u: Sequence[float]) -> np.ndarray:
+        from stage_cell.core.svm import alpha_beta_of_state, svm_pulses
+
+        d, q = self.inverter.inputs
+        # beyond the hexagon the inverter saturates: the reference scaled onto it along its direction
+        pulses = svm_pulses(float(u[d]), float(u[q]), self.inverter.electrical_angle_rad, self.period_s,
+                            saturate=True)
+        for segment in pulses.segments:
+            if segment.duration_s <= 0.0:
+                continue
+            alpha, beta = alpha_beta_of_state(segment.state, self.inverter.dc_voltage)
+            # alpha-beta -> dq: the inverse of 000 eq. (5.11)
+            volts = np.array([self.cos * alpha + self.sin * beta, -self.sin * alpha + self.cos * beta])
+            Ad, Bd = self._segment(segment.duration_s)
+            x = Ad @ x + Bd @ volts
+        return x
+
+
+def _with_inverter(system: StateSpace, discrete: StateSpace, inverter: Inverter,
+                   period_s: float) -> tuple[StateSpace, _PulseSteps | None]:
+    """The discrete truth of an inverter-fed plant: the PWM hold's input matrix, or the pulse stepper."""
+    if inverter.hold == "svm":
+        return discrete, _PulseSteps(system, inverter, period_s)
+    from scipy.linalg import expm  # at use: see stage_cell.core.discretize
+
+    # 000 eq. (5.4): b_s = e^{A T/2} b_volt V_dc, and b_volt V_dc = B T (B applies V_dc dT / T per second of dT)
+    held = expm(np.asarray(system.A, dtype=float) * (period_s / 2)) @ np.asarray(system.B, dtype=float) * period_s
+    return StateSpace(discrete.A, held, discrete.C, discrete.D, discrete.dt, discrete.input_names,
+                      discrete.output_names, discrete.state_names), None

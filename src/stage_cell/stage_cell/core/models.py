@@ -19,6 +19,8 @@ seeds print, so that tests can check one against the other.
   ``G_d(s)`` by the scan thrust (Fig. 4.2).
 - :func:`nano_stage2`: the 4-DOF Nano-stage II of 000 Sec. 9.3 at actuator and sensor level: x and
   theta_y coupled by 002's equations of motion, z and theta_x, twin linear motors and four VCMs.
+- :func:`nano_stage_pwm`: the rigid Nano-stage of 000 Ch. 5 on its three-phase inverter, dq model with
+  the switching times as inputs and the primary resonance G_vib (eq. (5.7)-(5.12)).
 """
 
 from __future__ import annotations
@@ -495,6 +497,70 @@ def pwm_q_axis_model(L_H: float, R_ohm: float, M_kg: float, B_N_s_per_m: float, 
                       state_names=("y", "dy", "ddy"))
 
 
+#: the inputs of :func:`nano_stage_pwm`: the d- and q-axis switching times of a carrier period [s]
+PWM_INPUTS = ("dT_d_s", "dT_q_s")
+
+
+def nano_stage_pwm(
+    L_H: float, R_ohm: float, M_kg: float, B_N_s_per_m: float, K_t_N_per_A: float, K_e_V_s_per_m: float,
+    V_dc_V: float, carrier_period_s: float, vib_b2: float, vib_b1: float, vib_b0: float, vib_a1: float,
+    vib_a0: float,
+) -> PlantModel:
+    """The rigid Nano-stage on its three-phase inverter in dq coordinates (000 Sec. 5.3-5.5, Fig. 5.5, Table 5.1).
+
+    ``L i_d' = v_d - R i_d``, ``L i_q' = v_q - R i_q - K_e v``, ``M v' = K_t i_q - B v``, ``p' = v``: the
+    electrical angle is held (the moves are micrometres, so the speed voltages ``omega_e L i`` vanish), and
+    the measured position is ``y = G_vib(s) p`` with ``G_vib = (b_2 s^2 + b_1 s + b_0) / (s^2 + a_1 s + a_0)``
+    of eq. (5.12) (``vib_*``: its coefficients; 670 Hz resonance, 690 Hz anti-resonance on the printed ones).
+
+    The inputs are the switching times ``dT_d_s``, ``dT_q_s`` (:data:`PWM_INPUTS`) that the controllers
+    compute (000 Sec. 5.4.4): the continuous model applies their average, ``v = V_dc dT / T_u`` over each
+    carrier period ``T_u = carrier_period_s``, so the ZOH of this model is the averaged inverter. A truth
+    model with an :class:`~stage_cell.blocks.plant.Inverter` applies instead the pulses themselves (the
+    PWM hold of eq. (5.3)-(5.4), or the space-vector pattern). States ``[i_d, i_q, p, v, g1, g2]``
+    (``g``: G_vib's states); outputs ``y`` [m], ``i_d``, ``i_q`` [A].
+
+    ``transfer_functions``: ``y / dT_q`` (eq. (5.7) times ``V_dc / T_u`` times ``G_vib``) and ``i_q / dT_q``
+    (eq. (5.9) times ``V_dc / T_u``); ``diagonal_models``: the rigid ``y / i_q = K_t / (M s^2 + B s)`` (the
+    current-reference models of "Conventional 1", eq. (5.5); "Conventional 2" adds the ideal current loop).
+    """
+    values = {"L_H": L_H, "R_ohm": R_ohm, "M_kg": M_kg, "B_N_s_per_m": B_N_s_per_m, "K_t_N_per_A": K_t_N_per_A,
+              "K_e_V_s_per_m": K_e_V_s_per_m, "V_dc_V": V_dc_V, "carrier_period_s": carrier_period_s}
+    if not all(math.isfinite(v) for v in values.values()) or not (
+            L_H > 0 and M_kg > 0 and K_t_N_per_A > 0 and V_dc_V > 0 and carrier_period_s > 0
+            and R_ohm >= 0 and B_N_s_per_m >= 0 and K_e_V_s_per_m >= 0):
+        raise ValueError(f"need L, M, K_t, V_dc, the carrier period > 0 and R, B, K_e >= 0 (finite), got {values}")
+    vib_num, vib_den = (vib_b2, vib_b1, vib_b0), (1.0, vib_a1, vib_a0)
+    if not all(math.isfinite(c) and c > 0 for c in (*vib_num, *vib_den)):
+        raise ValueError(f"G_vib needs positive finite coefficients (a stable, minimum-phase pair), got "
+                         f"{vib_num} / {vib_den}")
+    L, R, M, B, Kt, Ke = L_H, R_ohm, M_kg, B_N_s_per_m, K_t_N_per_A, K_e_V_s_per_m
+    volts = V_dc_V / carrier_period_s  # V per second of switching time in a carrier period
+    # G_vib = b2 + (c1 s + c0) / (s^2 + a1 s + a0), in controllable form on p
+    c1, c0 = vib_b1 - vib_b2 * vib_a1, vib_b0 - vib_b2 * vib_a0
+    A = np.zeros((6, 6))
+    A[0, 0] = -R / L
+    A[1, 1], A[1, 3] = -R / L, -Ke / L
+    A[2, 3] = 1.0
+    A[3, 1], A[3, 3] = Kt / M, -B / M
+    A[4, 5] = 1.0
+    A[5, 2], A[5, 4], A[5, 5] = 1.0, -vib_a0, -vib_a1
+    Bm = np.zeros((6, 2))
+    Bm[0, 0] = Bm[1, 1] = volts / L
+    C = np.zeros((3, 6))
+    C[0, 2], C[0, 4], C[0, 5] = vib_b2, c0, c1
+    C[1, 0] = C[2, 1] = 1.0
+    system = StateSpace(A, Bm, C, np.zeros((3, 2)), input_names=PWM_INPUTS, output_names=("y", "i_d", "i_q"),
+                        state_names=("i_d", "i_q", "p", "v", "g1", "g2"))
+    den = np.array([M * L, M * R + L * B, B * R + Ke * Kt, 0.0])
+    tfs = {
+        ("y", "dT_q_s"): (np.polymul([Kt * volts], vib_num), np.polymul(den, vib_den)),
+        ("i_q", "dT_q_s"): (np.array([M * volts, B * volts, 0.0]), den),
+    }
+    diagonal = {("y", "i_q"): (np.array([Kt]), np.array([M, B, 0.0]))}
+    return PlantModel(system, tfs, ("y",), diagonal)
+
+
 #: The AF/LV attitude axes of :func:`aflv_scan_stage` and the unit of their input and output.
 AFLV_AXES: dict[str, str] = {"pitch": "rad", "roll": "rad", "height": "m"}
 
@@ -724,4 +790,5 @@ MODEL_BUILDERS: dict[str, Callable[..., PlantModel]] = {
     "linear_motor_stage": linear_motor_stage,
     "aflv_scan_stage": aflv_scan_stage,
     "nano_stage2": nano_stage2,
+    "nano_stage_pwm": nano_stage_pwm,
 }

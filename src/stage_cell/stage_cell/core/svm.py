@@ -79,6 +79,8 @@ class SvmPulses:
     alpha_beta_s: tuple[float, float]  # (Delta T_alpha, Delta T_beta), eq. (5.11)
     two_phase_times_s: tuple[float, float]  # (Delta T_i, Delta T_j) of Table 5.2
     segments: tuple[Segment, ...]  # V_0 -> V_i -> V_j -> V_i -> V_0, Table 5.3
+    #: the reference lay beyond the hexagon and was scaled onto it (``saturate=True``): the factor (1: none)
+    scale: float = 1.0
 
     @property
     def dwell_times_s(self) -> tuple[float, float]:
@@ -111,7 +113,7 @@ def two_phase_times(region: int, alpha: float, beta: float) -> tuple[float, floa
     return table[region]
 
 
-def svm_pulses(d_s: float, q_s: float, theta_rad: float, period_s: float) -> SvmPulses:
+def svm_pulses(d_s: float, q_s: float, theta_rad: float, period_s: float, saturate: bool = False) -> SvmPulses:
     """The symmetric space-vector pattern of one carrier period for the switching times ``(d_s, q_s)``.
 
     Parameters
@@ -122,6 +124,9 @@ def svm_pulses(d_s: float, q_s: float, theta_rad: float, period_s: float) -> Svm
         Electrical angle of the d axis.
     period_s : float
         Carrier period ``T_u``.
+    saturate : bool
+        Beyond the hexagon, scale the reference onto it along its direction (what an inverter can do: the
+        zero vector's time is then 0), instead of raising.
 
     Returns
     -------
@@ -147,6 +152,11 @@ def svm_pulses(d_s: float, q_s: float, theta_rad: float, period_s: float) -> Svm
     t_i, t_j = max(t_i, 0.0), max(t_j, 0.0)
     dwell_i, dwell_j = TWO_TO_THREE_PHASE * t_i, TWO_TO_THREE_PHASE * t_j
     zero = period_s - dwell_i - dwell_j
+    scale = 1.0
+    if zero < -1e-12 * period_s and saturate:
+        scale = period_s / (dwell_i + dwell_j)
+        t_i, t_j, dwell_i, dwell_j, zero = t_i * scale, t_j * scale, dwell_i * scale, dwell_j * scale, 0.0
+        alpha, beta = alpha * scale, beta * scale
     if zero < -1e-12 * period_s:
         share = math.hypot(alpha, beta) / (period_s / math.sqrt(2.0))
         raise ValueError(
@@ -157,7 +167,7 @@ def svm_pulses(d_s: float, q_s: float, theta_rad: float, period_s: float) -> Svm
     i, j = REGION_VECTORS[region]
     segments = (Segment(0, zero / 2), Segment(i, dwell_i / 2), Segment(j, dwell_j), Segment(i, dwell_i / 2),
                 Segment(0, zero / 2))
-    return SvmPulses(region, (alpha, beta), (t_i, t_j), segments)
+    return SvmPulses(region, (alpha, beta), (t_i, t_j), segments, scale)
 
 
 def alpha_beta_of_state(state: Sequence[int], v_dc: float) -> tuple[float, float]:

@@ -1,0 +1,123 @@
+"""The Nano-stage on its inverter (000 Ch. 5): the dq model, and a truth at pulse level or the PWM hold itself."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+from stage_cell.blocks.plant import PlantBlock, StepDisturbance
+from stage_cell.config import ConfigError
+from stage_cell.core.discretize import pwm_hold
+from stage_cell.core.lti import StateSpace
+from stage_cell.core.models import pwm_q_axis_model
+from stage_cell.plants import load_plant, truth_model
+
+T_U = Fraction(1, 5000)  # 000 Sec. 5.2: the carrier period, 0.2 ms
+V_DC = 60.0
+
+
+def _plant(name: str = "nano_stage_pwm"):  # noqa: ANN202 - PlantConfig
+    return load_plant(name)
+
+
+def test_the_model_is_table_5_1s_motor_with_g_vib_and_its_transfer_functions() -> None:
+    """The state space against its own transfer functions (eq. (5.7) and (5.9) per volt of the average
+    ``V_dc dT / T_u``, and G_vib of eq. (5.12) on y), and against eq. (5.8)-(5.10)'s q-axis model."""
+    plant = _plant()
+    system = plant.nominal.system
+    assert system.input_names == ("dT_d_s", "dT_q_s") and system.output_names == ("y", "i_d", "i_q")
+    f = np.array([0.5, 50.0, 669.96, 689.9, 2000.0])
+    response = system.frequency_response(f)
+    s = 2j * np.pi * f
+    for (output, input_name), (num, den) in plant.nominal.transfer_functions.items():
+        expected = np.polyval(num, s) / np.polyval(den, s)
+        got = response[:, system.output_index(output), system.input_names.index(input_name)]
+        np.testing.assert_allclose(got, expected, rtol=1e-9)
+    p = plant.nominal_parameters
+    q_axis = pwm_q_axis_model(p["L_H"], p["R_ohm"], p["M_kg"], p["B_N_s_per_m"], p["K_t_N_per_A"],
+                              p["K_e_V_s_per_m"])
+    volts = p["V_dc_V"] / p["carrier_period_s"]
+    g_vib = (0.9429 * s**2 + 32.53 * s + 1.772e7) / (s**2 + 33.5 * s + 1.772e7)
+    q = q_axis.frequency_response(f)
+    np.testing.assert_allclose(response[:, 0, 1], q[:, 0, 0] * volts * g_vib, rtol=1e-9)  # y / dT_q
+    np.testing.assert_allclose(response[:, 2, 1], q[:, 1, 0] * volts, rtol=1e-9)  # i_q / dT_q
+    # the d axis is R-L only and moves nothing: i_d / dT_d = (V_dc / T_u) / (L s + R), y / dT_d = 0
+    np.testing.assert_allclose(response[:, 1, 0], volts / (p["L_H"] * s + p["R_ohm"]), rtol=1e-9)
+    assert np.all(response[:, 0, 0] == 0)
+
+
+def test_a_pwm_hold_truth_steps_as_eq_5_3_with_e_v_dc() -> None:
+    """``hold: pwm``: the truth's step is :func:`pwm_hold` of the per-volt model with ``E = V_dc`` (eq. (5.4)),
+    so it is linear (the fused loop may take it) and differs from the averaged ZOH."""
+    plant = _plant("nano_stage_pwm_hold")
+    truth = truth_model(plant, T_U)
+    block = PlantBlock(truth, float(T_U))
+    system = plant.truth.system
+    per_volt = StateSpace(system.A, system.B * (float(T_U) / V_DC), system.C, system.D)
+    expected = pwm_hold(per_volt, float(T_U), V_DC)
+    np.testing.assert_allclose(block.step_matrix[:, 6:], expected.B, rtol=1e-12, atol=1e-300)
+    np.testing.assert_allclose(block.step_matrix[:, :6], expected.A, rtol=1e-12, atol=1e-300)
+    assert block.linear_step() is not None
+    averaged = PlantBlock(replace(truth, inverter=None), float(T_U))
+    assert not np.allclose(averaged.step_matrix[:, 6:], block.step_matrix[:, 6:], rtol=1e-6)
+
+
+def _advance(block: PlantBlock, rows: list[tuple[float, float]]) -> np.ndarray:
+    block.advance(rows)
+    return np.asarray(block.state)
+
+
+def test_the_space_vector_truth_agrees_with_the_pwm_hold_to_the_pulses_third_order() -> None:
+    """``hold: svm``: the pattern's segments integrated exactly. For a q switching time ``w`` at angle 0 (the
+    reference at 90 degrees, region II) the q voltage is one centred pulse of ``V_dc / sqrt(2)`` over
+    ``sqrt(2) w`` (V_3, V_2, V_3), with the volt-seconds of the PWM hold's ``V_dc w``; both are centred, and
+    the PWM-hold truth is eq. (5.3) itself (first order in the width), so they differ by the pattern's
+    third-order term ``e^{A T/2} A^2 b E_2 w_2^3 / 24`` alone (checked to 1 %); the d voltages of V_3, V_2,
+    V_3 cancel to second order. Over a 40-period move the
+    position of the two truths differs by a small fraction of the motion."""
+    from scipy.linalg import expm
+
+    svm = PlantBlock(replace(truth_model(_plant(), T_U), quantization=()), float(T_U))
+    pwm = PlantBlock(truth_model(_plant("nano_stage_pwm_hold"), T_U), float(T_U))
+    assert svm.linear_step() is None and svm.modifies_input
+    width = 0.05 * float(T_U)
+    x_svm, x_pwm = _advance(svm, [(0.0, width)]), _advance(pwm, [(0.0, width)])
+    system = _plant().truth.system
+    A, b_per_volt = system.A, system.B[:, 1] * (float(T_U) / V_DC)
+    third = expm(A * float(T_U) / 2) @ A @ A @ b_per_volt
+    predicted = third * (V_DC / math.sqrt(2)) * (math.sqrt(2) * width) ** 3 / 24
+    np.testing.assert_allclose((x_svm - x_pwm)[1:4], predicted[1:4], rtol=1e-2)  # i_q, p, v
+    assert abs(x_svm[0]) < 1e-3 * abs(x_pwm[1])  # i_d: what V_3, V_2, V_3's d voltages leave
+    svm.reset(), pwm.reset()
+    rows = [(0.0, 0.3 * float(T_U) * math.sin(2 * math.pi * k / 40)) for k in range(40)]
+    y_svm = [svm.measure()[0] for _ in [svm.advance([row]) for row in rows]]
+    y_pwm = [pwm.measure()[0] for _ in [pwm.advance([row]) for row in rows]]
+    motion = max(abs(v) for v in y_pwm)
+    assert motion > 1e-7
+    assert max(abs(a - b) for a, b in zip(y_svm, y_pwm, strict=True)) < 1e-2 * motion
+
+
+def test_beyond_the_hexagon_the_inverter_saturates_along_the_reference() -> None:
+    """A q switching time of a whole period is beyond the hexagon (its edge is ``T_u / sqrt(2)`` at 90 degrees):
+    the truth applies the reference scaled onto the hexagon, as an inverter would, and goes on."""
+    truth = replace(truth_model(_plant(), T_U), quantization=())
+    full, edge = PlantBlock(truth, float(T_U)), PlantBlock(truth, float(T_U))
+    np.testing.assert_allclose(_advance(full, [(0.0, float(T_U))]),
+                               _advance(edge, [(0.0, float(T_U) / math.sqrt(2))]), rtol=1e-9, atol=1e-300)
+    with pytest.raises(ValueError, match="tick 1 must be 2 finite values"):
+        full.advance([(0.0, math.nan)])
+
+
+def test_an_inverter_needs_its_carrier_period_as_t_u_and_a_pulse_truth_takes_no_input_additions() -> None:
+    with pytest.raises(ConfigError, match=r"truth\.inverter: the carrier period 0\.0002 s is not the cell's T_u"):
+        truth_model(_plant(), Fraction(1, 10000))
+    truth = truth_model(_plant(), T_U)
+    with pytest.raises(ValueError, match="takes no input dead time, disturbances"):
+        PlantBlock(replace(truth, disturbances=(StepDisturbance(0, 1, 1e-6),)), float(T_U))
+    slave = load_plant("slave_nano_stage")  # a current-driven stage: no switching times to pulse
+    with pytest.raises(ConfigError, match="model has no V_dc_V and carrier_period_s"):
+        truth_model(replace(slave, truth_spec=replace(slave.truth_spec, inverter=("svm", 0.0))), T_U)
