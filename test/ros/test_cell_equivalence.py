@@ -51,6 +51,8 @@ SINGLE_LOOP_LATER = ("step_stage_singlerate_vsptc_fb", "step_stage_observer_regu
 #: 002 Sec. 4.3's three methods with a 20 Hz PID on both axes, on the truth with the g_12 error (issue 25): two
 #: feedback blocks on one plant, compared with the offline engine (test/unit/test_xthy_feedback.py: the figures).
 XTHY_FEEDBACK = ("xthy_fb_conventional_1", "xthy_fb_conventional_2", "xthy_fb_mimo_ptc_22")
+#: 000 Ch. 5 (issue 22): the multirate PWM PTC on the inverter-fed Nano-stage, compared with the offline engine
+NANO_PWM = ("nano_pwm_proposed_hold_ff",)
 #: The same graph with other attitude feedback and no preview; offline: test/unit/test_aflv_cell.py.
 AFLV_OFFLINE = ("aflv_pi", "aflv_multirate_fb", "aflv_singlerate_fb")
 #: 000 Ch. 9 through ROS: the proposed system on the 4-DOF Nano-stage II, one coordinate_servo process with
@@ -113,13 +115,13 @@ def _assert_metrics(got: dict, want: dict, what: str, rounding_floor: float = 1e
 def test_the_suite_covers_every_shipped_scenario() -> None:
     assert sorted(scenario_names()) == sorted([*BEFORE_GRAPH, *GRAPHS, *MASTER_SLAVE_ROS, *MASTER_SLAVE_OFFLINE,
                                                *AFLV_ROS, *AFLV_OFFLINE, *NANO2_ROS, *NANO2_OFFLINE,
-                                               *SINGLE_LOOP_LATER, *XTHY_FEEDBACK])
+                                               *SINGLE_LOOP_LATER, *XTHY_FEEDBACK, *NANO_PWM])
 
 
 #: Every shipped scenario runs through ROS in the default layout (the composed cell makes that affordable; the
 #: other layouts run a representative set, test_layouts.py).
 EVERY_SCENARIO = [*GRAPHS, *MASTER_SLAVE_ROS, *MASTER_SLAVE_OFFLINE, *AFLV_ROS, *AFLV_OFFLINE, *NANO2_ROS,
-                  *NANO2_OFFLINE, *sorted(BEFORE_GRAPH), *SINGLE_LOOP_LATER, *XTHY_FEEDBACK]
+                  *NANO2_OFFLINE, *sorted(BEFORE_GRAPH), *SINGLE_LOOP_LATER, *XTHY_FEEDBACK, *NANO_PWM]
 
 
 @pytest.fixture(scope="module")

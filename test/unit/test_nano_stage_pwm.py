@@ -52,7 +52,8 @@ def test_the_model_is_table_5_1s_motor_with_g_vib_and_its_transfer_functions() -
 
 def test_a_pwm_hold_truth_steps_as_eq_5_3_with_e_v_dc() -> None:
     """``hold: pwm``: the truth's step is :func:`pwm_hold` of the per-volt model with ``E = V_dc`` (eq. (5.4)),
-    so it is linear (the fused loop may take it) and differs from the averaged ZOH."""
+    so it is linear (the fused loop may take it) and differs from the averaged ZOH; nano_stage_pwm_hold has no
+    resonance (G_vib's zeros on its poles): y is the position."""
     plant = _plant("nano_stage_pwm_hold")
     truth = truth_model(plant, T_U)
     block = PlantBlock(truth, float(T_U))
@@ -64,6 +65,7 @@ def test_a_pwm_hold_truth_steps_as_eq_5_3_with_e_v_dc() -> None:
     assert block.linear_step() is not None
     averaged = PlantBlock(replace(truth, inverter=None), float(T_U))
     assert not np.allclose(averaged.step_matrix[:, 6:], block.step_matrix[:, 6:], rtol=1e-6)
+    np.testing.assert_array_equal(system.C[0], [0, 0, 1, 0, 0, 0])  # y = p
 
 
 def _advance(block: PlantBlock, rows: list[tuple[float, float]]) -> np.ndarray:
@@ -75,14 +77,16 @@ def test_the_space_vector_truth_agrees_with_the_pwm_hold_to_the_pulses_third_ord
     """``hold: svm``: the pattern's segments integrated exactly. For a q switching time ``w`` at angle 0 (the
     reference at 90 degrees, region II) the q voltage is one centred pulse of ``V_dc / sqrt(2)`` over
     ``sqrt(2) w`` (V_3, V_2, V_3), with the volt-seconds of the PWM hold's ``V_dc w``; both are centred, and
-    the PWM-hold truth is eq. (5.3) itself (first order in the width), so they differ by the pattern's
-    third-order term ``e^{A T/2} A^2 b E_2 w_2^3 / 24`` alone (checked to 1 %); the d voltages of V_3, V_2,
-    V_3 cancel to second order. Over a 40-period move the
+    the PWM-hold truth (the same plant, ``hold: pwm``) is eq. (5.3) itself (first order in the width), so
+    they differ by the pattern's third-order term ``e^{A T/2} A^2 b E_2 w_2^3 / 24`` alone (checked to 1 %);
+    the d voltages of V_3, V_2, V_3 cancel to second order. Over a 40-period move the
     position of the two truths differs by a small fraction of the motion."""
     from scipy.linalg import expm
 
-    svm = PlantBlock(replace(truth_model(_plant(), T_U), quantization=()), float(T_U))
-    pwm = PlantBlock(truth_model(_plant("nano_stage_pwm_hold"), T_U), float(T_U))
+    truth = replace(truth_model(_plant(), T_U), quantization=())
+    assert truth.inverter is not None and truth.inverter.hold == "svm"
+    svm = PlantBlock(truth, float(T_U))
+    pwm = PlantBlock(replace(truth, inverter=replace(truth.inverter, hold="pwm")), float(T_U))  # the same plant
     assert svm.linear_step() is None and svm.modifies_input
     width = 0.05 * float(T_U)
     x_svm, x_pwm = _advance(svm, [(0.0, width)]), _advance(pwm, [(0.0, width)])
@@ -121,3 +125,29 @@ def test_an_inverter_needs_its_carrier_period_as_t_u_and_a_pulse_truth_takes_no_
     slave = load_plant("slave_nano_stage")  # a current-driven stage: no switching times to pulse
     with pytest.raises(ConfigError, match="model has no V_dc_V and carrier_period_s"):
         truth_model(replace(slave, truth_spec=replace(slave.truth_spec, inverter=("svm", 0.0))), T_U)
+
+
+def test_the_multirate_pwm_ptc_tracks_exactly_at_frames_on_the_pwm_hold_and_not_on_the_pulses() -> None:
+    """000 Sec. 5.4: the multirate PTC designed on the PWM-hold model (``multirate_pwm_ptc``, n = 3: T_r = 3 T_u)
+    on a truth that is eq. (5.3) itself tracks the 1 um move at every frame to 1e-12 of the stroke (predicted:
+    PTC is exact on its model). On the space-vector truth the pulses' third-order terms and G_vib leave a
+    frame error, reported here, not hidden: nanometres on the micrometre move."""
+    from stage_cell.engine.offline import run_offline
+    from stage_cell.scenario import load_scenario
+
+    scenario = load_scenario("nano_pwm_proposed_hold_ff")
+    assert scenario.blocks["feedforward"].period_ticks == 3
+    run = run_offline(scenario)
+    stroke = 1e-6
+    assert run.metrics()["y"].max_error_at_frames < 1e-12 * stroke
+    # the d axis's block reads the same feedforward, which gives no u_o on d: its input is 0 throughout, and
+    # so is i_d; the q switching time stays inside the carrier (24 V of the 42 V linear range at most)
+    inputs = run.signals["inputs"]
+    assert not np.any(inputs[:, 0]) and not np.any(run.signals["outputs"][:, 1])
+    assert 0 < np.max(np.abs(inputs[:, 1])) < float(T_U) / math.sqrt(2)
+    on_pulses = load_scenario("nano_pwm_proposed_hold_ff")
+    instance = on_pulses.plants["stage"]
+    pulses = replace(truth_model(_plant(), T_U), quantization=())
+    on_pulses.plants["stage"] = replace(instance, truth=pulses)
+    frame_error = run_offline(on_pulses).metrics()["y"].max_error_at_frames
+    assert 1e-12 * stroke < frame_error < 0.1 * stroke, frame_error

@@ -120,3 +120,14 @@ def test_regions_are_the_sixty_degree_sectors_counter_clockwise_from_alpha() -> 
     assert region_of(1.0, 0.0) == 1 and region_of(1.0, -1e-18) == 6
     pulses = svm_pulses(0.0, 0.0, 0.0, T_U)  # no voltage: the zero vector the whole period
     assert pulses.dwell_times_s == (0.0, 0.0) and volt_seconds(pulses, V_DC) == (0.0, 0.0)
+
+
+def test_saturate_scales_a_reference_beyond_the_hexagon_onto_it_along_its_direction() -> None:
+    """What an inverter does with more than it can output (``saturate=True``, the plant's truth): the same
+    direction, the zero vector's time 0, the scale reported."""
+    alpha, beta = _reference(30.0, 1.5)  # the edge midpoint of region I, 1.5 x the inscribed radius
+    pulses = svm_pulses(alpha, beta, 0.0, T_U, saturate=True)
+    assert pulses.scale == pytest.approx(1 / 1.5, rel=1e-12)
+    assert pulses.segments[0].duration_s == 0.0 and pulses.segments[-1].duration_s == 0.0
+    np.testing.assert_allclose(volt_seconds(pulses, V_DC), (V_DC * alpha / 1.5, V_DC * beta / 1.5), rtol=1e-12)
+    assert svm_pulses(*_reference(30.0, 0.5), 0.0, T_U, saturate=True).scale == 1.0

@@ -64,7 +64,8 @@ class FeedbackBlock:
     driven : tuple of int
         Indices of the plant inputs it drives.
     u_o_columns : tuple of int
-        The columns of the feedforward stream holding ``u_o`` of the driven inputs.
+        The columns of the feedforward stream holding ``u_o`` of the driven inputs; ``-1`` for a driven input
+        the feedforward gives none of (its ``u_o`` is 0: a SISO method on one input of a plant with more).
     nominal_first : int
         The first column of the nominal signals in the feedforward stream.
     width : int
@@ -97,8 +98,9 @@ class FeedbackBlock:
         self.has_target = bool(target_columns)
         self.target_adds = target_adds
         self._n_nominal = width - nominal_first if n_nominal is None else n_nominal
-        self._u_o_columns = list(u_o_columns)
+        self._u_o_columns = [nominal_first if c == -1 else c for c in u_o_columns]
         self._nominal_first = nominal_first
+        self._pad = any(c == -1 for c in u_o_columns)  # a zero column after u_o for the inputs it lacks
         # u_o rows arrive as they are when the block drives every input, in order
         self._all_inputs = list(u_o_columns) == list(range(nominal_first))
         self._reset_buffer()
@@ -137,7 +139,12 @@ class FeedbackBlock:
         if served > 4096:
             del self._inputs[:served], self._nominal[:served]
             self._first = self.next_tick
-        inputs = rows[:, :self._nominal_first] if self._all_inputs else rows[:, self._u_o_columns]
+        if self._all_inputs:
+            inputs = rows[:, :self._nominal_first]
+        elif self._pad:
+            inputs = np.hstack([rows[:, :self._nominal_first], np.zeros((rows.shape[0], 1))])[:, self._u_o_columns]
+        else:
+            inputs = rows[:, self._u_o_columns]
         self._inputs.extend(inputs.tolist())
         self._nominal.extend(rows[:, self._nominal_first:].tolist())
         self.feedforward_end += rows.shape[0]

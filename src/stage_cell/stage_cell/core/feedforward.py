@@ -211,6 +211,21 @@ class SinglerateVSPTC:
         return FeedforwardFrame(u[:, None], nominal)
 
 
+def _held(system: StateSpace, tick_period_s: float, hold: str) -> StateSpace:
+    """``system`` discretized at ``T_u`` by its input's hold: ``"zoh"``, or ``"pwm"`` for an input in seconds of
+    switching time whose continuous model applies the average ``E dT / T_u``: then ``E b_volt = B T_u`` and the
+    PWM hold's ``b_s = e^{A T_u/2} b_volt E`` (000 eq. (5.4)) is ``e^{A T_u/2} B T_u``."""
+    if hold == "zoh":
+        return zoh(system, tick_period_s)
+    if hold == "pwm":
+        from stage_cell.core.discretize import pwm_hold
+
+        per_unit = StateSpace(system.A, system.B * tick_period_s, system.C, system.D, None, system.input_names,
+                              system.output_names, system.state_names)
+        return pwm_hold(per_unit, tick_period_s, 1.0, input_names=system.input_names)
+    raise ValueError(f"hold must be 'zoh' or 'pwm', got {hold!r}")
+
+
 class MultirateVSPTC:
     """Multirate (vibration suppression) PTC of a SISO plant (000 Sec. 2.5.4, 002 Sec. 2.1).
 
@@ -228,18 +243,23 @@ class MultirateVSPTC:
         How ``z_d`` is obtained from ``y_d`` (see :mod:`virtual_position`).
     initial_output : float
         Output at rest at the start (the filter starts in steady state there).
+    hold : {"zoh", "pwm"}
+        How the plant holds the input over ``T_u``: held (ZOH, 000 eq. (2.1)), or, for an input that is
+        the switching time of an inverter whose model applies its average, as a pulse centred in the
+        carrier period (the PWM hold, 000 eq. (5.3)-(5.4): the multirate PWM control of Sec. 5.4).
     """
 
     def __init__(
         self, tracked: SisoPath, extra: Sequence[SisoPath], tick_period_s: float,
         max_trajectory_degree: int, virtual_position: str = "exact", initial_output: float = 0.0,
+        hold: str = "zoh",
     ) -> None:
         self.axis = tracked.output
         self.input_names = (tracked.input,)
         canonical, _ = canonical_realization(tracked, extra)
         self.nominal_names = canonical.output_names
         n = canonical.n_states
-        self.lifted: LiftedSystem = lift(zoh(canonical, tick_period_s), (n,))
+        self.lifted: LiftedSystem = lift(_held(canonical, tick_period_s, hold), (n,))
         self.frame_ticks = self.lifted.frame_ticks
         from scipy.linalg import lu_factor  # at use: see core.discretize
 

@@ -521,8 +521,8 @@ def nano_stage_pwm(
     (``g``: G_vib's states); outputs ``y`` [m], ``i_d``, ``i_q`` [A].
 
     ``transfer_functions``: ``y / dT_q`` (eq. (5.7) times ``V_dc / T_u`` times ``G_vib``) and ``i_q / dT_q``
-    (eq. (5.9) times ``V_dc / T_u``); ``diagonal_models``: the rigid ``y / i_q = K_t / (M s^2 + B s)`` (the
-    current-reference models of "Conventional 1", eq. (5.5); "Conventional 2" adds the ideal current loop).
+    (eq. (5.9) times ``V_dc / T_u``); ``diagonal_models``: the same two without ``G_vib``, the model the
+    multirate PWM feedforward designs on (eq. (5.7)-(5.10): the resonance is left to the VSF, Sec. 5.5).
     """
     values = {"L_H": L_H, "R_ohm": R_ohm, "M_kg": M_kg, "B_N_s_per_m": B_N_s_per_m, "K_t_N_per_A": K_t_N_per_A,
               "K_e_V_s_per_m": K_e_V_s_per_m, "V_dc_V": V_dc_V, "carrier_period_s": carrier_period_s}
@@ -557,7 +557,10 @@ def nano_stage_pwm(
         ("y", "dT_q_s"): (np.polymul([Kt * volts], vib_num), np.polymul(den, vib_den)),
         ("i_q", "dT_q_s"): (np.array([M * volts, B * volts, 0.0]), den),
     }
-    diagonal = {("y", "i_q"): (np.array([Kt]), np.array([M, B, 0.0]))}
+    diagonal = {
+        ("y", "dT_q_s"): (np.array([Kt * volts]), den),
+        ("i_q", "dT_q_s"): (np.array([M * volts, B * volts, 0.0]), den),
+    }
     return PlantModel(system, tfs, ("y",), diagonal)
 
 

@@ -383,7 +383,8 @@ def build(
     inputs = scenario.plants[spec.plant].config.nominal.system.input_names
     return FeedbackBlock(
         servo, spec.period_ticks, tuple(inputs.index(u) for u in spec.drives),
-        tuple(u_o_names.index(u) for u in spec.drives) if feedforward_channels else (), len(u_o_names),
+        tuple(u_o_names.index(u) if u in u_o_names else -1 for u in spec.drives) if feedforward_channels else (),
+        len(u_o_names),
         len(feedforward_channels), spec.feedforward_lead_ticks, target_columns, len(nominal_names),
         bool(spec.reference) and scenario.blocks[spec.reference].method == "measured_deviation",
     )

@@ -13,7 +13,9 @@ YAML (graph form, under ``blocks.<name>``)::
 
 Methods: ``none``, ``conventional`` (000 Sec. 2.8: rigid-body acceleration and velocity
 feedforward, ``h2``/``h1`` optional), ``singlerate_vsptc`` and ``multirate_vsptc`` (000
-Sec. 2.4), ``mimo_ptc`` (002 Sec. 2.2: generalized controllability ``indices``),
+Sec. 2.4), ``multirate_pwm_ptc`` (000 Sec. 5.4: the multirate PTC on the PWM-hold model of an
+inverter-fed plant whose inputs are switching times, eq. (5.3)-(5.8)), ``mimo_ptc`` (002 Sec. 2.2:
+generalized controllability ``indices``),
 ``independent_siso_ptc`` and ``precompensated_ptc`` (002 Sec. 4.2's comparisons). A SISO method
 inverts the plant's path, or with ``model: diagonal`` its decoupled model (000 eq. (9.1): x of the
 Nano-stage II without the pitching); ``mimo_ptc`` may name a decoupled part of the plant with
@@ -40,11 +42,11 @@ from stage_cell.core.models import PlantModel
 from stage_cell.kinds.base import BlockKind, BlockSpec, Graph, NodeOptions, ParseContext, Port, Ports, kind_of, role_of
 
 METHODS = (
-    "none", "conventional", "singlerate_vsptc", "multirate_vsptc", "mimo_ptc",
+    "none", "conventional", "singlerate_vsptc", "multirate_vsptc", "multirate_pwm_ptc", "mimo_ptc",
     "independent_siso_ptc", "precompensated_ptc",
 )
 #: Methods that invert one path ``axis / input``
-SISO_METHODS = ("none", "conventional", "singlerate_vsptc", "multirate_vsptc")
+SISO_METHODS = ("none", "conventional", "singlerate_vsptc", "multirate_vsptc", "multirate_pwm_ptc")
 
 
 @dataclass(frozen=True)
@@ -151,7 +153,7 @@ def build(spec: FeedforwardSpec, scenario: Graph) -> FeedforwardBlock:
 
 
 def _check_streamed(streamed: bool, method: str) -> None:
-    if streamed and method != "multirate_vsptc":
+    if streamed and method not in ("multirate_vsptc", "multirate_pwm_ptc"):
         raise ValueError(f"a synchronizer gives target states at frame boundaries: use multirate_vsptc (PTC), "
                          f"not {method}")
 
@@ -194,7 +196,8 @@ def _build(spec: FeedforwardSpec, scenario: Graph) -> FeedforwardBlock:
             ff = ffm.SinglerateVSPTC(tracked, system, [axis, *([vel] if vel else [])], T_u, n_r)
         else:
             # the method sees the motion relative to the start (RestOffset): it starts at rest at 0
-            ff = ffm.MultirateVSPTC(tracked, extras, T_u, degree, spec.virtual_position, 0.0)
+            hold = "pwm" if method == "multirate_pwm_ptc" else "zoh"
+            ff = ffm.MultirateVSPTC(tracked, extras, T_u, degree, spec.virtual_position, 0.0, hold=hold)
             if streamed and ff.generator.filter_order:
                 raise ValueError("a synchronizer gives the reference at frame boundaries only, but the plant's "
                                  "zeros make the PTC read it between them (000 eq. (2.16))")
