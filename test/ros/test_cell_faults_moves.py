@@ -946,6 +946,7 @@ spin_until(lambda: all(s and s[-1][1] > thawed_ns for s in said.values()), 60)
 slow_tick = max((t for t, w in said[slow] if w < frozen_ns), default=-1)  # the last the frozen plant said
 fast_tick = max((t for t, w in said[fast] if w < thawed_ns), default=-1)  # the furthest the other said, frozen
 print("LEAD", fast_tick - slow_tick, slow_tick, fast_tick, flush=True)
+print("SAID", *sorted({t for t, w in said[slow] if w < frozen_ns})[-3:], flush=True)  # the frozen plant's last
 """
 
 
@@ -955,7 +956,8 @@ def test_a_plant_runs_at_most_max_lead_ticks_ahead_of_the_slowest_one(
     """Two independent plants in two processes; the one of the step stage is frozen (SIGSTOP) for 1.5 s: the
     gantry, which would run 9000 ticks on at real time, stops at most ``max_lead_ticks`` (the default, two
     chunks of 64 frames: 512 ticks) past what the frozen plant last said on its progress topic, and reaches that
-    bound; thawed, the cell goes on and a Ctrl-C stops both at one tick. The lead is read from every message
+    bound (within a step, over the last tick said or, when the freeze caught that one in delivery, the one
+    before); thawed, the cell goes on and a Ctrl-C stops both at one tick. The lead is read from every message
     both said (``time_ref``: when), taken after the thaw: a probe that compared what it had taken so far could
     see the fast plant's latest beside the frozen one's older messages, still queued for it on a busy machine."""
     scenario = "graph_two_plants"
@@ -973,7 +975,11 @@ def test_a_plant_runs_at_most_max_lead_ticks_ahead_of_the_slowest_one(
         lead, slow, fast = (int(v) for v in re.search(r"^LEAD (-?\d+) (-?\d+) (-?\d+)$", probe.stdout, re.M).groups())
         assert lead <= bound, (lead, bound)
         # the bound stopped it, nothing else: waiting, the gantry says its tick, at most a step below the bound
-        assert fast - slow >= bound - cell.input_assembler("gantry").step_ticks, (fast, slow, bound)
+        # over a tick the frozen plant said. Its last or the one before: the freeze can land between the last's
+        # stamp and its delivery (a reliable sample is repaired by its writer, and the writer is frozen)
+        said = [int(v) for v in re.search(r"^SAID ([\d ]+)$", probe.stdout, re.M)[1].split()]
+        step = cell.input_assembler("gantry").step_ticks
+        assert said[-1] == slow and any(s + bound - step <= fast <= s + bound for s in said[-2:]), (fast, said)
         time.sleep(0.5)
         launch.proc.send_signal(signal.SIGINT)
         assert launch.wait(60.0) == 0, (launch.stdout, launch.stderr)
