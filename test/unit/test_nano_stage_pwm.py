@@ -151,3 +151,50 @@ def test_the_multirate_pwm_ptc_tracks_exactly_at_frames_on_the_pwm_hold_and_not_
     on_pulses.plants["stage"] = replace(instance, truth=pulses)
     frame_error = run_offline(on_pulses).metrics()["y"].max_error_at_frames
     assert 1e-12 * stroke < frame_error < 0.1 * stroke, frame_error
+
+
+def test_the_vsf_on_u_o_takes_the_670_hz_residual_out_of_the_move() -> None:
+    """000 Sec. 5.5-5.6: without the VSF the position rings at G_vib's resonance after the move ("residual
+    vibrations exist in all methods because of resonance mode at 670 Hz", Spec. 2); with ``VSF[z] = G_vib^-1``
+    (Tustin prewarped at 670 Hz) in series on u_o the ring is gone to what the pulses and the 1 nm encoder
+    leave. Measured: 11.7 nm after the move (its spectrum peaks at the 670 Hz bin) against 1.2 nm with the VSF.
+    The filtered u_o is the plain one through VSF[z], its state kept across frames."""
+    from stage_cell.analysis import error_spectrum
+    from stage_cell.core.vibration_filter import NANO_STAGE_G_VIB, SecondOrderPair, vibration_suppression_filter
+    from stage_cell.engine.offline import run_offline
+    from stage_cell.scenario import load_scenario
+
+    runs = {n: run_offline(load_scenario(n)) for n in ("nano_pwm_proposed_ff", "nano_pwm_proposed_vsf_ff")}
+    after = {}
+    for name, run in runs.items():
+        t = run.ticks * run.tick_period_s
+        after[name] = run.error("y")[t >= 0.002]  # t_d = 2 ms
+    plain, filtered = after["nano_pwm_proposed_ff"], after["nano_pwm_proposed_vsf_ff"]
+    frequencies, amplitude = error_spectrum(plain, float(T_U))
+    peak = frequencies[1:][np.argmax(amplitude[1:])]
+    assert abs(peak - 670.0) <= frequencies[1] and np.max(np.abs(plain)) > 5e-9, (peak, np.max(np.abs(plain)))
+    assert np.max(np.abs(filtered)) < 0.2 * np.max(np.abs(plain))
+    vsf = vibration_suppression_filter(SecondOrderPair(*NANO_STAGE_G_VIB), float(T_U), 670.0)
+    u_plain = runs["nano_pwm_proposed_ff"].signals["ff_inputs"][:, 1]
+    x, expected = np.zeros(vsf.n_states), []
+    for u in u_plain:
+        expected.append(float((vsf.C @ x + vsf.D[:, 0] * u)[0]))
+        x = vsf.A @ x + vsf.B[:, 0] * u
+    np.testing.assert_allclose(runs["nano_pwm_proposed_vsf_ff"].signals["ff_inputs"][:, 1], expected,
+                               rtol=1e-12, atol=1e-12 * np.max(np.abs(u_plain)))
+
+
+def test_a_vsf_on_a_plant_without_g_vib_is_refused_naming_the_block(tmp_path) -> None:  # noqa: ANN001
+    from pathlib import Path
+
+    import yaml
+
+    from stage_cell.scenario import load_scenario
+
+    root = Path(__file__).resolve().parents[2]
+    data = yaml.safe_load((root / "config" / "scenarios" / "step_stage_multirate_vsptc.yaml").read_text())
+    data["feedforward"]["vibration_suppression_filter"] = {"prewarp_hz": 70.0}
+    path = tmp_path / "vsf.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match=r"feedforward.*no resonance factor \(G_vib\)"):
+        load_scenario(str(path))

@@ -604,3 +604,46 @@ def _mimo_from_siso_blocks(
         D[i, j] += d[0, 0]
         k += size
     return StateSpace(A, B, C, D, input_names=tuple(f"v_{x}" for x in names), output_names=tuple(names))
+
+
+class SeriesFilteredFeedforward:
+    """A feedforward whose ``u_o`` passes a discrete filter before the plant (000 Sec. 5.5, Fig. 5.11: the VSF).
+
+    ``method``'s frames, with the column of ``input_name`` filtered tick by tick through ``filter`` (a SISO
+    discrete :class:`StateSpace` at T_u, state kept across frames); the nominal signals are the method's:
+    the filter cancels a factor of the plant that the method's model leaves out (``VSF = G_vib^-1``), so the
+    plant with that factor answers the filtered input as the model answers the method's.
+    """
+
+    def __init__(self, method: object, input_name: str, filter_: StateSpace) -> None:
+        if filter_.dt is None or filter_.n_inputs != 1 or filter_.n_outputs != 1:
+            raise ValueError("the series filter must be a discrete SISO system")
+        self.method = method
+        self.column = list(method.input_names).index(input_name)
+        self.filter = filter_
+        self._step = compile_linear_function(
+            np.block([[filter_.A, filter_.B], [filter_.C, filter_.D]]),
+            [*(f"x[{i}]" for i in range(filter_.n_states)), "u"], "x, u", "series_filter")
+        self.reset()
+
+    def __getattr__(self, name: str) -> object:  # axis, input_names, nominal_names, frame_ticks, generator ...
+        return getattr(self.__dict__["method"], name)
+
+    def reset(self) -> None:
+        self.method.reset()
+        self._x = (0.0,) * self.filter.n_states
+
+    def frame(self, reference: Reference) -> FeedforwardFrame:
+        return self._filtered(self.method.frame(reference))
+
+    def frames(self, reference: Reference, count: int) -> FeedforwardFrame:
+        return self._filtered(self.method.frames(reference, count))
+
+    def _filtered(self, frame: FeedforwardFrame) -> FeedforwardFrame:
+        inputs = np.array(frame.inputs, dtype=float, copy=True)
+        n, x = self.filter.n_states, self._x
+        for k in range(inputs.shape[0]):
+            out = self._step(x, float(inputs[k, self.column]))
+            x, inputs[k, self.column] = out[:n], out[n]
+        self._x = x
+        return FeedforwardFrame(inputs, frame.nominal)

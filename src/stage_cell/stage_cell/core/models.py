@@ -55,6 +55,9 @@ class PlantModel:
     #: a design model in a controller's axes: the :class:`~stage_cell.core.transforms.CoordinateTransform`
     #: from them to the plant's actuators and sensors (None: the plant's own inputs and outputs)
     transform: Any = None
+    #: a resonance / anti-resonance factor of the tracked output that the diagonal models leave out (000 eq.
+    #: (5.12): G_vib's numerator and denominator), for a vibration suppression filter (None: none)
+    resonance: tuple[tuple[float, ...], tuple[float, ...]] | None = None
 
 
 def step_stage(
@@ -561,7 +564,7 @@ def nano_stage_pwm(
         ("y", "dT_q_s"): (np.array([Kt * volts]), den),
         ("i_q", "dT_q_s"): (np.array([M * volts, B * volts, 0.0]), den),
     }
-    return PlantModel(system, tfs, ("y",), diagonal)
+    return PlantModel(system, tfs, ("y",), diagonal, resonance=(vib_num, vib_den))
 
 
 #: The AF/LV attitude axes of :func:`aflv_scan_stage` and the unit of their input and output.

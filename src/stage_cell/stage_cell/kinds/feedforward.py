@@ -69,6 +69,8 @@ class FeedforwardSpec(BlockSpec):
     axes: tuple[str, ...] = ()
     #: SISO methods: invert the plant's path (``plant``) or its decoupled model (``diagonal``, 000 eq. (9.1))
     model: str = "plant"
+    #: the vibration suppression filter on u_o (000 Sec. 5.5): its Tustin prewarp frequency [Hz] (None: none)
+    vsf_prewarp_hz: float | None = None
 
 
 def parse_method(
@@ -96,14 +98,19 @@ def parse_method(
         h1 = section.number("h1", None) if section.has("h1") else None
     axis = input_name = ""
     model = "plant"
+    vsf_prewarp_hz = None
     if method in SISO_METHODS:
         axis, input_name = section.string("axis", ""), section.string("input", "")
         model = section.string("model", "plant", choices=("plant", "diagonal"))
+        vsf = section.section("vibration_suppression_filter", required=False)
+        if vsf.data:
+            vsf_prewarp_hz = vsf.number("prewarp_hz", positive=True)
+        vsf.done()
     return FeedforwardSpec(
         name=name, kind="feedforward", plant=plant, period_ticks=period_ticks, reference=reference, method=method,
         virtual_position=virtual_position, indices=indices, h2=h2, h1=h1, file=str(section.file),
         key=key if key is not None else section.path, axis=axis, input=input_name, inputs=mimo_inputs,
-        axes=mimo_axes, model=model,
+        axes=mimo_axes, model=model, vsf_prewarp_hz=vsf_prewarp_hz,
     )
 
 
@@ -218,6 +225,8 @@ def _build(spec: FeedforwardSpec, scenario: Graph) -> FeedforwardBlock:
                 nominal.transfer_functions, [p.output for p in paths], [p.input for p in paths], paths
             )
             ff = ffm.PrecompensatedPTC(paths, K, T_u, degree, system.input_names)
+    if spec.vsf_prewarp_hz is not None:
+        ff = _with_vsf(ff, nominal, spec.vsf_prewarp_hz, T_u)
     if ff.frame_ticks != n_r:
         raise ValueError(
             f"{method} needs frames of {ff.frame_ticks} T_u (T_r = {ff.frame_ticks * T_u:.6g} s), "
@@ -225,6 +234,18 @@ def _build(spec: FeedforwardSpec, scenario: Graph) -> FeedforwardBlock:
         )
     starts = scenario.start_values(spec.reference)
     return FeedforwardBlock(ff, n_r, rest_offset(instance, starts, ff.input_names, ff.nominal_names))
+
+
+def _with_vsf(ff: object, model: PlantModel, prewarp_hz: float, T_u: float) -> ffm.SeriesFilteredFeedforward:
+    """``ff`` with ``VSF[z] = G_vib^-1`` in series on its ``u_o`` (000 eq. (5.13), Fig. 5.11), Tustin prewarped."""
+    from stage_cell.core.vibration_filter import SecondOrderPair, vibration_suppression_filter
+
+    if model.resonance is None:
+        raise ValueError("vibration_suppression_filter: the plant model has no resonance factor (G_vib) to cancel")
+    if len(ff.input_names) != 1:
+        raise ValueError("vibration_suppression_filter: a SISO feedforward only")
+    pair = SecondOrderPair(*(tuple(float(c) for c in part) for part in model.resonance))
+    return ffm.SeriesFilteredFeedforward(ff, ff.input_names[0], vibration_suppression_filter(pair, T_u, prewarp_hz))
 
 
 def _mimo_ptc(spec: FeedforwardSpec, system: StateSpace, references: Sequence[tuple[str, int]],

@@ -1,0 +1,42 @@
+description: >
+  000 Ch. 5: the multirate PWM PTC ("Proposed", Sec. 5.4) alone, feedforward only, on the Nano-stage's
+  truth at pulse level (nano_stage_pwm: the space-vector pulses of each carrier period, G_vib's 670 Hz
+  resonance on the position, 1 nm encoder): its model leaves G_vib out, and the residual vibration at
+  670 Hz after the move is what Sec. 5.6 reports for every method without the VSF (Spec. 2). The move
+  of nano_pwm_proposed_hold_ff (1 um in 2 ms, A_ref chosen: Table 5.4 is missing).
+periods:
+  T_u_s: 0.0002                  # 000 Sec. 5.2: the carrier period
+duration_s: 0.02                 # the move and 18 ms after it
+plants:
+  stage: {plant: nano_stage_pwm, truth: modelled}
+blocks:
+  trajectory:
+    kind: trajectory
+    plant: stage
+    T_r_s: 0.0006                # n = 3: the order of eq. (5.7)
+    profile: {kind: point_to_point, axis: y, start: 0.0, end: 1.0e-6, duration_s: 0.002, order: 5}
+    # 000 Sec. 5.6: a 5th-order move, Spec. 2's t_d = 2 ms; A_ref = 1 um chosen (Table 5.4 is not in the text)
+    tolerance: {y: 1.0e-7}       # 000 Sec. 5.6: the 100 nm position error tolerance
+  feedforward:
+    kind: feedforward
+    plant: stage
+    T_r_s: 0.0006
+    reference: trajectory
+    method: multirate_pwm_ptc
+    axis: y
+    input: dT_q_s
+    model: diagonal              # eq. (5.7)-(5.10) without G_vib (the resonance is the VSF's, Sec. 5.5)
+  q_axis:
+    kind: feedback
+    plant: stage
+    T_y_s: 0.0002
+    feedforward: feedforward
+    drives: [dT_q_s]
+    controller: none             # feedforward only
+  d_axis:
+    kind: feedback
+    plant: stage
+    T_y_s: 0.0002
+    feedforward: feedforward     # it gives no u_o on d: u_d = 0 (no d current wanted)
+    drives: [dT_d_s]
+    controller: none
