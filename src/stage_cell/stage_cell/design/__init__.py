@@ -24,6 +24,7 @@ KINDS: dict[str, str] = {
     "lssco": "stage_cell.design.lssco",
     "peak_filter": "stage_cell.design.peak_filter",
     "aflv_feedback": "stage_cell.design.aflv",
+    "multirate_pwm": "stage_cell.design.multirate_pwm",
 }
 
 
