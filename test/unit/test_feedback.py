@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy.signal import cont2discrete, place_poles
@@ -407,3 +409,22 @@ def test_observer_regulator_rejects_step_disturbance() -> None:
     assert peak > 1e-7  # the disturbance did move the table
     assert abs(plant.C[row] @ x) < 1e-9 * peak
     np.testing.assert_allclose(u, -d_true, rtol=1e-8)
+
+
+
+def test_the_current_pi_cancels_the_winding_pole_into_a_first_order_loop_at_its_bandwidth() -> None:
+    """000 Sec. 5.3.2: ``C(s) = (w_c / k) (L s + R) / s`` on ``k / (L s + R)`` is the loop ``w_c / s``: the closed
+    current loop is first order at ``w_c`` (1 kHz). The Tustin form at 0.2 ms answers as ``C`` at the warped
+    frequency."""
+    from stage_cell.core.feedback import current_pi
+
+    L, R, k, T = 6.4e-3, 13.1, 60.0 / 0.2e-3, 0.2e-3
+    c = current_pi(L, R, 1000.0, k, T)
+    for f in (10.0, 300.0, 1000.0):
+        w = 2 * math.pi * f
+        s = 1j * (2 / T) * math.tan(w * T / 2)
+        z = np.exp(1j * w * T)
+        discrete = (c.C @ np.linalg.solve(z * np.eye(1) - c.A, c.B) + c.D)[0, 0]
+        continuous = (2 * math.pi * 1000.0 / k) * (L * s + R) / s
+        assert discrete == pytest.approx(continuous, rel=1e-12)
+        assert continuous * k / (L * s + R) == pytest.approx(2 * math.pi * 1000.0 / s, rel=1e-12)

@@ -198,3 +198,27 @@ def test_a_vsf_on_a_plant_without_g_vib_is_refused_naming_the_block(tmp_path) ->
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(ConfigError, match=r"feedforward.*no resonance factor \(G_vib\)"):
         load_scenario(str(path))
+
+
+def test_with_the_position_current_cascade_specs_1_and_2_are_within_100_nm_and_the_vsf_ends_the_ring() -> None:
+    """000 Sec. 5.6 with the cascade of Fig. 5.6 (PID 100 Hz around the 1 kHz PI current loop, on the errors
+    against the nominal y_o, i_o), on the pulse-level truth: Spec. 1 (20 ms) and Spec. 2 (2 ms) within the 100 nm
+    tolerance after t_d (predicted); Spec. 2 rings at 670 Hz after the move (15 nm), and with the VSF on u_o (the
+    nominal current filtered alike, so that the current loop keeps the filter's input) the ring drops to 3 nm."""
+    from stage_cell.analysis import error_spectrum
+    from stage_cell.engine.offline import run_offline
+    from stage_cell.scenario import load_scenario
+
+    after = {}
+    for name, t_d in (("nano_pwm_proposed_spec1", 0.02), ("nano_pwm_proposed_spec2", 0.002),
+                      ("nano_pwm_proposed_vsf_spec2", 0.002)):
+        run = run_offline(load_scenario(name))
+        metrics = run.metrics()["y"]
+        assert metrics.settling_time is not None and metrics.settling_time == 0.0, (name, metrics)
+        t = run.ticks * run.tick_period_s
+        after[name] = run.error("y")[t >= t_d]
+        assert np.max(np.abs(after[name])) < 1e-7, name
+    ring = after["nano_pwm_proposed_spec2"]
+    frequencies, amplitude = error_spectrum(ring, float(T_U))
+    assert abs(frequencies[1:][np.argmax(amplitude[1:])] - 670.0) <= frequencies[1]
+    assert np.max(np.abs(after["nano_pwm_proposed_vsf_spec2"])) < 0.35 * np.max(np.abs(ring))

@@ -164,6 +164,34 @@ def pppi_controller(
     return _pppi_cascade(cp, cv)
 
 
+def cascade(outer: StateSpace, inner: StateSpace) -> StateSpace:
+    """``u = inner (outer e_outer + e_inner)``: an outer loop's output as the inner loop's reference correction.
+
+    000 Fig. 2.8 (position around velocity) and Fig. 5.6 (position around current): one two-input system,
+    inputs ``(position_error, velocity_error)`` (the outer and the inner error), output ``u``.
+    """
+    return _pppi_cascade(outer, inner)
+
+
+def current_pi(inductance_h: float, resistance_ohm: float, bandwidth_hz: float, volts_per_unit: float,
+               period_s: float) -> StateSpace:
+    """The pole-zero-cancelling PI current controller of 000 Sec. 5.3.2, discretized by Tustin at ``period_s``.
+
+    ``C(s) = (w_c / k) (L s + R) / s`` cancels the winding's pole ``1 / (L s + R)`` (the back-EMF left
+    out), so the loop is the first-order ``w_c / (s + w_c)`` at ``bandwidth_hz`` (the text: 1 kHz). ``k`` is
+    the volts per unit of the controller's output (``V_dc / T_u`` for a switching time in seconds).
+    Input ``"position_error"`` (the current error, A), output ``"u"``.
+    """
+    _check_finite(inductance_h=inductance_h, resistance_ohm=resistance_ohm, bandwidth_hz=bandwidth_hz,
+                  volts_per_unit=volts_per_unit)
+    if not (inductance_h > 0 and resistance_ohm >= 0 and bandwidth_hz > 0 and volts_per_unit > 0):
+        raise ValueError("need L > 0, R >= 0, a positive bandwidth and volts per unit")
+    w = _TWO_PI * bandwidth_hz
+    kp, ki = w * inductance_h / volts_per_unit, w * resistance_ohm / volts_per_unit
+    return tustin(StateSpace([[0.0]], [[1.0]], [[ki]], [[kp]], None, ("position_error",), ("u",),
+                             ("current_error_integral",)), period_s)
+
+
 def _pppi_cascade(cp: StateSpace, cv: StateSpace) -> StateSpace:
     """``u = cv (cp e_pos + e_vel)`` as one two-input system (continuous or discrete)."""
     n1, n2 = cp.n_states, cv.n_states

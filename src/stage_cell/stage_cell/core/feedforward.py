@@ -610,16 +610,21 @@ class SeriesFilteredFeedforward:
     """A feedforward whose ``u_o`` passes a discrete filter before the plant (000 Sec. 5.5, Fig. 5.11: the VSF).
 
     ``method``'s frames, with the column of ``input_name`` filtered tick by tick through ``filter`` (a SISO
-    discrete :class:`StateSpace` at T_u, state kept across frames); the nominal signals are the method's:
-    the filter cancels a factor of the plant that the method's model leaves out (``VSF = G_vib^-1``), so the
-    plant with that factor answers the filtered input as the model answers the method's.
+    discrete :class:`StateSpace` at T_u, state kept across frames). The filter cancels a factor of the plant
+    that the method's model leaves out (``VSF = G_vib^-1`` on the position), so the plant's tracked output
+    answers the filtered input as the model answers the method's: its nominal signal stays. A nominal signal
+    that the factor does not act on (the current: G_vib is mechanical) answers the filtered input filtered
+    (linear systems commute): ``nominal_filtered`` names those, each through a copy of the filter, so that a
+    feedback loop on them (000 Fig. 5.6's current loop) does not undo the filter.
     """
 
-    def __init__(self, method: object, input_name: str, filter_: StateSpace) -> None:
+    def __init__(self, method: object, input_name: str, filter_: StateSpace,
+                 nominal_filtered: Sequence[str] = ()) -> None:
         if filter_.dt is None or filter_.n_inputs != 1 or filter_.n_outputs != 1:
             raise ValueError("the series filter must be a discrete SISO system")
         self.method = method
         self.column = list(method.input_names).index(input_name)
+        self.nominal_columns = [list(method.nominal_names).index(name) for name in nominal_filtered]
         self.filter = filter_
         self._step = compile_linear_function(
             np.block([[filter_.A, filter_.B], [filter_.C, filter_.D]]),
@@ -632,6 +637,7 @@ class SeriesFilteredFeedforward:
     def reset(self) -> None:
         self.method.reset()
         self._x = (0.0,) * self.filter.n_states
+        self._x_nominal = [(0.0,) * self.filter.n_states for _ in self.nominal_columns]
 
     def frame(self, reference: Reference) -> FeedforwardFrame:
         return self._filtered(self.method.frame(reference))
@@ -641,9 +647,18 @@ class SeriesFilteredFeedforward:
 
     def _filtered(self, frame: FeedforwardFrame) -> FeedforwardFrame:
         inputs = np.array(frame.inputs, dtype=float, copy=True)
-        n, x = self.filter.n_states, self._x
-        for k in range(inputs.shape[0]):
-            out = self._step(x, float(inputs[k, self.column]))
-            x, inputs[k, self.column] = out[:n], out[n]
-        self._x = x
-        return FeedforwardFrame(inputs, frame.nominal)
+        self._x = self._through(inputs, self.column, self._x)
+        nominal = frame.nominal
+        if self.nominal_columns:
+            nominal = np.array(frame.nominal, dtype=float, copy=True)
+            self._x_nominal = [self._through(nominal, c, x) for c, x in zip(self.nominal_columns, self._x_nominal,
+                                                                            strict=True)]
+        return FeedforwardFrame(inputs, nominal)
+
+    def _through(self, rows: np.ndarray, column: int, x: tuple[float, ...]) -> tuple[float, ...]:
+        """Filter ``rows[:, column]`` in place from state ``x``; the state after."""
+        n = self.filter.n_states
+        for k in range(rows.shape[0]):
+            out = self._step(x, float(rows[k, column]))
+            x, rows[k, column] = out[:n], out[n]
+        return x

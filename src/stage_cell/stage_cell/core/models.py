@@ -559,6 +559,7 @@ def nano_stage_pwm(
     tfs = {
         ("y", "dT_q_s"): (np.polymul([Kt * volts], vib_num), np.polymul(den, vib_den)),
         ("i_q", "dT_q_s"): (np.array([M * volts, B * volts, 0.0]), den),
+        ("i_d", "dT_q_s"): (np.array([0.0]), den),  # the q axis moves no d current: the d loop's nominal is 0
     }
     diagonal = {
         ("y", "dT_q_s"): (np.array([Kt * volts]), den),

@@ -19,7 +19,10 @@ The short form's ``feedback`` section is the same with the law under ``kind``. L
 velocity loop), ``pid`` (pole placement on a mass, 000 eq. (8.3)-(8.4); ``mass_kg`` and ``viscosity`` default to the
 rigid-body model of the plant's nominal transfer function), ``i_pd`` (000 Sec. 9.4.1: the same
 pole placement on a mass on a spring, ``1 / (M s^2 + C s + K)`` from the transfer function), ``observer_regulator``
-(000 Sec. 2.9, eq. (2.22)-(2.24)), ``pid_notch`` and ``src_simo`` (000 Sec. 8.4: self resonance cancellation).
+(000 Sec. 2.9, eq. (2.22)-(2.24)), ``pid_notch`` and ``src_simo`` (000 Sec. 8.4: self resonance cancellation),
+``position_current`` (000 Fig. 5.6: a PID position loop around the pole-zero-cancelling PI current loop of an
+inverter-fed plant, both on the errors against the nominal outputs; without ``position_bandwidth_hz`` the current
+loop alone, for the d axis).
 Options: ``disturbance_observer`` (000 Sec. 2.5.5, eq. (2.18)-(2.20)), ``series_filter`` (003
 eq. (1): a peak filter after the controller), ``velocity_observer`` (000 Ch. 7: minimum-order,
 full-order or LSSCO velocity estimate in the loop). Every law is SISO: it drives one input.
@@ -42,9 +45,10 @@ from stage_cell.core.discretize import zoh
 from stage_cell.kinds.base import BlockKind, BlockSpec, Graph, NodeOptions, ParseContext, controller_ports
 
 if TYPE_CHECKING:
+    from stage_cell.core.lti import StateSpace
     from stage_cell.plants import PlantConfig, PlantInstance
 
-LAWS = ("none", "pppi", "pid", "i_pd", "observer_regulator", "pid_notch", "src_simo")
+LAWS = ("none", "pppi", "pid", "i_pd", "observer_regulator", "pid_notch", "src_simo", "position_current")
 
 
 @dataclass(frozen=True)
@@ -154,7 +158,20 @@ class VelocityObserverSpec:
     compensate_disturbance: bool
 
 
-Law = PPPISpec | PIDSpec | IPDSpec | ObserverRegulatorSpec | PIDNotchSpec | SRCSimoSpec | None
+@dataclass(frozen=True)
+class PositionCurrentSpec:
+    """000 Fig. 5.6: ``dT = C_PI[z] ((i_o + C_2[z] (y_o - y)) - i)``; ``C_2`` a PID by pole placement at
+    ``position_bandwidth_hz`` on ``y / i = K_t / (M s^2 + B s)`` (000 Sec. 5.4.5: 100 Hz), ``C_PI`` the
+    pole-zero-cancelling PI at ``current_bandwidth_hz`` (Sec. 5.3.2: 1 kHz). Without a position bandwidth the
+    current loop alone on ``current_output`` (``output`` is then that current)."""
+
+    output: str
+    current_output: str
+    position_bandwidth_hz: float | None
+    current_bandwidth_hz: float
+
+
+Law = PPPISpec | PIDSpec | IPDSpec | ObserverRegulatorSpec | PIDNotchSpec | SRCSimoSpec | PositionCurrentSpec | None
 
 
 @dataclass(frozen=True)
@@ -178,6 +195,8 @@ class FeedbackSpec(BlockSpec):
     @property
     def nominal_outputs(self) -> tuple[str, ...]:
         """Nominal signals the law needs from the feedforward beyond the tracked output and its velocity."""
+        if isinstance(self.controller, PositionCurrentSpec):
+            return (self.controller.current_output,)
         return (self.controller.auxiliary_output,) if isinstance(self.controller, SRCSimoSpec) else ()
 
     @property
@@ -191,6 +210,8 @@ class FeedbackSpec(BlockSpec):
                 names.append(c.velocity_output)
             if isinstance(c, SRCSimoSpec):
                 names.append(c.auxiliary_output)
+            if isinstance(c, PositionCurrentSpec):
+                names.append(c.current_output)
         if self.disturbance_observer is not None:
             names.append(self.disturbance_observer.measured_output)
         if self.velocity_observer is not None:
@@ -211,43 +232,7 @@ def parse_law(
         drives = inputs
     controller: Law = None
     if law != "none":
-        output = section.string("output", plant.nominal.tracked_outputs[0], choices=outputs)
-        if law == "pppi":
-            controller = PPPISpec(
-                output, section.string("velocity_output", plant.velocity_outputs.get(output, ""), choices=outputs),
-                section.number("kp_pos", positive=True), section.number("kv", positive=True),
-                *(section.number(key, minimum=0.0) for key in ("lpf_hz", "integral_hz", "lead_zero_hz",
-                                                                "lead_pole_hz")),
-            )
-        elif law == "pid":
-            mass, viscosity = _rigid_body(plant, output, drives[0] if len(drives) == 1 else inputs[0])
-            controller = PIDSpec(output, section.number("bandwidth_hz", positive=True),
-                                 section.number("mass_kg", ... if mass is None else mass, positive=True),
-                                 section.number("viscosity", viscosity, minimum=0.0))
-        elif law == "i_pd":
-            mass, viscosity, stiffness = _second_order(plant, output, drives[0] if len(drives) == 1 else inputs[0])
-            controller = IPDSpec(output, section.number("bandwidth_hz", positive=True),
-                                 section.number("mass_kg", ... if mass is None else mass, positive=True),
-                                 section.number("viscosity", viscosity, minimum=0.0),
-                                 section.number("stiffness", stiffness))
-        elif law == "observer_regulator":
-            controller = ObserverRegulatorSpec(output, section.number("observer_pole_hz", positive=True),
-                                               section.number("regulator_pole_hz", positive=True))
-        elif law == "pid_notch":
-            bandwidth = section.number("bandwidth_hz", positive=True)
-            mass, viscosity = section.number("mass_kg", positive=True), section.number("viscosity", 0.0, minimum=0.0)
-            notch = section.section("notch")
-            controller = PIDNotchSpec(output, bandwidth, mass, viscosity, NotchSpec(
-                notch.number("frequency_hz", positive=True) if notch.has("frequency_hz") else None,
-                notch.number("zeta", positive=True), notch.number("depth", minimum=0.0),
-            ))
-            notch.done()
-        else:
-            bandwidth = section.number("bandwidth_hz", positive=True)
-            auxiliary = section.string("auxiliary_output", choices=outputs)
-            hpf = section.raw("hpf_hz", None)
-            controller = SRCSimoSpec(output, bandwidth, auxiliary,
-                                     None if hpf is None else section.number("hpf_hz", positive=True))
+        controller = _law(law, section, plant, outputs, inputs, drives)
         if len(drives) != 1:
             raise section.error(law_key, f"the {law} law is SISO: it drives one input, but the block drives "
                                          f"{list(drives)}; name one with drives: [...]")
@@ -273,6 +258,55 @@ def parse_law(
         drives=tuple(drives), law=law, controller=controller, disturbance_observer=disturbance_observer,
         series_filter=series_filter, velocity_observer=velocity_observer, file=str(section.file), key=section.path,
     )
+
+
+def _law(law: str, section: Section, plant: PlantConfig, outputs: tuple[str, ...], inputs: tuple[str, ...],
+         drives: tuple[str, ...]) -> Law:
+    """The typed spec of the law ``law`` from its keys in ``section``."""
+    output = section.string("output", plant.nominal.tracked_outputs[0], choices=outputs)
+    if law == "pppi":
+        return PPPISpec(
+            output, section.string("velocity_output", plant.velocity_outputs.get(output, ""), choices=outputs),
+            section.number("kp_pos", positive=True), section.number("kv", positive=True),
+            *(section.number(key, minimum=0.0) for key in ("lpf_hz", "integral_hz", "lead_zero_hz",
+                                                            "lead_pole_hz")),
+        )
+    elif law == "pid":
+        mass, viscosity = _rigid_body(plant, output, drives[0] if len(drives) == 1 else inputs[0])
+        return PIDSpec(output, section.number("bandwidth_hz", positive=True),
+                       section.number("mass_kg", ... if mass is None else mass, positive=True),
+                       section.number("viscosity", viscosity, minimum=0.0))
+    elif law == "i_pd":
+        mass, viscosity, stiffness = _second_order(plant, output, drives[0] if len(drives) == 1 else inputs[0])
+        return IPDSpec(output, section.number("bandwidth_hz", positive=True),
+                       section.number("mass_kg", ... if mass is None else mass, positive=True),
+                       section.number("viscosity", viscosity, minimum=0.0),
+                       section.number("stiffness", stiffness))
+    elif law == "observer_regulator":
+        return ObserverRegulatorSpec(output, section.number("observer_pole_hz", positive=True),
+                                     section.number("regulator_pole_hz", positive=True))
+    elif law == "position_current":
+        current = section.string("current_output", choices=outputs)
+        position = section.number("position_bandwidth_hz", positive=True) if section.has(
+            "position_bandwidth_hz") else None
+        return PositionCurrentSpec(output if position is not None else current, current, position,
+                                   section.number("current_bandwidth_hz", positive=True))
+    elif law == "pid_notch":
+        bandwidth = section.number("bandwidth_hz", positive=True)
+        mass, viscosity = section.number("mass_kg", positive=True), section.number("viscosity", 0.0, minimum=0.0)
+        notch = section.section("notch")
+        spec = PIDNotchSpec(output, bandwidth, mass, viscosity, NotchSpec(
+            notch.number("frequency_hz", positive=True) if notch.has("frequency_hz") else None,
+            notch.number("zeta", positive=True), notch.number("depth", minimum=0.0),
+        ))
+        notch.done()
+        return spec
+    else:
+        bandwidth = section.number("bandwidth_hz", positive=True)
+        auxiliary = section.string("auxiliary_output", choices=outputs)
+        hpf = section.raw("hpf_hz", None)
+        return SRCSimoSpec(output, bandwidth, auxiliary,
+                           None if hpf is None else section.number("hpf_hz", positive=True))
 
 
 def _rigid_body(plant: PlantConfig, output: str, input_name: str) -> tuple[float | None, float]:
@@ -405,33 +439,7 @@ def build_servo(spec: FeedbackSpec, scenario: Graph, nominal_names: tuple[str, .
     c = spec.controller
     loops = []
     if c is not None:
-        out = c.output
-        if out not in nominal_names:
-            raise ValueError(f"the feedforward provides no nominal signal for {out}; it has {list(nominal_names)}")
-        measured, nominal = [outputs.index(out)], [nominal_names.index(out)]
-        if isinstance(c, PPPISpec):
-            if c.velocity_output not in nominal_names:
-                raise ValueError(
-                    f"the feedforward provides no nominal velocity {c.velocity_output}; it has {list(nominal_names)}"
-                )
-            measured.append(outputs.index(c.velocity_output))
-            nominal.append(nominal_names.index(c.velocity_output))
-            controller = fb.pppi_controller(c.kp_pos, c.lpf_hz, c.kv, c.integral_hz, c.lead_zero_hz, c.lead_pole_hz,
-                                            T_y)
-        elif isinstance(c, PIDSpec):
-            controller = fb.pid_controller(*fb.pid_pole_placement(c.mass_kg, c.viscosity, c.bandwidth_hz), T_y)
-        elif isinstance(c, IPDSpec):
-            gains = fb.pid_pole_placement(c.mass_kg, c.viscosity, c.bandwidth_hz, None, c.stiffness)
-            controller = fb.pid_controller(*gains, T_y)
-        elif isinstance(c, PIDNotchSpec | SRCSimoSpec):
-            controller, extra_measured, extra_nominal = _src_controller(c, plant, nominal_names, T_y)
-            measured += extra_measured
-            nominal += extra_nominal
-        else:
-            if system.n_inputs != 1:
-                raise ValueError(f"observer_regulator needs a single-input plant; {plant.name} has "
-                                 f"{list(system.input_names)}")
-            controller = fb.observer_regulator(zoh(system, T_y), out, c.observer_pole_hz, c.regulator_pole_hz)
+        controller, measured, nominal = _loop_of(c, plant, nominal_names, T_y)
         if spec.series_filter is not None:
             from stage_cell.core.lti import series
             from stage_cell.core.peak_filter import peak_filter_discrete
@@ -453,6 +461,66 @@ def build_servo(spec: FeedbackSpec, scenario: Graph, nominal_names: tuple[str, .
     estimate = _velocity_estimate(spec.velocity_observer, instance) if spec.velocity_observer else None
     return ServoBlock(len(spec.drives), spec.period_ticks, loops, observer, observer_index, 0, estimate,
                       observer_initial)
+
+
+def _loop_of(c: Law, plant: PlantConfig, nominal_names: tuple[str, ...],
+             T_y: float) -> tuple[StateSpace, list[int], list[int]]:
+    """The law's discrete controller and the (measured, nominal) indices of its errors."""
+    assert c is not None
+    system = plant.nominal.system
+    outputs = system.output_names
+    out = c.output
+    if out not in nominal_names:
+        raise ValueError(f"the feedforward provides no nominal signal for {out}; it has {list(nominal_names)}")
+    measured, nominal = [outputs.index(out)], [nominal_names.index(out)]
+    if isinstance(c, PPPISpec):
+        if c.velocity_output not in nominal_names:
+            raise ValueError(
+                f"the feedforward provides no nominal velocity {c.velocity_output}; it has {list(nominal_names)}"
+            )
+        measured.append(outputs.index(c.velocity_output))
+        nominal.append(nominal_names.index(c.velocity_output))
+        controller = fb.pppi_controller(c.kp_pos, c.lpf_hz, c.kv, c.integral_hz, c.lead_zero_hz, c.lead_pole_hz,
+                                        T_y)
+    elif isinstance(c, PIDSpec):
+        controller = fb.pid_controller(*fb.pid_pole_placement(c.mass_kg, c.viscosity, c.bandwidth_hz), T_y)
+    elif isinstance(c, IPDSpec):
+        gains = fb.pid_pole_placement(c.mass_kg, c.viscosity, c.bandwidth_hz, None, c.stiffness)
+        controller = fb.pid_controller(*gains, T_y)
+    elif isinstance(c, PositionCurrentSpec):
+        controller = _position_current(c, plant, T_y)
+        if c.position_bandwidth_hz is not None:
+            if c.current_output not in nominal_names:
+                raise ValueError(f"the feedforward provides no nominal current {c.current_output}; it has "
+                                 f"{list(nominal_names)}")
+            measured.append(outputs.index(c.current_output))
+            nominal.append(nominal_names.index(c.current_output))
+    elif isinstance(c, PIDNotchSpec | SRCSimoSpec):
+        controller, extra_measured, extra_nominal = _src_controller(c, plant, nominal_names, T_y)
+        measured += extra_measured
+        nominal += extra_nominal
+    else:
+        if system.n_inputs != 1:
+            raise ValueError(f"observer_regulator needs a single-input plant; {plant.name} has "
+                             f"{list(system.input_names)}")
+        controller = fb.observer_regulator(zoh(system, T_y), out, c.observer_pole_hz, c.regulator_pole_hz)
+    return controller, measured, nominal
+
+
+def _position_current(c: PositionCurrentSpec, plant: PlantConfig, T_y: float) -> StateSpace:
+    """000 Fig. 5.6's cascade on an inverter-fed plant (``nano_stage_pwm``): its parameters from the plant file."""
+    p = plant.nominal_parameters
+    needed = ("L_H", "R_ohm", "M_kg", "B_N_s_per_m", "K_t_N_per_A", "V_dc_V", "carrier_period_s")
+    if any(key not in p for key in needed):
+        raise ValueError(f"position_current needs an inverter-fed plant ({', '.join(needed)}); {plant.name} is a "
+                         f"{plant.model}")
+    inner = fb.current_pi(p["L_H"], p["R_ohm"], c.current_bandwidth_hz, p["V_dc_V"] / p["carrier_period_s"], T_y)
+    if c.position_bandwidth_hz is None:
+        return inner
+    # the position loop sees the stage from the current (the current loop taken as ideal): K_t / (M s^2 + B s)
+    gains = fb.pid_pole_placement(p["M_kg"] / p["K_t_N_per_A"], p["B_N_s_per_m"] / p["K_t_N_per_A"],
+                                  c.position_bandwidth_hz)
+    return fb.cascade(fb.pid_controller(*gains, T_y), inner)
 
 
 def _velocity_estimate(spec: VelocityObserverSpec, instance: PlantInstance) -> VelocityEstimate:

@@ -245,7 +245,10 @@ def _with_vsf(ff: object, model: PlantModel, prewarp_hz: float, T_u: float) -> f
     if len(ff.input_names) != 1:
         raise ValueError("vibration_suppression_filter: a SISO feedforward only")
     pair = SecondOrderPair(*(tuple(float(c) for c in part) for part in model.resonance))
-    return ffm.SeriesFilteredFeedforward(ff, ff.input_names[0], vibration_suppression_filter(pair, T_u, prewarp_hz))
+    # the resonance is on the tracked output: its nominal stays, the others answer the filtered input filtered
+    others = [name for name in ff.nominal_names if name != ff.axis]
+    return ffm.SeriesFilteredFeedforward(ff, ff.input_names[0], vibration_suppression_filter(pair, T_u, prewarp_hz),
+                                         others)
 
 
 def _mimo_ptc(spec: FeedforwardSpec, system: StateSpace, references: Sequence[tuple[str, int]],
