@@ -222,3 +222,17 @@ def test_with_the_position_current_cascade_specs_1_and_2_are_within_100_nm_and_t
     frequencies, amplitude = error_spectrum(ring, float(T_U))
     assert abs(frequencies[1:][np.argmax(amplitude[1:])] - 670.0) <= frequencies[1]
     assert np.max(np.abs(after["nano_pwm_proposed_vsf_spec2"])) < 0.35 * np.max(np.abs(ring))
+
+
+def test_the_pulse_stepper_in_eigencoordinates_equals_the_matrix_exponential_of_each_segment() -> None:
+    """The space-vector truth steps a period in the eigenbasis of A (distinct eigenvalues, checked); the
+    augmented matrix exponential per segment (its fallback) gives the same state to 1e-11 relative."""
+    from stage_cell.blocks.plant import _PulseSteps
+
+    truth = truth_model(_plant(), T_U)
+    fast, exact = (_PulseSteps(truth.system, truth.inverter, float(T_U)) for _ in range(2))
+    assert fast._eigen is not None
+    exact._eigen = None
+    x = np.array([0.01, 0.05, 2e-7, 1e-4, 1e-9, 3e-6])
+    for u in [(0.0, 3e-5), (2e-5, -4e-5), (-1e-5, 1e-5), (0.0, 0.0), (1e-4, 1e-4)]:
+        np.testing.assert_allclose(fast.step(x, u), exact.step(x, u), rtol=1e-11, atol=1e-11 * np.max(np.abs(x)))

@@ -373,7 +373,14 @@ class PlantBlock:
 
 
 class _PulseSteps:
-    """One carrier period of an inverter's space-vector pattern, integrated segment by segment (exact)."""
+    """One carrier period of an inverter's space-vector pattern, integrated segment by segment (exact).
+
+    Each segment holds a dq voltage for its duration: ``x <- e^{A tau} x + int_0^tau e^{A s} ds B_volt v``.
+    With distinct eigenvalues (a well-conditioned eigenbasis, checked) the period is stepped in the
+    eigencoordinates, ``xi <- e^{lambda tau} xi + phi(lambda, tau) W v`` with ``phi = (e^{lambda tau} - 1) /
+    lambda`` (``tau`` at ``lambda = 0``), a few vector operations per segment; otherwise each segment takes
+    the augmented matrix exponential (:func:`stage_cell.core.discretize.zoh_matrices`).
+    """
 
     def __init__(self, system: StateSpace, inverter: Inverter, period_s: float) -> None:
         self.A = np.asarray(system.A, dtype=float)
@@ -382,34 +389,50 @@ class _PulseSteps:
         self.per_volt = np.asarray(system.B, dtype=float)[:, [d, q]] * (period_s / inverter.dc_voltage)
         self.inverter, self.period_s = inverter, period_s
         self.cos, self.sin = math.cos(inverter.electrical_angle_rad), math.sin(inverter.electrical_angle_rad)
-        self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._eigen = None
+        values, vectors = np.linalg.eig(self.A)
+        scale = max(float(np.max(np.abs(values))), 1.0)
+        gaps = np.abs(values[:, None] - values[None, :]) + np.eye(values.size) * scale
+        if np.min(gaps) > 1e-6 * scale and np.linalg.cond(vectors) < 1e8:
+            values = values.astype(complex)
+            zero = values == 0
+            self._eigen = (values, np.where(zero, 1, values), zero, vectors.astype(complex),
+                           np.linalg.solve(vectors, self.per_volt.astype(complex)), np.linalg.inv(vectors))
 
-    def _segment(self, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
-        from stage_cell.core.discretize import zoh_matrices
-
-        step = self._cache.get(duration_s)
-        if step is None:
-            step = zoh_matrices(self.A, self.per_volt, duration_s)
-            if len(self._cache) < 64:  # the zero-vector and full-period segments repeat; the rest rarely do
-                self._cache[duration_s] = step
-        return step
-
-    def step(self, x: np.ndarray, u: Sequence[float]) -> np.ndarray:
+    def _segments(self, u: Sequence[float]) -> list[tuple[float, np.ndarray]]:
+        """The period's (duration, dq voltage) segments for the switching times ``u``."""
         from stage_cell.core.svm import alpha_beta_of_state, svm_pulses
 
         d, q = self.inverter.inputs
         # beyond the hexagon the inverter saturates: the reference scaled onto it along its direction
         pulses = svm_pulses(float(u[d]), float(u[q]), self.inverter.electrical_angle_rad, self.period_s,
                             saturate=True)
+        out = []
         for segment in pulses.segments:
-            if segment.duration_s <= 0.0:
-                continue
-            alpha, beta = alpha_beta_of_state(segment.state, self.inverter.dc_voltage)
-            # alpha-beta -> dq: the inverse of 000 eq. (5.11)
-            volts = np.array([self.cos * alpha + self.sin * beta, -self.sin * alpha + self.cos * beta])
-            Ad, Bd = self._segment(segment.duration_s)
-            x = Ad @ x + Bd @ volts
-        return x
+            if segment.duration_s > 0.0:
+                alpha, beta = alpha_beta_of_state(segment.state, self.inverter.dc_voltage)
+                # alpha-beta -> dq: the inverse of 000 eq. (5.11)
+                out.append((segment.duration_s, np.array([self.cos * alpha + self.sin * beta,
+                                                          -self.sin * alpha + self.cos * beta])))
+        return out
+
+    def step(self, x: np.ndarray, u: Sequence[float]) -> np.ndarray:
+        segments = self._segments(u)
+        if self._eigen is None:
+            from stage_cell.core.discretize import zoh_matrices
+
+            for duration, volts in segments:
+                Ad, Bd = zoh_matrices(self.A, self.per_volt, duration)
+                x = Ad @ x + Bd @ volts
+            return x
+        values, safe, zero, vectors, weights, inverse = self._eigen
+        xi = inverse @ x
+        for duration, volts in segments:
+            growth = np.exp(values * duration)
+            phi = (growth - 1) / safe  # (e^{lambda tau} - 1) / lambda, and tau where lambda = 0
+            phi[zero] = duration
+            xi = growth * xi + phi * (weights @ volts)
+        return (vectors @ xi).real
 
 
 def _with_inverter(system: StateSpace, discrete: StateSpace, inverter: Inverter,
