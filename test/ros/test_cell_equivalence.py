@@ -52,8 +52,9 @@ SINGLE_LOOP_LATER = ("step_stage_singlerate_vsptc_fb", "step_stage_observer_regu
 #: feedback blocks on one plant, compared with the offline engine (test/unit/test_xthy_feedback.py: the figures).
 XTHY_FEEDBACK = ("xthy_fb_conventional_1", "xthy_fb_conventional_2", "xthy_fb_mimo_ptc_22")
 #: 000 Ch. 5 (issue 22): the multirate PWM PTC on the inverter-fed Nano-stage, compared with the offline engine
-NANO_PWM = ("nano_pwm_proposed_ff", "nano_pwm_proposed_hold_ff", "nano_pwm_proposed_spec1", "nano_pwm_proposed_spec2",
-            "nano_pwm_proposed_vsf_ff", "nano_pwm_proposed_vsf_spec2")
+NANO_PWM = ("nano_pwm_conv1_spec1", "nano_pwm_conv1_spec2", "nano_pwm_conv2_spec1", "nano_pwm_conv2_spec2",
+            "nano_pwm_conv2_vsf_spec2", "nano_pwm_proposed_ff", "nano_pwm_proposed_hold_ff", "nano_pwm_proposed_spec1",
+            "nano_pwm_proposed_spec2", "nano_pwm_proposed_vsf_ff", "nano_pwm_proposed_vsf_spec2")
 #: The same graph with other attitude feedback and no preview; offline: test/unit/test_aflv_cell.py.
 AFLV_OFFLINE = ("aflv_pi", "aflv_multirate_fb", "aflv_singlerate_fb")
 #: 000 Ch. 9 through ROS: the proposed system on the 4-DOF Nano-stage II, one coordinate_servo process with

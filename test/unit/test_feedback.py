@@ -412,19 +412,23 @@ def test_observer_regulator_rejects_step_disturbance() -> None:
 
 
 
-def test_the_current_pi_cancels_the_winding_pole_into_a_first_order_loop_at_its_bandwidth() -> None:
-    """000 Sec. 5.3.2: ``C(s) = (w_c / k) (L s + R) / s`` on ``k / (L s + R)`` is the loop ``w_c / s``: the closed
-    current loop is first order at ``w_c`` (1 kHz). The Tustin form at 0.2 ms answers as ``C`` at the warped
-    frequency."""
+def test_the_current_pi_makes_the_sampled_winding_a_first_order_loop_at_its_bandwidth() -> None:
+    """000 Sec. 5.3.2: the current loop "first-order system whose band frequency was 1 kHz", at 5 kHz. On the
+    sampled winding (a pulse centred in each period, 000 eq. (5.4): ``i[k+1] = a i[k] + b u[k]``) the PI
+    ``K (z - a) / (z - 1)`` cancels the pole and closes the loop at ``e^{-w_c T}``: the step response is
+    ``1 - e^{-w_c k T}`` at every sample (a Tustin PI of the continuous design would overshoot by 23 %)."""
     from stage_cell.core.feedback import current_pi
 
-    L, R, k, T = 6.4e-3, 13.1, 60.0 / 0.2e-3, 0.2e-3
+    L, R, T = 6.4e-3, 13.1, 0.2e-3
+    k = 60.0 / T  # V_dc / T_u: volts per second of switching time
     c = current_pi(L, R, 1000.0, k, T)
-    for f in (10.0, 300.0, 1000.0):
-        w = 2 * math.pi * f
-        s = 1j * (2 / T) * math.tan(w * T / 2)
-        z = np.exp(1j * w * T)
-        discrete = (c.C @ np.linalg.solve(z * np.eye(1) - c.A, c.B) + c.D)[0, 0]
-        continuous = (2 * math.pi * 1000.0 / k) * (L * s + R) / s
-        assert discrete == pytest.approx(continuous, rel=1e-12)
-        assert continuous * k / (L * s + R) == pytest.approx(2 * math.pi * 1000.0 / s, rel=1e-12)
+    a, b = math.exp(-R * T / L), math.exp(-R * T / (2 * L)) * k * T / L
+    i, x, response = 0.0, np.zeros(1), []
+    for _ in range(12):
+        response.append(i)
+        e = 1.0 - i
+        u = float((c.C @ x + c.D[:, 0] * e)[0])
+        x = c.A @ x + c.B[:, 0] * e
+        i = a * i + b * u
+    expected = [1 - math.exp(-2 * math.pi * 1000.0 * n * T) for n in range(12)]
+    np.testing.assert_allclose(response, expected, rtol=1e-12, atol=1e-14)

@@ -236,3 +236,40 @@ def test_the_pulse_stepper_in_eigencoordinates_equals_the_matrix_exponential_of_
     x = np.array([0.01, 0.05, 2e-7, 1e-4, 1e-9, 3e-6])
     for u in [(0.0, 3e-5), (2e-5, -4e-5), (-1e-5, 1e-5), (0.0, 0.0), (1e-4, 1e-4)]:
         np.testing.assert_allclose(fast.step(x, u), exact.step(x, u), rtol=1e-11, atol=1e-11 * np.max(np.abs(x)))
+
+
+def test_sec_5_6_the_more_precise_model_the_better_transient_and_proposed_plus_vsf_best() -> None:
+    """000 Sec. 5.6 with the three feedforwards on the pulse-level truth, the cascade of Fig. 5.6 (its current
+    loop first order at 1 kHz at the samples) and 1 um moves (chosen A_ref), predicted:
+
+    - Spec. 1 (20 ms): all within 100 nm; "Proposed" best in transient: max error 0.46 nm (Proposed) <
+      0.56 (Conventional 2) < 2.75 nm (Conventional 1);
+    - Spec. 2 (2 ms): the same order, 15 < 29 < 143 nm: "considering more precise plant model, the transient
+      response is better". Conventional 1 is *not* within 100 nm (the text's simulation says all are): it
+      is back within 1.4 ms after t_d. Its error scales with the chosen stroke (0.7 um would be 100 nm);
+    - the ring of G_vib's resonance in the residual after t_d (the 700 Hz bin of the 10 ms window, the one
+      nearest 670 Hz) of Proposed and Conventional 2, down by more than 5 x with the VSF, and "Proposed +
+      VSF" the best of all (3.0 nm)."""
+    from stage_cell.analysis import error_spectrum
+    from stage_cell.engine.offline import run_offline
+    from stage_cell.scenario import load_scenario
+
+    def figures(name: str, t_d: float) -> tuple[float, float, float | None, float]:
+        run = run_offline(load_scenario(name))
+        error = run.error("y")
+        after = error[run.ticks * run.tick_period_s >= t_d]
+        frequencies, amplitude = error_spectrum(after, float(T_U))
+        ring = float(amplitude[np.argmin(np.abs(frequencies - 670.0))])
+        return float(np.max(np.abs(error))), float(np.max(np.abs(after))), run.metrics()["y"].settling_time, ring
+
+    spec1 = {m: figures(f"nano_pwm_{m}_spec1", 0.02) for m in ("conv1", "conv2", "proposed")}
+    assert all(max_error < 1e-7 for max_error, *_ in spec1.values()), spec1
+    assert spec1["proposed"][0] < spec1["conv2"][0] < spec1["conv1"][0], spec1
+    spec2 = {m: figures(f"nano_pwm_{m}_spec2", 0.002) for m in ("conv1", "conv2", "proposed", "conv2_vsf",
+                                                                  "proposed_vsf")}
+    assert spec2["proposed"][0] < spec2["conv2"][0] < spec2["conv1"][0], spec2
+    assert spec2["proposed"][0] < 1e-7 and spec2["conv2"][0] < 1e-7 < spec2["conv1"][0], spec2
+    assert spec2["conv1"][2] is not None and 0 < spec2["conv1"][2] < 0.002, spec2["conv1"]  # back within 100 nm
+    for method in ("proposed", "conv2"):
+        assert spec2[f"{method}_vsf"][3] < spec2[method][3] / 5, (method, spec2[method], spec2[f"{method}_vsf"])
+    assert min(spec2, key=lambda m: spec2[m][0]) == "proposed_vsf", spec2

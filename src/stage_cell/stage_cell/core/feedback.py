@@ -18,6 +18,7 @@ as in the PTC structure of 000 Fig. 2.1, and the state feedback is written ``u =
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -175,21 +176,28 @@ def cascade(outer: StateSpace, inner: StateSpace) -> StateSpace:
 
 def current_pi(inductance_h: float, resistance_ohm: float, bandwidth_hz: float, volts_per_unit: float,
                period_s: float) -> StateSpace:
-    """The pole-zero-cancelling PI current controller of 000 Sec. 5.3.2, discretized by Tustin at ``period_s``.
+    """The pole-zero-cancelling PI current controller of 000 Sec. 5.3.2, designed at the sampling period.
 
-    ``C(s) = (w_c / k) (L s + R) / s`` cancels the winding's pole ``1 / (L s + R)`` (the back-EMF left
-    out), so the loop is the first-order ``w_c / (s + w_c)`` at ``bandwidth_hz`` (the text: 1 kHz). ``k`` is
-    the volts per unit of the controller's output (``V_dc / T_u`` for a switching time in seconds).
+    The text designs the current loop "to be first-order system whose band frequency was 1 kHz". At 5 kHz a
+    continuous design discretized by Tustin is far from that (``w_c T = 1.26 rad``: its step overshoots by
+    23 % after one period), so the design is made on the sampled winding instead: the current of a pulse
+    centred in the period (the PWM hold, 000 eq. (5.4), back-EMF left out),
+    ``i[k+1] = a i[k] + b u[k]`` with ``a = e^{-R T/L}``, ``b = e^{-R T/(2L)} k / L``, and
+    ``C(z) = K (z - a) / (z - 1)`` cancels its pole; the loop ``K b / (z - 1)`` closes at
+    ``z = 1 - K b = e^{-w_c T}``: a first-order loop whose step response is ``1 - e^{-w_c t}`` at the samples.
+    ``k`` is the volts per unit of the controller's output (``V_dc / T_u`` for a switching time in seconds).
     Input ``"position_error"`` (the current error, A), output ``"u"``.
     """
     _check_finite(inductance_h=inductance_h, resistance_ohm=resistance_ohm, bandwidth_hz=bandwidth_hz,
-                  volts_per_unit=volts_per_unit)
-    if not (inductance_h > 0 and resistance_ohm >= 0 and bandwidth_hz > 0 and volts_per_unit > 0):
-        raise ValueError("need L > 0, R >= 0, a positive bandwidth and volts per unit")
-    w = _TWO_PI * bandwidth_hz
-    kp, ki = w * inductance_h / volts_per_unit, w * resistance_ohm / volts_per_unit
-    return tustin(StateSpace([[0.0]], [[1.0]], [[ki]], [[kp]], None, ("position_error",), ("u",),
-                             ("current_error_integral",)), period_s)
+                  volts_per_unit=volts_per_unit, period_s=period_s)
+    if not (inductance_h > 0 and resistance_ohm >= 0 and bandwidth_hz > 0 and volts_per_unit > 0 and period_s > 0):
+        raise ValueError("need L > 0, R >= 0, a positive bandwidth, volts per unit and period")
+    a = math.exp(-resistance_ohm * period_s / inductance_h)
+    b = math.exp(-resistance_ohm * period_s / (2 * inductance_h)) * volts_per_unit * period_s / inductance_h
+    gain = (1 - math.exp(-_TWO_PI * bandwidth_hz * period_s)) / b
+    # C(z) = K + K (1 - a) / (z - 1): x[k+1] = x[k] + e[k], u = K (1 - a) x[k] + K e[k]
+    return StateSpace([[1.0]], [[1.0]], [[gain * (1 - a)]], [[gain]], period_s, ("position_error",), ("u",),
+                      ("current_error_sum",))
 
 
 def _pppi_cascade(cp: StateSpace, cv: StateSpace) -> StateSpace:

@@ -662,3 +662,36 @@ class SeriesFilteredFeedforward:
             out = self._step(x, float(rows[k, column]))
             x, rows[k, column] = out[:n], out[n]
         return x
+
+
+class InputAsNominal:
+    """A feedforward whose input is also one of its nominal signals (000 Sec. 5.4.2's conventional methods).
+
+    Their PTC outputs the current reference ``i_ref`` (designed on eq. (5.5) or (5.6), the current loop
+    ideal or first order), which is not the plant's input: the cascade's current loop takes it as its
+    reference (000 Fig. 5.6 with ``i_o = i_ref``), so the block hands it on as the nominal current.
+    ``zeros``: nominal signals that are 0 throughout (the d current's reference).
+    """
+
+    def __init__(self, method: object, input_name: str, nominal_name: str, zeros: Sequence[str] = ()) -> None:
+        self.method = method
+        self.column = list(method.input_names).index(input_name)
+        self.nominal_names = (*method.nominal_names, nominal_name, *zeros)
+        self._zeros = len(zeros)
+
+    def __getattr__(self, name: str) -> object:  # axis, input_names, frame_ticks, generator ...
+        return getattr(self.__dict__["method"], name)
+
+    def reset(self) -> None:
+        self.method.reset()
+
+    def frame(self, reference: Reference) -> FeedforwardFrame:
+        return self._with_input(self.method.frame(reference))
+
+    def frames(self, reference: Reference, count: int) -> FeedforwardFrame:
+        return self._with_input(self.method.frames(reference, count))
+
+    def _with_input(self, frame: FeedforwardFrame) -> FeedforwardFrame:
+        rows = frame.inputs.shape[0]
+        return FeedforwardFrame(frame.inputs, np.column_stack([frame.nominal, frame.inputs[:, self.column],
+                                                               np.zeros((rows, self._zeros))]))

@@ -162,7 +162,8 @@ class VelocityObserverSpec:
 class PositionCurrentSpec:
     """000 Fig. 5.6: ``dT = C_PI[z] ((i_o + C_2[z] (y_o - y)) - i)``; ``C_2`` a PID by pole placement at
     ``position_bandwidth_hz`` on ``y / i = K_t / (M s^2 + B s)`` (000 Sec. 5.4.5: 100 Hz), ``C_PI`` the
-    pole-zero-cancelling PI at ``current_bandwidth_hz`` (Sec. 5.3.2: 1 kHz). Without a position bandwidth the
+    pole-zero-cancelling PI at ``current_bandwidth_hz`` (Sec. 5.3.2: 1 kHz; designed on the sampled winding,
+    :func:`stage_cell.core.feedback.current_pi`). Without a position bandwidth the
     current loop alone on ``current_output`` (``output`` is then that current)."""
 
     output: str

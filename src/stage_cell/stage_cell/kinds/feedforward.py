@@ -14,8 +14,10 @@ YAML (graph form, under ``blocks.<name>``)::
 Methods: ``none``, ``conventional`` (000 Sec. 2.8: rigid-body acceleration and velocity
 feedforward, ``h2``/``h1`` optional), ``singlerate_vsptc`` and ``multirate_vsptc`` (000
 Sec. 2.4), ``multirate_pwm_ptc`` (000 Sec. 5.4: the multirate PTC on the PWM-hold model of an
-inverter-fed plant whose inputs are switching times, eq. (5.3)-(5.8)), ``mimo_ptc`` (002 Sec. 2.2:
-generalized controllability ``indices``),
+inverter-fed plant whose inputs are switching times, eq. (5.3)-(5.8)), ``current_reference_ptc`` (000 Sec.
+5.4.2's "Conventional 1" and, with ``current_loop_hz``, "Conventional 2": the multirate PTC on the ZOH model from
+the current reference, eq. (5.5)-(5.6), whose output ``i_ref`` the cascade's current loop takes), ``mimo_ptc``
+(002 Sec. 2.2: generalized controllability ``indices``),
 ``independent_siso_ptc`` and ``precompensated_ptc`` (002 Sec. 4.2's comparisons). A SISO method
 inverts the plant's path, or with ``model: diagonal`` its decoupled model (000 eq. (9.1): x of the
 Nano-stage II without the pitching); ``mimo_ptc`` may name a decoupled part of the plant with
@@ -42,8 +44,8 @@ from stage_cell.core.models import PlantModel
 from stage_cell.kinds.base import BlockKind, BlockSpec, Graph, NodeOptions, ParseContext, Port, Ports, kind_of, role_of
 
 METHODS = (
-    "none", "conventional", "singlerate_vsptc", "multirate_vsptc", "multirate_pwm_ptc", "mimo_ptc",
-    "independent_siso_ptc", "precompensated_ptc",
+    "none", "conventional", "singlerate_vsptc", "multirate_vsptc", "multirate_pwm_ptc", "current_reference_ptc",
+    "mimo_ptc", "independent_siso_ptc", "precompensated_ptc",
 )
 #: Methods that invert one path ``axis / input``
 SISO_METHODS = ("none", "conventional", "singlerate_vsptc", "multirate_vsptc", "multirate_pwm_ptc")
@@ -71,6 +73,8 @@ class FeedforwardSpec(BlockSpec):
     model: str = "plant"
     #: the vibration suppression filter on u_o (000 Sec. 5.5): its Tustin prewarp frequency [Hz] (None: none)
     vsf_prewarp_hz: float | None = None
+    #: current_reference_ptc: the first-order current loop it models [Hz] (None: ideal, "Conventional 1")
+    current_loop_hz: float | None = None
 
 
 def parse_method(
@@ -99,7 +103,10 @@ def parse_method(
     axis = input_name = ""
     model = "plant"
     vsf_prewarp_hz = None
-    if method in SISO_METHODS:
+    current_loop_hz = None
+    if method == "current_reference_ptc":
+        current_loop_hz = section.number("current_loop_hz", positive=True) if section.has("current_loop_hz") else None
+    if method in (*SISO_METHODS, "current_reference_ptc"):
         axis, input_name = section.string("axis", ""), section.string("input", "")
         model = section.string("model", "plant", choices=("plant", "diagonal"))
         vsf = section.section("vibration_suppression_filter", required=False)
@@ -110,7 +117,7 @@ def parse_method(
         name=name, kind="feedforward", plant=plant, period_ticks=period_ticks, reference=reference, method=method,
         virtual_position=virtual_position, indices=indices, h2=h2, h1=h1, file=str(section.file),
         key=key if key is not None else section.path, axis=axis, input=input_name, inputs=mimo_inputs,
-        axes=mimo_axes, model=model, vsf_prewarp_hz=vsf_prewarp_hz,
+        axes=mimo_axes, model=model, vsf_prewarp_hz=vsf_prewarp_hz, current_loop_hz=current_loop_hz,
     )
 
 
@@ -208,23 +215,17 @@ def _build(spec: FeedforwardSpec, scenario: Graph) -> FeedforwardBlock:
             if streamed and ff.generator.filter_order:
                 raise ValueError("a synchronizer gives the reference at frame boundaries only, but the plant's "
                                  "zeros make the PTC read it between them (000 eq. (2.16))")
+    elif method == "current_reference_ptc":
+        wanted = [name for block in scenario.blocks.values()
+                  if role_of(block) == "controller" and getattr(block, "feedforward", "") == spec.name
+                  for name in block.nominal_outputs]
+        ff = _current_reference_ptc(spec, instance.config, T_u, degree, wanted)
     elif method == "mimo_ptc":
         if not instance.config.state_references:
             raise ValueError(f"mimo_ptc needs state_references in the plant file {instance.config.file}")
         ff = _mimo_ptc(spec, system, instance.config.state_references, axes, T_u)
     else:
-        paths = [
-            ffm.SisoPath(out, inp, num, den) for (out, inp), (num, den) in nominal.diagonal_models.items()
-        ]
-        if not paths:
-            raise ValueError(f"{method} needs the plant's diagonal SISO models; {instance.config.model} has none")
-        if method == "independent_siso_ptc":
-            ff = ffm.IndependentSisoPTC(paths, T_u, degree, system.input_names)
-        else:
-            K = ffm.decoupling_precompensator(
-                nominal.transfer_functions, [p.output for p in paths], [p.input for p in paths], paths
-            )
-            ff = ffm.PrecompensatedPTC(paths, K, T_u, degree, system.input_names)
+        ff = _diagonal_ptc(method, nominal, instance.config.model, T_u, degree)
     if spec.vsf_prewarp_hz is not None:
         ff = _with_vsf(ff, nominal, spec.vsf_prewarp_hz, T_u)
     if ff.frame_ticks != n_r:
@@ -234,6 +235,42 @@ def _build(spec: FeedforwardSpec, scenario: Graph) -> FeedforwardBlock:
         )
     starts = scenario.start_values(spec.reference)
     return FeedforwardBlock(ff, n_r, rest_offset(instance, starts, ff.input_names, ff.nominal_names))
+
+
+def _diagonal_ptc(method: str, nominal: PlantModel, model: str, T_u: float, degree: int) -> object:
+    """002 Sec. 4.2's comparisons on the plant's diagonal SISO models: independent, or with the precompensator."""
+    paths = [ffm.SisoPath(out, inp, num, den) for (out, inp), (num, den) in nominal.diagonal_models.items()]
+    if not paths:
+        raise ValueError(f"{method} needs the plant's diagonal SISO models; {model} has none")
+    system = nominal.system
+    if method == "independent_siso_ptc":
+        return ffm.IndependentSisoPTC(paths, T_u, degree, system.input_names)
+    K = ffm.decoupling_precompensator(nominal.transfer_functions, [p.output for p in paths],
+                                      [p.input for p in paths], paths)
+    return ffm.PrecompensatedPTC(paths, K, T_u, degree, system.input_names)
+
+
+def _current_reference_ptc(spec: FeedforwardSpec, plant: object, T_u: float, degree: int,
+                           wanted: Sequence[str] = ()) -> ffm.InputAsNominal:
+    """000 Sec. 5.4.2: the multirate PTC on ``y / i_ref = K_t / (M s^2 + B s)`` (eq. (5.5), the current loop ideal)
+    or that times ``1 / (tau s + 1)`` (eq. (5.6), ``tau = 1 / (2 pi current_loop_hz)``), ZOH at T_u; its ``i_ref``
+    is handed on as the nominal current ``i_q`` (:class:`~stage_cell.core.feedforward.InputAsNominal`), and the
+    other currents its controllers ask for (``i_d``) are 0.
+
+    The text prints eq. (5.5)-(5.6) without ``K_t`` (a current reference in force units); with the plant's
+    current input the thrust constant belongs there."""
+    p = plant.nominal_parameters
+    if any(key not in p for key in ("M_kg", "B_N_s_per_m", "K_t_N_per_A")):
+        raise ValueError(f"current_reference_ptc needs an inverter-fed stage (M, B, K_t); {plant.name} is a "
+                         f"{plant.model}")
+    axis = spec.axis or plant.nominal.tracked_outputs[0]
+    den = np.array([p["M_kg"], p["B_N_s_per_m"], 0.0])
+    if spec.current_loop_hz is not None:
+        den = np.polymul([1 / (2 * np.pi * spec.current_loop_hz), 1.0], den)
+    path = ffm.SisoPath(axis, "i_ref", np.array([p["K_t_N_per_A"]]), den)
+    ptc = ffm.MultirateVSPTC(path, [], T_u, degree, spec.virtual_position, 0.0)
+    zeros = [name for name in dict.fromkeys(wanted) if name not in (axis, "i_q")]
+    return ffm.InputAsNominal(ptc, "i_ref", "i_q", zeros)
 
 
 def _with_vsf(ff: object, model: PlantModel, prewarp_hz: float, T_u: float) -> ffm.SeriesFilteredFeedforward:
@@ -287,7 +324,9 @@ def rest_offset(instance, starts: Mapping[str, float], input_names: Sequence[str
     u0 = instance.design_rest_input if instance.rest_input else (0.0,) * system.n_inputs
     return RestOffset(
         {axis: float(value) for axis, value in starts.items()},
-        tuple(float(u0[system.input_names.index(name)]) for name in input_names),
+        # an input that is not the plant's (a current reference, 000 Sec. 5.4.2) is 0 at rest
+        tuple(float(u0[system.input_names.index(name)]) if name in system.input_names else 0.0
+              for name in input_names),
         tuple(float(system.C[system.output_index(name)] @ x0) for name in nominal_names),
     )
 
