@@ -273,3 +273,36 @@ def test_sec_5_6_the_more_precise_model_the_better_transient_and_proposed_plus_v
     for method in ("proposed", "conv2"):
         assert spec2[f"{method}_vsf"][3] < spec2[method][3] / 5, (method, spec2[method], spec2[f"{method}_vsf"])
     assert min(spec2, key=lambda m: spec2[m][0]) == "proposed_vsf", spec2
+
+
+def test_the_inverter_dead_time_takes_its_volt_seconds_against_the_phase_currents() -> None:
+    """000 Sec. 5.7's dead-time effect as a truth addition (``truth_additions: {inverter_dead_time_s: ...}``):
+    with i_q > 0 at angle 0 (phase v sources the current, phase u carries none) a q switching time in region II
+    switches legs u and v; leg v loses ``t_d`` of high time, so the period applies ``dT_q - t_d / sqrt(2)`` on q
+    and ``+ t_d / sqrt(6)`` on d: the same state as the truth without dead time given those switching times, to
+    the error's place in the period (spread over it here, at the legs' edges in the inverter: 0.5 % of the
+    effect). A plant file without an inverter refuses the addition."""
+    from stage_cell.blocks.plant import _PulseSteps
+
+    truth = truth_model(_plant(), T_U)
+    dead = 2e-6
+    with_dead = replace(truth.inverter, dead_time_s=dead)
+    x = np.zeros(6)
+    x[1] = 1.0  # i_q = 1 A
+    steps, plain = _PulseSteps(truth.system, with_dead, float(T_U)), _PulseSteps(truth.system, truth.inverter,
+                                                                                 float(T_U))
+    w = 0.2 * float(T_U)
+    got = steps.step(x, (0.0, w))
+    expected = plain.step(x, (dead / math.sqrt(6), w - dead / math.sqrt(2)))
+    effect = plain.step(x, (0.0, w)) - expected
+    assert abs(effect[1]) > 1e-3  # the dead time moves i_q visibly
+    # to 2 % of the effect: the error is spread over the period, not at the legs' edges (0.5 % here)
+    np.testing.assert_allclose(got[:2], expected[:2], rtol=0, atol=2e-2 * np.max(np.abs(effect[:2])))
+    # the current's sign decides: i_q < 0 gains the time
+    x[1] = -1.0
+    gained = plain.step(x, (-dead / math.sqrt(6), w + dead / math.sqrt(2)))
+    np.testing.assert_allclose(steps.step(x, (0.0, w))[:2], gained[:2], rtol=0,
+                               atol=2e-2 * np.max(np.abs(effect[:2])))
+    with pytest.raises(ConfigError, match="a dead time needs an inverter"):
+        truth_model(load_plant("slave_nano_stage"), T_U, additions=replace(_plant().truth_spec, inverter=None,
+                                                                           inverter_dead_time_s=dead))

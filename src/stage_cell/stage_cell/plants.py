@@ -96,12 +96,16 @@ class TruthSpec:
     ripple: tuple[PositionRippleSpec, ...] = ()
     #: ``truth.inverter``: (hold, electrical angle [deg]) of an inverter-fed plant (000 Ch. 5), None: none
     inverter: tuple[str, float] | None = None
+    #: ``truth.inverter_dead_time_s`` (000 Sec. 5.7; also a scenario's truth addition), None: none
+    inverter_dead_time_s: float | None = None
 
     def with_additions(self, additions: TruthSpec) -> TruthSpec:
         """This truth model with a scenario's additions: more disturbances and friction, other sensors."""
         return dataclasses.replace(
             self, disturbances=self.disturbances + additions.disturbances, periodic=self.periodic + additions.periodic,
             friction=self.friction + additions.friction, ripple=self.ripple + additions.ripple,
+            inverter_dead_time_s=(additions.inverter_dead_time_s if additions.inverter_dead_time_s is not None
+                                  else self.inverter_dead_time_s),
             quantization={**self.quantization, **additions.quantization},
             noise={**self.noise, **additions.noise},
             noise_seed=additions.noise_seed if additions.noise else self.noise_seed,
@@ -392,6 +396,7 @@ def _truth_spec(truth: Section, file: str, inputs: tuple[str, ...], outputs: tup
     if section.data:
         inverter = (section.string("hold", choices=("pwm", "svm")), section.number("electrical_angle_deg", 0.0))
     section.done()
+    dead_time = truth.number("inverter_dead_time_s", minimum=0.0) if truth.has("inverter_dead_time_s") else None
     quantization = truth.number_map("output_quantization", {})
     noise = truth.number_map("output_noise_std", {})
     for key in (*quantization, *noise):
@@ -401,6 +406,7 @@ def _truth_spec(truth: Section, file: str, inputs: tuple[str, ...], outputs: tup
         file=file, input_dead_time_s=None if dead == 0.0 else truth.exact("input_dead_time_s"),
         disturbances=tuple(disturbances), periodic=tuple(periodic), quantization=quantization, noise=noise,
         noise_seed=truth.integer("noise_seed", 0), friction=tuple(friction), ripple=tuple(ripple), inverter=inverter,
+        inverter_dead_time_s=dead_time,
     )
 
 
@@ -455,18 +461,7 @@ def truth_model(plant: PlantConfig, tick_s: Fraction, initial_state: tuple[float
                        item.amplitude, 2 * math.pi / item.wavelength_m, math.radians(item.phase_deg))
         for item in spec.ripple
     )
-    inverter = None
-    if spec.inverter is not None:
-        hold, angle_deg = spec.inverter
-        parameters = plant.truth_parameters
-        if "V_dc_V" not in parameters or "carrier_period_s" not in parameters:
-            raise ConfigError(file, "truth.inverter", f"the {plant.model} model has no V_dc_V and carrier_period_s: "
-                                                      "an inverter needs a model whose inputs are switching times")
-        if abs(parameters["carrier_period_s"] - T_u) > 1e-12 * T_u:
-            raise ConfigError(file, "truth.inverter", f"the carrier period {parameters['carrier_period_s']} s is not "
-                                                      f"the cell's T_u = {T_u} s: the switching times are per T_u")
-        inverter = Inverter(parameters["V_dc_V"], math.radians(angle_deg), hold,
-                            (inputs.index("dT_d_s"), inputs.index("dT_q_s")))
+    inverter = _inverter(plant, spec, T_u, inputs)
     C = plant.truth.system.C
     surface = tuple(
         (outputs.index(shape.output), tuple(float(c) for c in C[outputs.index(shape.position_output)]), shape)
@@ -478,6 +473,31 @@ def truth_model(plant: PlantConfig, tick_s: Fraction, initial_state: tuple[float
         quantization=tuple(spec.quantization.items()), noise_std=tuple(spec.noise.items()),
         noise_seed=spec.noise_seed, periodic=tuple(periodic), initial_state=tuple(initial_state), surface=surface,
     )
+
+
+def _inverter(plant: PlantConfig, spec: TruthSpec, T_u: float, inputs: tuple[str, ...]) -> Inverter | None:
+    """The truth's :class:`Inverter` of ``truth.inverter`` (000 Ch. 5), checked against the cell's T_u."""
+    file = spec.file
+    if spec.inverter is not None:
+        hold, angle_deg = spec.inverter
+        parameters = plant.truth_parameters
+        if "V_dc_V" not in parameters or "carrier_period_s" not in parameters:
+            raise ConfigError(file, "truth.inverter", f"the {plant.model} model has no V_dc_V and carrier_period_s: "
+                                                      "an inverter needs a model whose inputs are switching times")
+        if abs(parameters["carrier_period_s"] - T_u) > 1e-12 * T_u:
+            raise ConfigError(file, "truth.inverter", f"the carrier period {parameters['carrier_period_s']} s is not "
+                                                      f"the cell's T_u = {T_u} s: the switching times are per T_u")
+        system = plant.truth.system
+        currents = tuple(tuple(float(c) for c in system.C[system.output_names.index(name)]) for name in ("i_d", "i_q"))
+        try:
+            return Inverter(parameters["V_dc_V"], math.radians(angle_deg), hold,
+                            (inputs.index("dT_d_s"), inputs.index("dT_q_s")), spec.inverter_dead_time_s or 0.0,
+                            currents)
+        except ValueError as exc:
+            raise ConfigError(file, "truth.inverter_dead_time_s", str(exc)) from None
+    if spec.inverter_dead_time_s:
+        raise ConfigError(file, "truth.inverter_dead_time_s", "a dead time needs an inverter (truth.inverter)")
+    return None
 
 
 @dataclass(frozen=True)

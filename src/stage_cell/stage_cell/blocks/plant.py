@@ -87,17 +87,28 @@ class Inverter:
       :func:`stage_cell.core.svm.svm_pulses`) at the electrical angle, each of its segments integrated
       exactly (the pattern, not its average or its first order, is what the stage sees).
 
-    ``inputs``: the indices of the d and q switching times among the plant's inputs.
+    ``inputs``: the indices of the d and q switching times among the plant's inputs. ``dead_time_s`` (000 Sec.
+    5.7: "the dead-time effects in PWM inverters", ``hold="svm"`` only): each leg that switches in the period
+    loses ``t_d`` of high time while its current flows out of it and gains ``t_d`` while it flows in (the
+    freewheeling diodes during the blanking), ``Delta T_x = -sign(i_x) t_d``; the error is applied as its average
+    voltage over the period (its place inside the period left out), from the phase currents at the period's
+    start. ``currents``: the state rows of ``i_d``, ``i_q`` for it.
     """
 
     dc_voltage: float
     electrical_angle_rad: float
     hold: str  # "pwm" | "svm"
     inputs: tuple[int, int] = (0, 1)
+    dead_time_s: float = 0.0
+    currents: tuple[tuple[float, ...], tuple[float, ...]] = ((), ())
 
     def __post_init__(self) -> None:
         if self.hold not in ("pwm", "svm"):
             raise ValueError(f"inverter hold must be 'pwm' or 'svm', got {self.hold!r}")
+        if not (math.isfinite(self.dead_time_s) and self.dead_time_s >= 0):
+            raise ValueError(f"the inverter's dead time must be >= 0 s, got {self.dead_time_s!r}")
+        if self.dead_time_s and (self.hold != "svm" or not all(self.currents)):
+            raise ValueError("an inverter dead time needs the space-vector truth (hold: svm) and the currents")
         if not (math.isfinite(self.dc_voltage) and self.dc_voltage > 0):
             raise ValueError(f"the inverter's DC voltage must be positive, got {self.dc_voltage!r}")
 
@@ -414,10 +425,30 @@ class _PulseSteps:
                 # alpha-beta -> dq: the inverse of 000 eq. (5.11)
                 out.append((segment.duration_s, np.array([self.cos * alpha + self.sin * beta,
                                                           -self.sin * alpha + self.cos * beta])))
-        return out
+        return out, pulses
+
+    def _dead_time_volts(self, x: np.ndarray, pulses: object) -> np.ndarray:
+        """The dq voltage of the dead-time error over the period (:class:`Inverter`): each leg that switches
+        loses ``sign(i_x) t_d`` of high time, from the phase currents at the period's start."""
+        from stage_cell.core.svm import alpha_beta_of_state
+
+        i_d, i_q = (float(np.dot(row, x)) for row in self.inverter.currents)
+        # dq -> alpha-beta (000 eq. (5.11)) -> phases (the absolute transform's transpose)
+        i_alpha, i_beta = self.cos * i_d - self.sin * i_q, self.sin * i_d + self.cos * i_q
+        k = math.sqrt(2.0 / 3.0)
+        phases = (k * i_alpha, k * (-i_alpha / 2 + math.sqrt(3) / 2 * i_beta),
+                  k * (-i_alpha / 2 - math.sqrt(3) / 2 * i_beta))
+        switching = [any(s.state[leg] for s in pulses.segments if s.duration_s > 0) for leg in range(3)]
+        lost = tuple(-math.copysign(self.inverter.dead_time_s, i) if switching[leg] and i != 0 else 0.0
+                     for leg, i in enumerate(phases))  # high time lost per leg [s]
+        alpha, beta = alpha_beta_of_state(lost, self.inverter.dc_voltage)  # volt-seconds
+        return np.array([self.cos * alpha + self.sin * beta, -self.sin * alpha + self.cos * beta]) / self.period_s
 
     def step(self, x: np.ndarray, u: Sequence[float]) -> np.ndarray:
-        segments = self._segments(u)
+        segments, pulses = self._segments(u)
+        if self.inverter.dead_time_s:
+            error = self._dead_time_volts(x, pulses)
+            segments = [(duration, volts + error) for duration, volts in segments]
         if self._eigen is None:
             from stage_cell.core.discretize import zoh_matrices
 
