@@ -247,9 +247,10 @@ def test_sec_5_6_the_more_precise_model_the_better_transient_and_proposed_plus_v
     - Spec. 2 (2 ms): the same order, 15 < 29 < 143 nm: "considering more precise plant model, the transient
       response is better". Conventional 1 is *not* within 100 nm (the text's simulation says all are): it
       is back within 1.4 ms after t_d. Its error scales with the chosen stroke (0.7 um would be 100 nm);
-    - the ring of G_vib's resonance in the residual after t_d (the 700 Hz bin of the 10 ms window, the one
-      nearest 670 Hz) of Proposed and Conventional 2, down by more than 5 x with the VSF, and "Proposed +
-      VSF" the best of all (3.0 nm)."""
+    - the ring of G_vib's resonance in the residual after t_d of every method (the 700 Hz bin of the 10 ms
+      window, the one nearest 670 Hz: 9-11 nm; the strongest line of Proposed and Conventional 2, while
+      Conventional 1's is its 100 Hz settling), down by more than 5 x with the VSF, and "Proposed + VSF" the
+      best of all (3.0 nm)."""
     from stage_cell.analysis import error_spectrum
     from stage_cell.engine.offline import run_offline
     from stage_cell.scenario import load_scenario
@@ -270,6 +271,8 @@ def test_sec_5_6_the_more_precise_model_the_better_transient_and_proposed_plus_v
     assert spec2["proposed"][0] < spec2["conv2"][0] < spec2["conv1"][0], spec2
     assert spec2["proposed"][0] < 1e-7 and spec2["conv2"][0] < 1e-7 < spec2["conv1"][0], spec2
     assert spec2["conv1"][2] is not None and 0 < spec2["conv1"][2] < 0.002, spec2["conv1"]  # back within 100 nm
+    for method in ("proposed", "conv2", "conv1"):  # the ring is in every method's residual: 9-11 nm
+        assert spec2[method][3] > 5e-9, (method, spec2[method])
     for method in ("proposed", "conv2"):
         assert spec2[f"{method}_vsf"][3] < spec2[method][3] / 5, (method, spec2[method], spec2[f"{method}_vsf"])
     assert min(spec2, key=lambda m: spec2[m][0]) == "proposed_vsf", spec2
