@@ -309,3 +309,19 @@ def test_the_inverter_dead_time_takes_its_volt_seconds_against_the_phase_current
     with pytest.raises(ConfigError, match="a dead time needs an inverter"):
         truth_model(load_plant("slave_nano_stage"), T_U, additions=replace(_plant().truth_spec, inverter=None,
                                                                            inverter_dead_time_s=dead))
+
+
+def test_a_wrapped_feedforward_hands_its_methods_attributes_on_and_copies() -> None:
+    """The VSF and the current-reference wrappers hand attributes on to the method they hold, and copy like any
+    object (before holding one, an attribute they lack is an AttributeError, which ``copy`` relies on)."""
+    import copy
+
+    from stage_cell.scenario import load_scenario
+
+    scenario = load_scenario("nano_pwm_conv2_vsf_spec2")
+    block = scenario.build("feedforward")
+    method = block.method
+    assert type(method).__name__ == "SeriesFilteredFeedforward" and type(method.method).__name__ == "InputAsNominal"
+    assert method.nominal_names == ("y", "i_q", "i_d") and method.frame_ticks == 3
+    twin = copy.deepcopy(method)
+    assert twin.frame_ticks == 3 and twin.nominal_names == method.nominal_names

@@ -631,8 +631,8 @@ class SeriesFilteredFeedforward:
             [*(f"x[{i}]" for i in range(filter_.n_states)), "u"], "x, u", "series_filter")
         self.reset()
 
-    def __getattr__(self, name: str) -> object:  # axis, input_names, nominal_names, frame_ticks, generator ...
-        return getattr(self.__dict__["method"], name)
+    def __getattr__(self, name: str) -> object:  # the wrapped method's axis, input_names, frame_ticks, ...
+        return _wrapped_attribute(self, name)
 
     def reset(self) -> None:
         self.method.reset()
@@ -679,8 +679,8 @@ class InputAsNominal:
         self.nominal_names = (*method.nominal_names, nominal_name, *zeros)
         self._zeros = len(zeros)
 
-    def __getattr__(self, name: str) -> object:  # axis, input_names, frame_ticks, generator ...
-        return getattr(self.__dict__["method"], name)
+    def __getattr__(self, name: str) -> object:  # the wrapped method's axis, input_names, frame_ticks, ...
+        return _wrapped_attribute(self, name)
 
     def reset(self) -> None:
         self.method.reset()
@@ -695,3 +695,12 @@ class InputAsNominal:
         rows = frame.inputs.shape[0]
         return FeedforwardFrame(frame.inputs, np.column_stack([frame.nominal, frame.inputs[:, self.column],
                                                                np.zeros((rows, self._zeros))]))
+
+
+def _wrapped_attribute(wrapper: object, name: str) -> object:
+    """``name`` of the method a feedforward wrapper holds; AttributeError before it holds one (a copy being
+    built), so that ``hasattr`` and ``copy`` work on it."""
+    method = wrapper.__dict__.get("method")
+    if method is None:
+        raise AttributeError(name)
+    return getattr(method, name)
