@@ -112,6 +112,9 @@ def test_beyond_the_hexagon_the_inverter_saturates_along_the_reference() -> None
     full, edge = PlantBlock(truth, float(T_U)), PlantBlock(truth, float(T_U))
     np.testing.assert_allclose(_advance(full, [(0.0, float(T_U))]),
                                _advance(edge, [(0.0, float(T_U) / math.sqrt(2))]), rtol=1e-9, atol=1e-300)
+    _, applied = PlantBlock(truth, float(T_U)).advance([(0.0, float(T_U)), (0.0, 0.1 * float(T_U))])
+    assert applied[0] == pytest.approx((0.0, float(T_U) / math.sqrt(2)), rel=1e-12)  # what it could give
+    assert applied[1] == (0.0, 0.1 * float(T_U))  # inside the hexagon: as commanded
     with pytest.raises(ValueError, match="tick 1 must be 2 finite values"):
         full.advance([(0.0, math.nan)])
 
@@ -235,7 +238,8 @@ def test_the_pulse_stepper_in_eigencoordinates_equals_the_matrix_exponential_of_
     exact._eigen = None
     x = np.array([0.01, 0.05, 2e-7, 1e-4, 1e-9, 3e-6])
     for u in [(0.0, 3e-5), (2e-5, -4e-5), (-1e-5, 1e-5), (0.0, 0.0), (1e-4, 1e-4)]:
-        np.testing.assert_allclose(fast.step(x, u), exact.step(x, u), rtol=1e-11, atol=1e-11 * np.max(np.abs(x)))
+        np.testing.assert_allclose(fast.step(x, u)[0], exact.step(x, u)[0], rtol=1e-11,
+                                   atol=1e-11 * np.max(np.abs(x)))
 
 
 def test_sec_5_6_the_more_precise_model_the_better_transient_and_proposed_plus_vsf_best() -> None:
@@ -295,16 +299,16 @@ def test_the_inverter_dead_time_takes_its_volt_seconds_against_the_phase_current
     steps, plain = _PulseSteps(truth.system, with_dead, float(T_U)), _PulseSteps(truth.system, truth.inverter,
                                                                                  float(T_U))
     w = 0.2 * float(T_U)
-    got = steps.step(x, (0.0, w))
-    expected = plain.step(x, (dead / math.sqrt(6), w - dead / math.sqrt(2)))
-    effect = plain.step(x, (0.0, w)) - expected
+    got = steps.step(x, (0.0, w))[0]
+    expected = plain.step(x, (dead / math.sqrt(6), w - dead / math.sqrt(2)))[0]
+    effect = plain.step(x, (0.0, w))[0] - expected
     assert abs(effect[1]) > 1e-3  # the dead time moves i_q visibly
     # to 2 % of the effect: the error is spread over the period, not at the legs' edges (0.5 % here)
     np.testing.assert_allclose(got[:2], expected[:2], rtol=0, atol=2e-2 * np.max(np.abs(effect[:2])))
     # the current's sign decides: i_q < 0 gains the time
     x[1] = -1.0
-    gained = plain.step(x, (-dead / math.sqrt(6), w + dead / math.sqrt(2)))
-    np.testing.assert_allclose(steps.step(x, (0.0, w))[:2], gained[:2], rtol=0,
+    gained = plain.step(x, (-dead / math.sqrt(6), w + dead / math.sqrt(2)))[0]
+    np.testing.assert_allclose(steps.step(x, (0.0, w))[0][:2], gained[:2], rtol=0,
                                atol=2e-2 * np.max(np.abs(effect[:2])))
     with pytest.raises(ConfigError, match="a dead time needs an inverter"):
         truth_model(load_plant("slave_nano_stage"), T_U, additions=replace(_plant().truth_spec, inverter=None,

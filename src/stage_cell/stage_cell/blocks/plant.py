@@ -331,17 +331,19 @@ class PlantBlock:
 
     def _advance_by_pulses(self, rows: Sequence[tuple[float, ...]]) -> tuple[list[tuple[float, ...]],
                                                                             list[tuple[float, ...]]]:
-        """:meth:`advance` through the inverter's space-vector pulses (``Inverter.hold == "svm"``)."""
+        """:meth:`advance` through the inverter's space-vector pulses (``Inverter.hold == "svm"``); the applied
+        inputs are the switching times the inverter could give (scaled onto its hexagon where they were beyond)."""
         assert self._pulses is not None
-        states, x = [], np.asarray(self._x, dtype=float)
+        states, applied, x = [], [], np.asarray(self._x, dtype=float)
         for k, u in enumerate(rows):
             if len(u) != self.n_inputs or not all(math.isfinite(v) for v in u):
                 raise ValueError(f"plant input at tick {self.tick + k} must be {self.n_inputs} finite values, got {u}")
             states.append(tuple(float(v) for v in x))
-            x = self._pulses.step(x, u)
+            x, scale = self._pulses.step(x, u)
+            applied.append(u if scale == 1.0 else tuple(float(v) * scale for v in u))
         self._x = tuple(float(v) for v in x)
         self.tick += len(rows)
-        return states, list(rows)
+        return states, applied
 
     def advance(self, inputs: Sequence[Sequence[float]]) -> tuple[list[tuple[float, ...]], list[tuple[float, ...]]]:
         """Hold each input row over one T_u (ZOH-exact). Returns (state at each tick, applied inputs).
@@ -444,7 +446,9 @@ class _PulseSteps:
         alpha, beta = alpha_beta_of_state(lost, self.inverter.dc_voltage)  # volt-seconds
         return np.array([self.cos * alpha + self.sin * beta, -self.sin * alpha + self.cos * beta]) / self.period_s
 
-    def step(self, x: np.ndarray, u: Sequence[float]) -> np.ndarray:
+    def step(self, x: np.ndarray, u: Sequence[float]) -> tuple[np.ndarray, float]:
+        """The state after the period's pulses for the switching times ``u``, and the scale the inverter applied
+        them at (1: as commanded; below 1: beyond the hexagon, saturated along their direction)."""
         segments, pulses = self._segments(u)
         if self.inverter.dead_time_s:
             error = self._dead_time_volts(x, pulses)
@@ -455,7 +459,7 @@ class _PulseSteps:
             for duration, volts in segments:
                 Ad, Bd = zoh_matrices(self.A, self.per_volt, duration)
                 x = Ad @ x + Bd @ volts
-            return x
+            return x, pulses.scale
         values, safe, zero, vectors, weights, inverse = self._eigen
         xi = inverse @ x
         for duration, volts in segments:
@@ -463,7 +467,7 @@ class _PulseSteps:
             phi = (growth - 1) / safe  # (e^{lambda tau} - 1) / lambda, and tau where lambda = 0
             phi[zero] = duration
             xi = growth * xi + phi * (weights @ volts)
-        return (vectors @ xi).real
+        return (vectors @ xi).real, pulses.scale
 
 
 def _with_inverter(system: StateSpace, discrete: StateSpace, inverter: Inverter,
