@@ -606,7 +606,44 @@ def _mimo_from_siso_blocks(
     return StateSpace(A, B, C, D, input_names=tuple(f"v_{x}" for x in names), output_names=tuple(names))
 
 
-class SeriesFilteredFeedforward:
+def current_reference_path(parameters: Mapping[str, float], axis: str, current_loop_hz: float | None) -> SisoPath:
+    """000 Sec. 5.4.2's design models from the current reference: ``y / i_ref = K_t / (M s^2 + B s)`` (eq. (5.5),
+    "Conventional 1"), times ``1 / (tau s + 1)`` with ``tau = 1 / (2 pi current_loop_hz)`` (eq. (5.6),
+    "Conventional 2"). The text prints both without ``K_t`` (a reference in force units); with a current
+    reference the thrust constant belongs there. ``parameters``: the stage's ``M_kg``, ``B_N_s_per_m``,
+    ``K_t_N_per_A``."""
+    den = np.array([parameters["M_kg"], parameters["B_N_s_per_m"], 0.0])
+    if current_loop_hz is not None:
+        den = np.polymul([1 / (2 * np.pi * current_loop_hz), 1.0], den)
+    return SisoPath(axis, "i_ref", np.array([parameters["K_t_N_per_A"]]), den)
+
+
+class _FeedforwardWrapper:
+    """A feedforward method that changes the frames of the one it holds (``method``): its attributes are the
+    held one's unless it sets them; :meth:`_map` turns each frame."""
+
+    method: object
+
+    def __getattr__(self, name: str) -> object:  # the held method's axis, input_names, frame_ticks, ...
+        method = self.__dict__.get("method")  # absent while a copy is built: AttributeError, as copy expects
+        if method is None:
+            raise AttributeError(name)
+        return getattr(method, name)
+
+    def reset(self) -> None:
+        self.method.reset()
+
+    def frame(self, reference: Reference) -> FeedforwardFrame:
+        return self._map(self.method.frame(reference))
+
+    def frames(self, reference: Reference, count: int) -> FeedforwardFrame:
+        return self._map(self.method.frames(reference, count))
+
+    def _map(self, frame: FeedforwardFrame) -> FeedforwardFrame:
+        raise NotImplementedError
+
+
+class SeriesFilteredFeedforward(_FeedforwardWrapper):
     """A feedforward whose ``u_o`` passes a discrete filter before the plant (000 Sec. 5.5, Fig. 5.11: the VSF).
 
     ``method``'s frames, with the column of ``input_name`` filtered tick by tick through ``filter`` (a SISO
@@ -631,21 +668,12 @@ class SeriesFilteredFeedforward:
             [*(f"x[{i}]" for i in range(filter_.n_states)), "u"], "x, u", "series_filter")
         self.reset()
 
-    def __getattr__(self, name: str) -> object:  # the wrapped method's axis, input_names, frame_ticks, ...
-        return _wrapped_attribute(self, name)
-
     def reset(self) -> None:
         self.method.reset()
         self._x = (0.0,) * self.filter.n_states
         self._x_nominal = [(0.0,) * self.filter.n_states for _ in self.nominal_columns]
 
-    def frame(self, reference: Reference) -> FeedforwardFrame:
-        return self._filtered(self.method.frame(reference))
-
-    def frames(self, reference: Reference, count: int) -> FeedforwardFrame:
-        return self._filtered(self.method.frames(reference, count))
-
-    def _filtered(self, frame: FeedforwardFrame) -> FeedforwardFrame:
+    def _map(self, frame: FeedforwardFrame) -> FeedforwardFrame:
         inputs = np.array(frame.inputs, dtype=float, copy=True)
         self._x = self._through(inputs, self.column, self._x)
         nominal = frame.nominal
@@ -664,7 +692,7 @@ class SeriesFilteredFeedforward:
         return x
 
 
-class InputAsNominal:
+class InputAsNominal(_FeedforwardWrapper):
     """A feedforward whose input is also one of its nominal signals (000 Sec. 5.4.2's conventional methods).
 
     Their PTC outputs the current reference ``i_ref`` (designed on eq. (5.5) or (5.6), the current loop
@@ -679,28 +707,8 @@ class InputAsNominal:
         self.nominal_names = (*method.nominal_names, nominal_name, *zeros)
         self._zeros = len(zeros)
 
-    def __getattr__(self, name: str) -> object:  # the wrapped method's axis, input_names, frame_ticks, ...
-        return _wrapped_attribute(self, name)
-
-    def reset(self) -> None:
-        self.method.reset()
-
-    def frame(self, reference: Reference) -> FeedforwardFrame:
-        return self._with_input(self.method.frame(reference))
-
-    def frames(self, reference: Reference, count: int) -> FeedforwardFrame:
-        return self._with_input(self.method.frames(reference, count))
-
-    def _with_input(self, frame: FeedforwardFrame) -> FeedforwardFrame:
+    def _map(self, frame: FeedforwardFrame) -> FeedforwardFrame:
         rows = frame.inputs.shape[0]
         return FeedforwardFrame(frame.inputs, np.column_stack([frame.nominal, frame.inputs[:, self.column],
                                                                np.zeros((rows, self._zeros))]))
 
-
-def _wrapped_attribute(wrapper: object, name: str) -> object:
-    """``name`` of the method a feedforward wrapper holds; AttributeError before it holds one (a copy being
-    built), so that ``hasattr`` and ``copy`` work on it."""
-    method = wrapper.__dict__.get("method")
-    if method is None:
-        raise AttributeError(name)
-    return getattr(method, name)

@@ -48,6 +48,17 @@ def format_value(value: object, digits: int = 2) -> str:
     return str(value)
 
 
+def spec_plant(spec: Section, model: str) -> tuple[str, object]:
+    """The spec's ``plant`` key and its loaded plant file, which must be of ``model`` (ConfigError naming the key)."""
+    from stage_cell.plants import load_plant
+
+    name = spec.string("plant")
+    plant = load_plant(name)
+    if plant.model != model:
+        raise spec.error("plant", f"{name} is a {plant.model} plant, not {model}")
+    return name, plant
+
+
 def spec_path(name_or_path: str) -> Path:
     """``config/designs/NAME.yaml`` or a path; ConfigError naming what was looked for."""
     return resolve("designs", name_or_path)
@@ -66,4 +77,4 @@ def run_design(name_or_path: str, plots_dir: Path | None = None) -> DesignResult
     return result
 
 
-__all__ = ["KINDS", "ConfigError", "DesignResult", "format_value", "run_design", "spec_path"]
+__all__ = ["KINDS", "ConfigError", "DesignResult", "format_value", "run_design", "spec_path", "spec_plant"]

@@ -27,13 +27,10 @@ LOOPS = ("continuous", "multirate", "singlerate_tustin")
 
 
 def run(spec: Section, plots_dir: Path | None) -> DesignResult:
-    from stage_cell.plants import load_plant
+    from stage_cell.design import spec_plant
 
     spec.raw("description", "")
-    plant_name = spec.string("plant")
-    plant = load_plant(plant_name)
-    if plant.model != "aflv_scan_stage":
-        raise spec.error("plant", f"{plant_name} is a {plant.model} plant, not aflv_scan_stage")
+    plant_name, plant = spec_plant(spec, "aflv_scan_stage")
     from stage_cell.core.models import AFLV_AXES
 
     axis_name = spec.string("axis", choices=tuple(AFLV_AXES))

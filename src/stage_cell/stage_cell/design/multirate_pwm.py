@@ -32,15 +32,12 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:
     from stage_cell.core.lifting import LiftingError
     from stage_cell.core.svm import svm_pulses, volt_seconds
     from stage_cell.core.vibration_filter import SecondOrderPair
+    from stage_cell.design import spec_plant
     from stage_cell.engine.offline import run_offline
-    from stage_cell.plants import load_plant
     from stage_cell.scenario import load_scenario
 
     spec.raw("description", "")
-    plant_name = spec.string("plant")
-    plant = load_plant(plant_name)
-    if plant.model != "nano_stage_pwm":
-        raise spec.error("plant", f"{plant_name} is a {plant.model} plant, not nano_stage_pwm")
+    plant_name, plant = spec_plant(spec, "nano_stage_pwm")
     current_loop_hz = spec.number("current_loop_hz", positive=True)
     scenario_name = spec.string("scenario")
     spec.done()
@@ -50,12 +47,10 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:
     model = plant.nominal
     assert model.resonance is not None
     pair = SecondOrderPair(*model.resonance)
-    tau = 1 / (2 * math.pi * current_loop_hz)
-    rigid = (np.array([p["K_t_N_per_A"]]), np.array([p["M_kg"], p["B_N_s_per_m"], 0.0]))  # eq. (5.5): y / i_ref
     paths = {
         "proposed": ffm.SisoPath("y", "dT_q_s", *model.diagonal_models[("y", "dT_q_s")]),
-        "conventional_1": ffm.SisoPath("y", "i_ref", *rigid),
-        "conventional_2": ffm.SisoPath("y", "i_ref", rigid[0], np.polymul([tau, 1.0], rigid[1])),  # eq. (5.6)
+        "conventional_1": ffm.current_reference_path(p, "y", None),  # eq. (5.5)
+        "conventional_2": ffm.current_reference_path(p, "y", current_loop_hz),  # eq. (5.6)
         "vibration_suppression_ptc": ffm.SisoPath("y", "dT_q_s", *model.transfer_functions[("y", "dT_q_s")]),
     }
     holds = {"proposed": "pwm", "vibration_suppression_ptc": "pwm"}

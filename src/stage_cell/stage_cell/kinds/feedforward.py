@@ -190,13 +190,8 @@ def _build(spec: FeedforwardSpec, scenario: Graph) -> FeedforwardBlock:
         tracked = _path(nominal, axis, input_name, spec.model)
         vel = velocity.get(axis)
         extras = [_path(nominal, vel, input_name, spec.model)] if vel else []
-        # nominal signals a feedback block asks for (src_simo: the carriage X_1, 000 Sec. 8.4.2)
-        # (the blocks' own fields, not the schedule: the wiring is checked after the designs are built)
-        wanted = [name for block in scenario.blocks.values()
-                  if role_of(block) == "controller" and getattr(block, "feedforward", "") == spec.name
-                  for name in block.nominal_outputs]
         extras += [_path(nominal, name, input_name)
-                   for name in dict.fromkeys(wanted) if name not in (axis, vel)]
+                   for name in dict.fromkeys(_wanted(scenario, spec)) if name not in (axis, vel)]
         if method in ("none", "conventional"):
             if method == "none":
                 h2, h1 = 0.0, 0.0
@@ -216,10 +211,7 @@ def _build(spec: FeedforwardSpec, scenario: Graph) -> FeedforwardBlock:
                 raise ValueError("a synchronizer gives the reference at frame boundaries only, but the plant's "
                                  "zeros make the PTC read it between them (000 eq. (2.16))")
     elif method == "current_reference_ptc":
-        wanted = [name for block in scenario.blocks.values()
-                  if role_of(block) == "controller" and getattr(block, "feedforward", "") == spec.name
-                  for name in block.nominal_outputs]
-        ff = _current_reference_ptc(spec, instance.config, T_u, degree, wanted)
+        ff = _current_reference_ptc(spec, instance.config, T_u, degree, _wanted(scenario, spec))
     elif method == "mimo_ptc":
         if not instance.config.state_references:
             raise ValueError(f"mimo_ptc needs state_references in the plant file {instance.config.file}")
@@ -235,6 +227,15 @@ def _build(spec: FeedforwardSpec, scenario: Graph) -> FeedforwardBlock:
         )
     starts = scenario.start_values(spec.reference)
     return FeedforwardBlock(ff, n_r, rest_offset(instance, starts, ff.input_names, ff.nominal_names))
+
+
+def _wanted(scenario: Graph, spec: FeedforwardSpec) -> list[str]:
+    """Nominal signals the feedback blocks reading ``spec`` ask for (src_simo: the carriage X_1, 000 Sec. 8.4.2;
+    the position-current cascade: the currents). The blocks' own fields, not the schedule: the wiring is
+    checked after the designs are built."""
+    return [name for block in scenario.blocks.values()
+            if role_of(block) == "controller" and getattr(block, "feedforward", "") == spec.name
+            for name in block.nominal_outputs]
 
 
 def _diagonal_ptc(method: str, nominal: PlantModel, model: str, T_u: float, degree: int) -> object:
@@ -264,10 +265,7 @@ def _current_reference_ptc(spec: FeedforwardSpec, plant: object, T_u: float, deg
         raise ValueError(f"current_reference_ptc needs an inverter-fed stage (M, B, K_t); {plant.name} is a "
                          f"{plant.model}")
     axis = spec.axis or plant.nominal.tracked_outputs[0]
-    den = np.array([p["M_kg"], p["B_N_s_per_m"], 0.0])
-    if spec.current_loop_hz is not None:
-        den = np.polymul([1 / (2 * np.pi * spec.current_loop_hz), 1.0], den)
-    path = ffm.SisoPath(axis, "i_ref", np.array([p["K_t_N_per_A"]]), den)
+    path = ffm.current_reference_path(p, axis, spec.current_loop_hz)
     ptc = ffm.MultirateVSPTC(path, [], T_u, degree, spec.virtual_position, 0.0)
     zeros = [name for name in dict.fromkeys(wanted) if name not in (axis, "i_q")]
     return ffm.InputAsNominal(ptc, "i_ref", "i_q", zeros)
