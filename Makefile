@@ -13,7 +13,7 @@ BUILD := build
 # prefix, on a copy of the tree.
 IFACE_PREFIX ?= $(CURDIR)/$(VENV)
 
-REQ_HASH := $(shell sha256sum requirements.txt | cut -c1-16)
+REQ_HASH := $(shell cat requirements.txt requirements-dev.txt | sha256sum | cut -c1-16)
 VENV_STAMP := $(VENV)/.stamp-requirements-$(REQ_HASH)
 IFACE_STAMP := $(VENV)/.stamp-interfaces
 PKG_STAMP := $(VENV)/.stamp-stage-cell
@@ -30,7 +30,7 @@ prereqs:
 	@scripts/check_prereqs.sh $(PYTHON)
 
 # The venv: recreated from scratch when the pinned requirements change.
-$(VENV_STAMP): requirements.txt scripts/repair_cmake_exports.py
+$(VENV_STAMP): requirements.txt requirements-dev.txt scripts/repair_cmake_exports.py
 	@scripts/check_prereqs.sh $(PYTHON)
 	@if [ -d $(VENV) ] && ! ls $(VENV_STAMP) >/dev/null 2>&1; then \
 		echo "setup: requirements changed or venv incomplete; recreating $(VENV)"; rm -rf $(VENV) $(BUILD); fi
@@ -38,6 +38,8 @@ $(VENV_STAMP): requirements.txt scripts/repair_cmake_exports.py
 	$(PYTHON) -m venv $(VENV)
 	@echo "setup: installing pinned requirements (log: $(VENV)/pip-install.log)"
 	@$(VPY) -m pip install --disable-pip-version-check -r requirements.txt > $(VENV)/pip-install.log 2>&1 \
+		|| { grep -v "^WARNING: Location" $(VENV)/pip-install.log | tail -n 40; exit 1; }
+	@$(VPY) -m pip install --disable-pip-version-check -r requirements-dev.txt >> $(VENV)/pip-install.log 2>&1 \
 		|| { grep -v "^WARNING: Location" $(VENV)/pip-install.log | tail -n 40; exit 1; }
 	$(VPY) -m pip check >/dev/null || { $(VPY) -m pip check; exit 1; }
 	$(VPY) scripts/repair_cmake_exports.py
