@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from stage_cell.engine.layouts import add_intra_process_argument, add_layout_argument, step_together
+from stage_cell.engine.live import LIVE_RATE_HZ, add_live_view_argument, live_view_option_error
 from stage_cell.json_values import jsonable
 
 if TYPE_CHECKING:  # the commands import what they need (rclpy first, see above)
@@ -98,6 +99,9 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
         flag = "--through-dds" if args.through_dds else "--separate-bodies"
         return _error(f"{flag}: with --layout per-node every node runs its own body and every sample goes through "
                       "DDS already; it applies to the composed layouts (single, per-plant)")
+    wrong = live_view_option_error(args)
+    if wrong:
+        return _error(wrong)
     scenario = _load(args.scenario)
     if scenario is None:
         return 2
@@ -105,7 +109,9 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
     show = not (args.json or args.quiet) and sys.stderr.isatty()
     options = CellOptions(commanded=is_commanded(scenario), timeout_s=args.timeout,
                           network=getattr(args, "network", False), layout=args.layout,
-                          intra_process=not args.through_dds, step_together=step_together(args))
+                          intra_process=not args.through_dds, step_together=step_together(args),
+                          live_port=getattr(args, "live", None),
+                          live_rate_hz=getattr(args, "live_rate", LIVE_RATE_HZ))
     try:
         run = run_ros(scenario, root, options, progress=print_progress_line if show else None)
     except (CellError, RunError) as exc:
@@ -166,6 +172,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
         RunError,
         cell_nodes,
         ensure_rclpy,
+        live_view_url,
         plant_labels,
         wait_recorded,
     )
@@ -179,12 +186,12 @@ def cmd_launch(args: argparse.Namespace) -> int:
     rtf = args.max_real_time_factor
     if rtf is None:
         rtf = 1.0 if args.interactive else 0.0
-    wrong = _launch_option_error(args, rtf)
+    wrong = _launch_option_error(args, rtf) or live_view_option_error(args)
     if wrong:
         return _error(wrong)
     options = CellOptions(interactive=args.interactive, max_real_time_factor=rtf, timeout_s=args.timeout,
                           network=args.network, layout=args.layout, intra_process=not args.through_dds,
-                          step_together=step_together(args))
+                          step_together=step_together(args), live_port=args.live, live_rate_hz=args.live_rate)
     run_dir = make_run_dir(Path(args.out) if args.out else DEFAULT_RUNS, scenario.name)
     bag = run_dir / "bag"
     nodes = cell_nodes(scenario, bag, options)
@@ -199,6 +206,9 @@ def cmd_launch(args: argparse.Namespace) -> int:
         with Cell(nodes, run_dir, ready_timeout_s=options.startup_timeout_s) as cell:
             pids = ", ".join(f"{name} {pid}" for name, pid in cell.pids.items())
             print(f"all nodes ready (pids: {pids})", flush=True)
+            if options.live_port is not None:
+                print(f"live view: {live_view_url(cell)} (in Foxglove: Open connection, Foxglove WebSocket, this "
+                      f"URL; README, \"Foxglove, live\")", flush=True)
             if args.interactive:
                 _print_how_to_reach(scenario, lease, rtf)
             try:
@@ -608,6 +618,66 @@ def _print_bench(summary: dict, floors: dict, figures: dict, scenario: str, roun
         print(f"bag ({layout}): {f['bag']}")
 
 
+def cmd_bench_live(args: argparse.Namespace) -> int:
+    """``stagecell bench --engine ros --live``: the same cell without and with the live view, pairs in turn."""
+    import socket
+    import statistics
+
+    from stage_cell.engine.layouts import DEFAULT_LAYOUT
+    from stage_cell.engine.live_client import LiveViewClient
+    from stage_cell.engine.ros import CellOptions, RunError, cpu_sets, ensure_rclpy, is_commanded, run_ros
+    from stage_cell.launcher import CellError
+
+    ensure_rclpy()
+
+    if args.scenario == "all" or "," in args.scenario:
+        return _error("--live: one --scenario at a time")
+    scenario = _load(args.scenario)
+    if scenario is None:
+        return 2
+    layout = DEFAULT_LAYOUT if args.layout == "all" else args.layout
+    repeat = args.repeat if args.repeat != 15 else 3  # 15 is the offline engine's default
+    root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="stagecell-bench-live-"))
+    per_step: dict[str, list[float]] = {"without": [], "with": []}
+    received: list[int] = []
+    for _ in range(repeat):
+        for mode in ("without", "with"):
+            client = None
+            port = None
+            if mode == "with":
+                with socket.socket() as probe:  # a free port, for the client to connect to as soon as it serves
+                    probe.bind(("127.0.0.1", 0))
+                    port = probe.getsockname()[1]
+                # on the CPUs the cell leaves to its recorder and the rest, as a viewer on this machine would be
+                client = LiveViewClient(f"ws://127.0.0.1:{port}", cpus=cpu_sets(True)[1]).start()
+            try:
+                run = run_ros(scenario, root, CellOptions(commanded=is_commanded(scenario), layout=layout,
+                                                          live_port=port))
+            except (CellError, RunError) as exc:
+                return _cell_failure(exc, _latest_run_dir(root, scenario.name))
+            finally:
+                if client is not None:
+                    client.stop()
+            if client is not None:
+                if client.error is not None:
+                    return _error(f"--live: the WebSocket client failed: {client.error!r}")
+                received.append(len(client.samples))
+            per_step[mode].append(run.wall_per_step_s)
+    without, with_view = (statistics.median(per_step[m]) for m in ("without", "with"))
+    summary = {"scenario": scenario.name, "engine": "ros", "layout": layout, "pairs": repeat,
+               "wall_per_step_s": {"without": without, "with": with_view}, "ratio": with_view / without,
+               "runs_wall_per_step_s": per_step, "live_messages_received": received}
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    print(f"cell {scenario.name}, layout {layout}, {repeat} pairs in turn (median time per T_y):")
+    print(f"  without the live view: {without * 1e3:.3f} ms per T_y")
+    print(f"  with the live view and a client subscribed to every channel: {with_view * 1e3:.3f} ms per T_y "
+          f"(messages received per run: {', '.join(map(str, received))})")
+    print(f"  ratio with / without: {with_view / without:.3f} (target: at most 1.10)")
+    return 0
+
+
 def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, the floors, then the table
     from stage_cell.engine.layouts import LAYOUTS
     from stage_cell.engine.ros import CellOptions, RunError, cpu_sets, ensure_rclpy, is_commanded, run_ros
@@ -758,6 +828,7 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
                         help="seconds any lockstep wait may take before the run ends with an error (default 10)")
     add_layout_argument(launch)
     add_intra_process_argument(launch)
+    add_live_view_argument(launch)
     launch.set_defaults(func=cmd_launch)
 
     move = sub.add_parser(

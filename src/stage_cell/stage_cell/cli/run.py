@@ -15,12 +15,16 @@ import time
 from pathlib import Path
 
 from stage_cell.engine.layouts import LAYOUTS, add_intra_process_argument, add_layout_argument
+from stage_cell.engine.live import add_live_view_argument
 
 BENCH_SCENARIO = "gantry_multirate_vsptc"
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
     """Each scenario in turn (one JSON object per line with --json); the exit code is the worst one."""
+    if args.engine != "ros" and args.live is not None:
+        print("error: --live: the live view serves a cell's topics; it needs --engine ros", file=sys.stderr)
+        return 2
     worst = 0
     for name in args.scenario:
         rc = _run_one(argparse.Namespace(**{**vars(args), "scenario": name}))
@@ -74,9 +78,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     from stage_cell.scenario import load_scenario
 
     if args.engine == "ros":
-        from stage_cell.cli.ros import cmd_bench_ros
+        from stage_cell.cli.ros import cmd_bench_live, cmd_bench_ros
 
-        return cmd_bench_ros(args)
+        return cmd_bench_live(args) if args.live else cmd_bench_ros(args)
+    if args.live:
+        print("error: --live: the live view serves a cell's topics; it needs --engine ros", file=sys.stderr)
+        return 2
     if args.repeat < 1:
         print(f"error: --repeat must be >= 1, got {args.repeat}", file=sys.stderr)
         return 2
@@ -158,6 +165,7 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
                      help="ros: seconds any lockstep wait may take before the run ends with an error (default 10)")
     add_layout_argument(run)
     add_intra_process_argument(run)
+    add_live_view_argument(run)
     run.set_defaults(func=_cmd_run)
 
     bench = sub.add_parser(
@@ -184,4 +192,8 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
                             "plant-servo loop), alternating run by run, and print the ratio")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     add_layout_argument(bench, (*LAYOUTS, "all"))
+    bench.add_argument("--live", action="store_true",
+                       help="ros: the cell with and without the live view (a Foxglove WebSocket client subscribed to "
+                            "every channel, in this process), --repeat pairs in turn (default 3 here): the median "
+                            "time per T_y of each and their ratio")
     bench.set_defaults(func=_cmd_bench)

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 from stage_cell import channels
 from stage_cell.blocks.moves import COMMANDED_KINDS, MoveRequest, requests_for_trajectory
 from stage_cell.engine.layouts import DEFAULT_LAYOUT, ROLE_ORDER, process_of
+from stage_cell.engine.live import LIVE_RATE_HZ
 from stage_cell.launch.domain import lease_domain
 from stage_cell.launcher import Cell, NodeSpec, make_run_dir
 from stage_cell.scenario import Scenario
@@ -40,9 +41,10 @@ if TYPE_CHECKING:  # rclpy and the rosidl types are imported where they are used
     from stage_interfaces.msg import MoveGoal
     from stage_interfaces.srv import Move as MoveService
 
-#: The node module of the plant simulator and the recorder; the blocks' nodes come from the registry.
+#: The node module of the plant simulator, the recorder and the live view; the blocks' nodes come from the registry.
 PLANT_MODULE = "stage_cell.nodes.plant_simulator"
 RECORDER_MODULE = "stage_cell.nodes.bag_recorder"
+LIVE_VIEW_MODULE = "stage_cell.nodes.live_view"
 #: The short form's trajectory generator; a graph's are named by :func:`generator_node`.
 GENERATOR = "/trajectory_generator"
 MOVE_SERVICE = f"{GENERATOR}/move"
@@ -87,6 +89,10 @@ class CellOptions:
     #: in a composed process, the nodes of a lockstep step together in memory (:mod:`stage_cell.nodes.lockstep_group`);
     #: False: each node runs its own body and hands its samples over as messages
     step_together: bool = True
+    #: serve the cell's signals live over the Foxglove WebSocket protocol on this port (0: any free one; None: no
+    #: live view), decimated to ``live_rate_hz`` of simulated time (:mod:`stage_cell.nodes.live_view`)
+    live_port: int | None = None
+    live_rate_hz: float = LIVE_RATE_HZ
 
 
 
@@ -212,7 +218,7 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
 
     One ``plant_simulator`` per plant instance and one node per block (its kind's node,
     :data:`stage_cell.kinds.KINDS`), each in its plant's namespace (root for the short form),
-    plus the recorder.
+    plus the recorder (and the live view, with ``options.live_port``).
     """
     from stage_cell.kinds import kind_of
     from stage_cell.kinds.base import NodeOptions
@@ -240,6 +246,12 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
         # the plants' progress, in a cell of several (the lead between them, nodes.common.LeadBound)
         "progress_topics": [scenario.progress_topic(p) for p in scenario.plants] if len(scenario.plants) > 1 else [""],
     }, stop_last=True, cpus=others)]
+    if options.live_port is not None:  # an observer like the recorder: a process of its own, off the lockstep's core
+        nodes.append(NodeSpec("live_view", LIVE_VIEW_MODULE, {
+            "run_metadata": json.dumps(metadata), "use_sim_time": True, "move_log_topics": move_log_topics(scenario),
+            "host": "0.0.0.0" if options.network else "127.0.0.1", "port": int(options.live_port),
+            "rate_hz": float(options.live_rate_hz),
+        }, stop_last=True, cpus=others))
     for plant in scenario.plants:
         nodes.append(NodeSpec("plant_simulator", PLANT_MODULE, {
             **common, **timeouts, "plant": plant, "input_timeout_s": options.timeout_s, "stop_dir": stop_dir,
@@ -255,7 +267,26 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
         cpus = group_of[spec.plant] if kind.role == "controller" else others
         nodes.append(NodeSpec(scenario.node_name(name), kind.node_module, parameters, cpus=cpus,
                               namespace=scenario.node_namespace(spec.plant)))
+    if options.live_port is not None:
+        _count_the_live_view(scenario, nodes, metadata)
     return compose(scenario, nodes, options.layout, options.intra_process, options.step_together)
+
+
+def _count_the_live_view(scenario: Scenario, nodes: list[NodeSpec], metadata: dict) -> None:
+    """One more subscription on each topic the live view reads, in the counts the publishers wait for at start.
+
+    A publisher starts once its topic has as many subscriptions as the schedule says (its readers and the
+    recorder); an extra one that matched first (the live view) would otherwise let it start before one of the
+    cell's own readers had matched, which then misses the first samples.
+    """
+    watched = {p["truth_topic"] for p in metadata["plants"].values()} | {t["reference_topic"] for t in
+                                                                         metadata["tracks"]}
+    for node in nodes:
+        params = node.parameters
+        if node.module == PLANT_MODULE and scenario.plant_topic(params["plant"], channels.PORT_TRUTH) in watched:
+            params["truth_subscribers"] += 1
+        if "reference_subscribers" in params and scenario.block_topic(params["block"]) in watched:
+            params["reference_subscribers"] += 1
 
 
 def compose(scenario: Scenario, nodes: list[NodeSpec], layout: str, intra_process: bool = True,
@@ -643,6 +674,11 @@ def stop_at_a_tick(cell: Cell, scenario: Scenario, duration_ticks: int | None, h
     return tick
 
 
+def live_view_url(cell: Cell, timeout_s: float = 10.0) -> str:
+    """The URL the live view serves on (its ``LIVE ws://HOST:PORT ...`` line; it says it before ``READY``)."""
+    return cell.wait_for_line("live_view", "LIVE ", timeout_s).split()[1]
+
+
 def wait_recorded(cell: Cell, timeout_s: float = 30.0) -> str:
     """Wait for the recorder's ``COMPLETE`` line: every topic is in the bag to the run's last tick.
 
@@ -728,6 +764,9 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
         if commanded or options.commanded or progress is not None:
             client = _client_before_start(tick_s, progress is not None, generators, options.commanded)
         with Cell(cell_nodes(scenario, bag, options), run_dir, ready_timeout_s=options.startup_timeout_s) as cell:
+            if options.live_port is not None:
+                print(f"live view: {live_view_url(cell)} (Foxglove: Open connection, Foxglove WebSocket)",
+                      file=sys.stderr, flush=True)
             ends: list[int] = []
             for name in commanded:
                 generator = generator_node(scenario, name)
