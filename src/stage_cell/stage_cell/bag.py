@@ -6,6 +6,12 @@ The cell's evaluation data travels in blocks of :class:`stage_interfaces.msg.Sam
 files, so nothing depends on the generated Python package), writes bags from
 the serialized bytes rclpy hands over, and reads them back into tick-indexed
 arrays with rosbags' generic ``AnyReader`` (only the definitions in the bag).
+
+The bags are as rosbag2 writes them on Jazzy: ``metadata.yaml`` (and the copy in the MCAP file)
+names ``ros_distro: jazzy`` and every topic's offered QoS profile in rosbag2's version 9 format
+(:func:`offered_qos`: what the cell's publishers use). Bags written before (``ros_distro: rosbags``,
+no QoS profiles) read the same. :func:`open` gives a bag to a notebook: its topics as pyarrow
+tables or pandas frames (:class:`BagView`).
 """
 
 from __future__ import annotations
@@ -56,6 +62,20 @@ RUN_METADATA_KEY = "stage_cell.run"
 #: written when the bag is closed, and :func:`recover_bag` needs the description of a bag that was not.
 RUN_METADATA_FILE = "stage_cell_run.json"
 
+#: What ``metadata.yaml`` names as the distribution that wrote the bag (rosbags itself writes ``rosbags``).
+ROS_DISTRO = "jazzy"
+#: rmw's infinite duration (RMW_DURATION_INFINITE), as rosbag2 records a QoS without deadline, lifespan or lease.
+QOS_INFINITE = (9223372036, 854775807)
+#: The offered QoS of the cell's publishers, by message type: ``(history, depth, reliability, durability)``.
+#: Data topics and move logs: stage_cell.nodes.common.reliable_qos (reliable, keep-all, volatile; rclpy keeps
+#: its depth 1000). A plant's progress: progress_qos(100) (reliable, keep-last 100; durability the system
+#: default, which the middleware offers as volatile). test/unit/test_export.py checks them against rclpy's.
+PUBLISHED_QOS: dict[str, tuple[str, int, str, str]] = {
+    SAMPLE_BLOCK: ("keep_all", 1000, "reliable", "volatile"),
+    MOVE_RECORD: ("keep_all", 1000, "reliable", "volatile"),
+    PROGRESS: ("keep_last", 100, "reliable", "volatile"),
+}
+
 RECORDED_TOPICS: dict[str, str] = {
     TOPIC_REFERENCE: SAMPLE_BLOCK,
     TOPIC_FEEDFORWARD: SAMPLE_BLOCK,
@@ -88,22 +108,80 @@ def typestore() -> Typestore:
     return store
 
 
+def offered_qos(msgtype: str) -> list:
+    """The offered QoS profiles (``rosbags.interfaces.Qos``) of a topic of ``msgtype`` as the cell publishes it.
+
+    One profile (one publisher per topic), in the terms rosbag2 records: the policies the publisher
+    asks for, infinite deadline, lifespan and liveliness lease (:data:`QOS_INFINITE`), automatic
+    liveliness. A type the cell does not publish itself gets none (``[]``, as rosbags writes).
+    """
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+
+    if msgtype not in PUBLISHED_QOS:
+        return []
+    history, depth, reliability, durability = PUBLISHED_QOS[msgtype]
+    infinite = QosTime(*QOS_INFINITE)
+    return [Qos(QosHistory[history.upper()], depth, QosReliability[reliability.upper()],
+                QosDurability[durability.upper()], infinite, infinite, QosLiveliness.AUTOMATIC, infinite, False)]
+
+
+def _with_ros_distro(text: str, nested: bool) -> str:
+    """rosbags' metadata YAML with ``ros_distro`` set to :data:`ROS_DISTRO` (dumped as rosbags dumps it)."""
+    from io import StringIO
+
+    from ruamel.yaml import YAML
+
+    yaml = YAML(typ="safe")
+    yaml.default_flow_style = False
+    data = yaml.load(text)
+    (data["rosbag2_bagfile_information"] if nested else data)["ros_distro"] = ROS_DISTRO
+    out = StringIO()
+    yaml.dump(data, out)
+    return out.getvalue() if nested else out.getvalue().strip()
+
+
+def _rosbag2_writer(path: Path) -> object:
+    """A rosbags ``Writer`` (version 9, MCAP) whose metadata names :data:`ROS_DISTRO`, not ``rosbags``.
+
+    rosbags 0.11 (pinned) writes ``ros_distro: rosbags`` both into the MCAP file's ``rosbag2`` metadata
+    record (``McapWriter.close``) and into metadata.yaml (``Writer.close``); the subclasses rewrite that
+    one key in both, leaving everything else as rosbags writes it.
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2.storage_mcap import McapWriter
+
+    class _McapStorage(McapWriter):
+        def close(self, version: int, metadata: str) -> None:
+            super().close(version, _with_ros_distro(metadata, nested=False))
+
+    class _Writer(Writer):
+        STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _McapStorage}
+
+        def close(self) -> None:
+            super().close()
+            staged = self.metapath.with_suffix(".yaml.tmp")
+            staged.write_text(_with_ros_distro(self.metapath.read_text(), nested=True), "utf8")
+            staged.replace(self.metapath)
+
+    return _Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+
+
 class BagWriter:
-    """A rosbag2 bag (MCAP, version 9) written from serialized CDR bytes.
+    """A rosbag2 bag (MCAP, version 9) written from serialized CDR bytes, as rosbag2 on Jazzy writes it.
 
     ``write`` takes the bytes exactly as rclpy delivers them (a ``raw=True``
     subscription or ``serialize_message``). ``close`` is idempotent; the bag is
-    readable after it, whatever the reason the writer stops.
+    readable after it, whatever the reason the writer stops. Each topic carries the
+    offered QoS profile of the cell's publishers of its type (:func:`offered_qos`) and
+    the message definitions of its type; metadata.yaml names ``ros_distro: jazzy``.
     """
 
     def __init__(self, path: Path, topics: dict[str, str] | None = None) -> None:
-        from rosbags.rosbag2 import StoragePlugin, Writer
-
         self.path = Path(path)
         if self.path.exists():
             raise FileExistsError(f"bag {self.path} already exists")
         self._store = typestore()
-        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer = _rosbag2_writer(self.path)
         self._writer.open()
         self._connections = {}
         self.messages = 0
@@ -112,7 +190,8 @@ class BagWriter:
         self._closed = False
 
     def add_topic(self, topic: str, msgtype: str) -> None:
-        self._connections[topic] = self._writer.add_connection(topic, msgtype, typestore=self._store)
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=self._store, offered_qos_profiles=offered_qos(msgtype))
 
     def set_run_metadata(self, metadata: dict) -> None:
         """Store the run description (scenario, periods, tolerances...) in metadata.yaml ``custom_data``.
@@ -456,3 +535,145 @@ def recover_bag(bag: Path) -> Recovery:
     (bag / "metadata.yaml").write_text(metadata)
     shutil.rmtree(staging)
     return Recovery(bag, path, True, end, len(data) - end, len(messages), topics)
+
+
+# --------------------------------------------------------------------------------------------
+# a bag for a notebook: stage_cell.bag.open(path).table(topic) / .frame(topic)
+
+#: Units a signal name carries as its last ``_`` part (the plant files' convention: ``f_N``, ``tau_Nm``,
+#: ``i_A``, ``V_dc_V``); how each is written in a table's metadata.
+UNIT_SUFFIXES: dict[str, str] = {
+    "m": "m", "rad": "rad", "deg": "deg", "N": "N", "Nm": "N m", "A": "A", "V": "V", "W": "W", "s": "s",
+    "Hz": "Hz", "kg": "kg", "Pa": "Pa", "ohm": "ohm",
+}
+
+
+def channel_unit(channel: str) -> str:
+    """The unit of a channel as its name carries it, ``""`` when the name carries none.
+
+    The signal name is the channel's last ``.`` part (``u.f_N``: ``f_N``); its unit is its last
+    ``_`` part when that is one of :data:`UNIT_SUFFIXES` (``f_N``: N, ``tau_Nm``: N m). A
+    reference derivative ``<axis>.d<k>`` has the axis' unit per s^k. The plant files name
+    outputs and states without units (``X2``, ``theta``): those are ``""``; every value of
+    the cell is SI (m, rad, N, ...), as the analysis says.
+    """
+    parts = channel.split(".")
+    order = 0
+    if len(parts) > 1 and parts[-1][:1] == "d" and parts[-1][1:].isdigit():
+        order = int(parts[-1][1:])
+        parts = parts[:-1]
+    name = parts[-1]
+    unit = UNIT_SUFFIXES.get(name.rpartition("_")[2], "") if "_" in name else ""
+    if not unit or order == 0:
+        return unit
+    return f"{unit}/s" if order == 1 else f"{unit}/s^{order}"
+
+
+def sample_times(series: Series) -> tuple[np.ndarray, np.ndarray]:
+    """``(time_s, time_ns)`` of every sample: ``tick * base_period_s`` in float64 and rounded to integer ns.
+
+    ``time_ns`` is ``round(tick * base_period_s * 1e9)`` in float64 (half to even), from the T_u the bag
+    stores; the cell stamps a block's first sample with the exactly rounded ``tick x T_u``, which is the
+    same number but where the product lies within float rounding of half a nanosecond.
+    """
+    time_s = series.ticks.astype(np.float64) * series.base_period_s
+    return time_s, np.rint(time_s * 1e9).astype(np.int64)
+
+
+def series_table(series: Series) -> object:
+    """A topic as a pyarrow Table: ``tick`` (int64), ``time_s`` (float64, tick x T_u) and one float64 column
+    per channel (named as the channel, values as in the bag, bit for bit).
+
+    Each channel's field metadata holds ``unit`` (:func:`channel_unit`), ``topic`` and ``channel``;
+    the schema metadata ``topic``, ``period_ticks``, ``base_period_s`` and ``period_s`` (as repr
+    floats) and ``problems`` (JSON list: gaps, disagreeing overlaps). Raises ``ValueError`` if a
+    channel is named ``tick`` or ``time_s``.
+    """
+    import json
+
+    import pyarrow as pa
+
+    clash = {"tick", "time_s"} & set(series.channels)
+    if clash:
+        raise ValueError(f"{series.topic}: channel {sorted(clash)[0]!r} has the name of a time column")
+    time_s, _ = sample_times(series)
+    fields = [pa.field("tick", pa.int64(), False, {"unit": "", "description": "tick of T_u"}),
+              pa.field("time_s", pa.float64(), False, {"unit": "s", "description": "simulated time, tick x T_u"})]
+    columns = [pa.array(series.ticks, pa.int64()), pa.array(time_s, pa.float64())]
+    for index, channel in enumerate(series.channels):
+        fields.append(pa.field(channel, pa.float64(), False,
+                               {"unit": channel_unit(channel), "topic": series.topic, "channel": channel}))
+        columns.append(pa.array(np.ascontiguousarray(series.data[:, index]), pa.float64()))
+    metadata = {"topic": series.topic, "period_ticks": str(series.period_ticks),
+                "base_period_s": repr(series.base_period_s),
+                "period_s": repr(series.period_ticks * series.base_period_s),
+                "problems": json.dumps(series.problems)}
+    return pa.Table.from_arrays(columns, schema=pa.schema(fields, metadata=metadata))
+
+
+class BagView:
+    """A bag of the cell opened for reading (:func:`open`): its SampleBlock topics as tables.
+
+    ``topics`` lists the SampleBlock topics, ``types`` every topic's message type, ``metadata``
+    the run description (``{}`` if none). The SampleBlock topics are read once, on the first
+    :meth:`series`, :meth:`table` or :meth:`frame`, and kept by this object.
+    """
+
+    def __init__(self, path: Path) -> None:
+        from rosbags.highlevel import AnyReader
+
+        self.path = Path(path)
+        if not self.path.is_dir() or not (self.path / "metadata.yaml").is_file():
+            raise ValueError(f"{self.path}: not a rosbag2 bag (expected a directory with metadata.yaml)")
+        with AnyReader([self.path]) as reader:
+            self.types: dict[str, str] = {c.topic: c.msgtype for c in reader.connections}
+        self.topics: tuple[str, ...] = tuple(t for t, msgtype in self.types.items() if msgtype == SAMPLE_BLOCK)
+        self.metadata: dict = read_run_metadata(self.path)
+        self._series: dict[str, Series] | None = None
+
+    def __repr__(self) -> str:
+        return f"BagView({str(self.path)!r}, topics={list(self.topics)})"
+
+    def series(self, topic: str) -> Series:
+        """One SampleBlock topic as read by :func:`read_series`; ``KeyError`` naming the topics if none."""
+        if topic not in self.topics:
+            raise KeyError(f"{self.path} has no SampleBlock topic {topic!r}; its topics are {list(self.topics)}")
+        if self._series is None:
+            self._series = read_series(self.path)
+        if topic not in self._series:
+            raise KeyError(f"{self.path}: topic {topic} has no messages")
+        return self._series[topic]
+
+    def table(self, topic: str) -> object:
+        """``topic`` as a pyarrow Table (:func:`series_table`: ``tick``, ``time_s``, one column per channel)."""
+        return series_table(self.series(topic))
+
+    def frame(self, topic: str) -> object:
+        """``topic`` as a pandas DataFrame (columns of :meth:`table`; ``attrs``: units, topic, periods).
+
+        pandas is not a dependency of the cell: this needs it installed (``pip install pandas``).
+        """
+        try:
+            import pandas  # noqa: F401 - only to say what is missing
+        except ImportError as exc:
+            raise ImportError("BagView.frame needs pandas, which the stage cell does not install: "
+                              "pip install pandas (or use BagView.table, a pyarrow Table)") from exc
+        table = self.table(topic)
+        frame = table.to_pandas()
+        frame.attrs.update({key.decode(): value.decode() for key, value in (table.schema.metadata or {}).items()})
+        frame.attrs["units"] = {f.name: (f.metadata or {}).get(b"unit", b"").decode() for f in table.schema}
+        return frame
+
+    def moves(self) -> list[MoveLogEntry]:
+        """The move log (:func:`read_moves`)."""
+        return read_moves(self.path)
+
+
+def open(path: Path | str) -> BagView:
+    """Open a bag of the cell for reading: ``stage_cell.bag.open(path).table("/stage/truth")``.
+
+    Returns a :class:`BagView` (``.topics``, ``.table(topic)``: a pyarrow Table, ``.frame(topic)``: a
+    pandas DataFrame when pandas is installed). Raises ``ValueError`` when ``path`` is not a rosbag2 bag.
+    Shadows the built-in ``open`` inside this module only: nothing here uses the built-in.
+    """
+    return BagView(Path(path))

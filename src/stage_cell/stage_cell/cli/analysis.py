@@ -1,4 +1,4 @@
-"""``stagecell analyze``, ``compare`` and ``recover``: metrics, plots and HTML reports of recorded bags.
+"""``stagecell analyze``, ``compare``, ``recover`` and ``export``: metrics, plots, reports and exports of bags.
 
 :func:`add_subcommands` registers them on the ``stagecell`` parser; this module
 also runs on its own: ``python -m stage_cell.cli.analysis analyze BAG``.
@@ -209,8 +209,57 @@ def _cmd_recover(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export(args: argparse.Namespace) -> int:
+    from stage_cell.export import ExportError, export_bag
+
+    try:
+        done = export_bag(args.bag, args.out, args.to, args.topics)
+    except ExportError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: cannot write output: {exc}", file=sys.stderr)
+        return 1
+    for note in done.notes:
+        print(f"note: {note}", file=sys.stderr)
+    summary = {"bag": str(done.bag), "to": done.to, "files": [str(f) for f in done.files], "samples": done.samples,
+               "records": done.records, "notes": done.notes}
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    print(f"{done.bag} -> {', '.join(summary['files'])} ({done.to})")
+    for topic, count in done.samples.items():
+        print(f"  {topic}: {count} samples")
+    for topic, count in done.records.items():
+        print(f"  {topic}: {count} messages")
+    return 0
+
+
+_EXPORT_HELP = (
+    "Write every sample of a bag on its own, for tools that do not know SampleBlock (DESIGN.md\n"
+    "'Interfaces': many samples per message, channels named in the message).\n\n"
+    "--to mcap (OUT: a new .mcap file)\n"
+    "  One JSON message per sample (JSON Schema: Foxglove and PlotJuggler decode it without the\n"
+    "  .msg definitions), on the topic it has in the bag, log and publish time = its simulated time\n"
+    "  round(tick x T_u x 1e9) ns. Fields: tick, time_s [s] and the channels, split at their dots:\n"
+    "  plot /stage/truth.y.X2 (true output X2) or /master/truth.u.tau_Nm (applied input). The\n"
+    "  tracking errors (reference minus true output, SI units: m or rad) are /<plant>/error (as the\n"
+    "  live view names them), one field per tracked output as analyze names it: /stage/error.X2,\n"
+    "  /master/error.master.X. The move logs are JSON messages too. NaN and\n"
+    "  infinities (JSON has none) are left out of the fields and named under 'nonfinite'.\n"
+    "--to parquet | csv (OUT: a folder)\n"
+    "  One table per stream period, OUT/period_<k>_ticks.parquet (.csv): the topics with a sample\n"
+    "  every k ticks of T_u joined on the tick, columns tick, time_s [s], <topic>.<channel>; null\n"
+    "  (CSV: empty) where a topic has no sample. Units (from the channel names: f_N is in N,\n"
+    "  tau_Nm in N m; outputs and states carry none, all values are SI) in the Parquet field\n"
+    "  metadata, in a '# units' comment line of the CSV. CSV floats are Python's repr (exact).\n\n"
+    "Every value reads back as the bag holds it, bit for bit. Exit status: 0 ok, 2 when BAG is not a\n"
+    "readable bag or a topic is not in it, 1 when an output exists already or cannot be written."
+)
+
+
 def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
-    """Register ``analyze`` and ``compare`` on a parser's subparsers (``set_defaults(func=...)``)."""
+    """Register ``analyze``, ``compare``, ``recover`` and ``export`` on a parser's subparsers (``set_defaults``)."""
     analyze = subparsers.add_parser(
         "analyze",
         help="tracking metrics, plots and an HTML report of a recorded bag",
@@ -272,6 +321,25 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     recover.add_argument("--json", action="store_true",
                          help='print one JSON object {"bag", "recovered", "message_count", "topics", ...}')
     recover.set_defaults(func=_cmd_recover)
+
+    export = subparsers.add_parser(
+        "export",
+        help="a bag as MCAP (one JSON message per sample, for Foxglove and PlotJuggler), Parquet or CSV",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=_EXPORT_HELP,
+    )
+    export.add_argument("bag", metavar="BAG", type=Path, help="rosbag2 bag directory (with metadata.yaml)")
+    export.add_argument("out", metavar="OUT", type=Path,
+                        help="--to mcap: the MCAP file to write (must not exist); parquet, csv: the folder of the "
+                             "tables (created if needed)")
+    export.add_argument("--to", choices=("mcap", "parquet", "csv"), default="mcap",
+                        help="output format (default mcap)")
+    export.add_argument("--topics", metavar="TOPIC", nargs="+",
+                        help="topics to export (default: every SampleBlock topic, the derived /<plant>/error when "
+                             "the bag has the run metadata, and to mcap the move logs); give them after BAG OUT")
+    export.add_argument("--json", action="store_true",
+                        help='print one JSON object {"bag", "to", "files", "samples": {topic: n}, "records", "notes"}')
+    export.set_defaults(func=_cmd_export)
 
 
 def build_parser() -> argparse.ArgumentParser:
