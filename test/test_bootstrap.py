@@ -36,7 +36,7 @@ def _copy_for_setup(repo: Path, copy: Path) -> None:
     The copy's interface build reads the real venv (ament, rosidl) through the links and installs
     into a prefix of its own (``IFACE_PREFIX``): neither the tested tree nor its venv changes.
     """
-    for name in ("Makefile", "requirements.txt"):
+    for name in ("Makefile", "requirements.txt", "requirements-dev.txt"):
         shutil.copy2(repo / name, copy / name)
     for folder in ("scripts", "stage_interfaces"):
         shutil.copytree(repo / folder, copy / folder)

@@ -1,8 +1,28 @@
-"""ament_python package of the stage cell (installed editable by `make`)."""
+"""ament_python package of the stage cell (installed editable by `make`; built by colcon: scripts/colcon_build.sh)."""
+
+import os
+import sys
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
 PACKAGE = "stage_cell"
+HERE = Path(__file__).resolve().parent
+# The cell's configuration (plants, scenarios, designs) lives at the top of the repository, beside this package
+# (config/, DESIGN.md "Layout"); an installed package (colcon's install space) carries it in share/stage_cell/config.
+CONFIG = HERE.parent.parent / "config"
+CONFIG_FILES = [
+    (f"share/{PACKAGE}/{folder.relative_to(CONFIG.parent).as_posix()}",
+     sorted(os.path.relpath(f, HERE) for f in folder.iterdir() if f.is_file()))
+    for folder in sorted({CONFIG, *(d for d in CONFIG.rglob("*") if d.is_dir())} if CONFIG.is_dir() else [])
+    if any(f.is_file() for f in folder.iterdir())
+]
+# `setup.py install` is how colcon-ros builds an ament_python package (and how every ROS package is installed):
+# its console scripts then go to lib/stage_cell, where `ros2 run stage_cell NAME` and launch_ros's
+# Node(package="stage_cell", executable=NAME) look for them. pip (wheels, the Makefile's editable install) never
+# runs `setup.py install` and keeps them in bin/. (A setup.cfg `[install] install_scripts` would move them for pip
+# too: .venv/bin/stagecell would be gone.)
+OPTIONS = {"install": {"install_scripts": f"$base/lib/{PACKAGE}"}} if "install" in sys.argv[1:] else {}
 
 setup(
     name=PACKAGE,
@@ -12,7 +32,9 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
+        *CONFIG_FILES,
     ],
+    options=OPTIONS,
     install_requires=["setuptools"],
     zip_safe=False,  # Fast DDS reads the profile by its path
     description="Multirate precision-stage cell on ROS 2 Jazzy",
@@ -33,6 +55,7 @@ setup(
             "feedback = stage_cell.nodes.feedback:main",
             "synchronizer = stage_cell.nodes.synchronizer:main",
             "bag_recorder = stage_cell.nodes.bag_recorder:main",
+            "live_view = stage_cell.nodes.live_view:main",
         ],
     },
 )

@@ -73,14 +73,14 @@ def _console_scripts() -> dict[str, str]:
 def test_the_node_entry_points_come_from_the_registry() -> None:
     """setup.py lists the node host and one alias per node module, none per kind.
 
-    The node modules are the ones the registry names, the plant simulator and the recorder:
+    The node modules are the ones the registry names, the plant simulator, the recorder and the live view:
     a new kind that reuses a node module changes nothing here, and one that brings a new node
     module fails this test until setup.py has its alias.
     """
     scripts = _console_scripts()
     assert scripts["stagecell-host"] == "stage_cell.nodes.host:main"
     node_modules = {kind.node_module for kind in KINDS.values()} | {
-        "stage_cell.nodes.plant_simulator", "stage_cell.nodes.bag_recorder"}
+        "stage_cell.nodes.plant_simulator", "stage_cell.nodes.bag_recorder", "stage_cell.nodes.live_view"}
     aliases = {target.split(":")[0] for name, target in scripts.items()
                if target.startswith("stage_cell.nodes.") and name != "stagecell-host"}
     assert aliases == node_modules

@@ -18,7 +18,17 @@ from typing import Any
 import yaml
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
-CONFIG_DIR = REPO_ROOT / "config"
+
+
+def _config_dir() -> Path:
+    """The repository's ``config/`` (a source tree, the editable install); an installed package's (colcon's install
+    space: ``<prefix>/share/stage_cell/config``, which setup.py installs) when there is no source tree."""
+    source = REPO_ROOT / "config"
+    installed = Path(__file__).resolve().parents[4] / "share" / "stage_cell" / "config"
+    return source if source.is_dir() or not installed.is_dir() else installed
+
+
+CONFIG_DIR = _config_dir()
 
 
 class ConfigError(ValueError):
@@ -182,6 +192,16 @@ def _display(path: Path) -> str:
         return str(path)
 
 
+def source_path(display: str) -> Path:
+    """The absolute path of a file named as :func:`_display` names it (relative to the repository inside it), for
+    a process that may run in another working directory (the cell's nodes)."""
+    path = Path(display)
+    if path.is_absolute():
+        return path
+    inside = REPO_ROOT / path
+    return inside if inside.exists() else path.resolve()
+
+
 def resolve(kind: str, name_or_path: str) -> Path:
     """``config/<kind>/<name>.yaml`` for a bare name, else the given path."""
     candidate = Path(name_or_path)
@@ -193,7 +213,7 @@ def resolve(kind: str, name_or_path: str) -> Path:
     if not path.exists():
         available = ", ".join(available_names(kind)) or "none"
         raise ConfigError(
-            path.relative_to(REPO_ROOT), "", f"no {kind[:-1]} named {name_or_path!r}; available: {available}"
+            _display(path), "", f"no {kind[:-1]} named {name_or_path!r}; available: {available}"
         )
     return path
 

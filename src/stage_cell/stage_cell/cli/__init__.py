@@ -42,7 +42,7 @@ def _scenario_list() -> str:
 def build_parser(list_scenarios: bool = True) -> argparse.ArgumentParser:
     # the command modules are imported here, not at the top, so that `python -m stage_cell.cli.analysis`
     # runs that module as __main__ without importing it a second time
-    from stage_cell.cli import analysis, design, graph, ros, run, sweep
+    from stage_cell.cli import analysis, design, graph, launch_file, ros, run, sweep
 
     parser = argparse.ArgumentParser(
         prog="stagecell",
@@ -56,6 +56,7 @@ def build_parser(list_scenarios: bool = True) -> argparse.ArgumentParser:
     ros.add_demo_subcommands(sub)
     run.add_subcommands(sub, scenarios)
     ros.add_subcommands(sub, scenarios)
+    launch_file.add_subcommands(sub, scenarios)
     analysis.add_subcommands(sub)
     design.add_subcommands(sub)
     graph.add_subcommands(sub, scenarios)
