@@ -62,7 +62,7 @@ def test_truth_waits_for_its_reference_then_goes_out_in_tick_order_with_the_erro
     assert [t for topic, t, _ in sent if topic == "/stage/outputs"] == [0, 2, 4, 6, 8, 10]
 
 
-def test_a_plant_without_a_tracked_axis_goes_out_at_once_and_non_finite_values_are_null() -> None:
+def test_a_plant_without_a_tracked_axis_goes_out_at_once_with_its_values_as_they_are() -> None:
     sent: list[tuple[str, int, dict]] = []
     view = PlantView("slave", LAYOUT, [], 1, 1e-3, lambda *m: sent.append(m))
     assert set(view.topics()) == {"/slave/outputs", "/slave/inputs"}
@@ -71,7 +71,7 @@ def test_a_plant_without_a_tracked_axis_goes_out_at_once_and_non_finite_values_a
     view.add_truth(block)
     assert [(topic, t) for topic, t, _ in sent] == [("/slave/outputs", 0), ("/slave/inputs", 0),
                                                     ("/slave/outputs", 1), ("/slave/inputs", 1)]
-    assert sent[0][2] == {"X": None, "Y": 0.0}
+    assert math.isnan(sent[0][2]["X"]) and sent[0][2]["Y"] == 0.0  # the node names it under "nonfinite"
 
 
 def test_a_reference_that_never_comes_holds_at_most_the_pending_window() -> None:
@@ -80,7 +80,7 @@ def test_a_reference_that_never_comes_holds_at_most_the_pending_window() -> None
     view.add_truth(_truth(0, window + 5))
     outputs = [t for topic, t, _ in sent if topic == "/stage/outputs"]
     assert outputs == list(range(5))  # the oldest go out, without a reference
-    assert all(v["X"] is None for topic, _, v in sent if topic == "/stage/error")
+    assert all(v == {} for topic, _, v in sent if topic in ("/stage/reference", "/stage/error"))
 
 
 @pytest.mark.parametrize("args, says", [

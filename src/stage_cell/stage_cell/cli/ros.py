@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from stage_cell.engine.layouts import add_intra_process_argument, add_layout_argument, step_together
-from stage_cell.engine.live import LIVE_RATE_HZ, add_live_view_argument, live_view_option_error
+from stage_cell.engine.live_view import LIVE_RATE_HZ, add_live_view_argument, live_view_option_error
 from stage_cell.json_values import jsonable
 
 if TYPE_CHECKING:  # the commands import what they need (rclpy first, see above)

@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from stage_cell.engine.layouts import LAYOUTS, add_intra_process_argument, add_layout_argument
-from stage_cell.engine.live import add_live_view_argument
+from stage_cell.engine.live_view import add_live_view_argument
 
 BENCH_SCENARIO = "gantry_multirate_vsptc"
 

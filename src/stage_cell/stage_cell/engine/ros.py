@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 from stage_cell import channels
 from stage_cell.blocks.moves import COMMANDED_KINDS, MoveRequest, requests_for_trajectory
 from stage_cell.engine.layouts import DEFAULT_LAYOUT, ROLE_ORDER, process_of
-from stage_cell.engine.live import LIVE_RATE_HZ
+from stage_cell.engine.live_view import LIVE_RATE_HZ
 from stage_cell.launch.domain import lease_domain
 from stage_cell.launcher import Cell, NodeSpec, make_run_dir
 from stage_cell.scenario import Scenario
@@ -224,7 +224,10 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
     from stage_cell.kinds.base import NodeOptions
 
     duration = 0 if options.interactive else scenario.duration_ticks
-    common = {"scenario_file": str(scenario.file), "duration_ticks": duration, "use_sim_time": True}
+    from stage_cell.config import source_path
+
+    # absolute: the nodes may run in another working directory than the one the scenario was named in
+    common = {"scenario_file": str(source_path(scenario.file)), "duration_ticks": duration, "use_sim_time": True}
     timeouts = {"startup_timeout_s": options.startup_timeout_s}
     metadata = run_metadata(scenario, None if options.interactive else duration)
     # a core per lockstep process: per plant, or one for the single layout's one process (whose plants step in

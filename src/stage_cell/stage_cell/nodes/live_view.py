@@ -7,15 +7,17 @@ what it publishes without it. Per plant it serves, decimated to ``rate_hz`` of *
 
 - ``/<plant>/outputs``: the true outputs (``y.`` channels of the truth), SI units;
 - ``/<plant>/inputs``: the applied inputs (``u.`` channels);
-- ``/<plant>/reference``: each tracked axis' reference (``d0`` of its trajectory's stream);
-- ``/<plant>/error``: reference - true output per tracked axis (what ``stagecell analyze`` calls the error);
+- ``/<plant>/reference``: each tracked output's reference (``d0`` of its trajectory's stream), by output name;
+- ``/<plant>/error``: reference - true output per tracked output (what ``stagecell analyze`` calls the error);
 - ``/moves``: every accepted move as the trajectory generator scheduled it (its move log).
 
 Each message is one JSON object (``{"tick": k, "time_s": k T_u, "<signal>": value, ...}``, a JSON schema per
 channel, which Foxglove plots by field without the cell's ``.msg`` definitions) whose log time is its simulated
 time, ``k T_u`` in ns; the server's time (capability ``time``) follows the latest sample, so Foxglove's timeline
 is the cell's. The samples come in blocks (a plant publishes its truth every ``log_block_ticks``), so the view
-lags the lockstep by at most one block. A value that is not finite is sent as ``null`` (JSON has no NaN).
+lags the lockstep by at most one block. Field names have no dots (``/master/outputs.X``: Foxglove's message path).
+A value JSON cannot hold (NaN, an infinity) is left out and named under ``nonfinite``, as ``stagecell export``
+writes it (:func:`stage_cell.export.sample_object`); a reference that never came leaves its fields out.
 
 Parameters: ``run_metadata`` (the recorder's JSON: ``T_u_s``, ``plants``, ``tracks``), ``move_log_topics``,
 ``host`` (default ``127.0.0.1``: this machine only), ``port`` (0: any free one), ``rate_hz`` (simulated-time
@@ -33,8 +35,8 @@ from contextlib import ExitStack
 from typing import TYPE_CHECKING, Any
 
 from stage_cell import channels
-from stage_cell.engine.live import LIVE_RATE_HZ as DEFAULT_RATE_HZ
-from stage_cell.engine.live import MAX_LIVE_RATE_HZ as MAX_RATE_HZ
+from stage_cell.engine.live_view import LIVE_RATE_HZ as DEFAULT_RATE_HZ
+from stage_cell.engine.live_view import MAX_LIVE_RATE_HZ as MAX_RATE_HZ
 from stage_cell.nodes.common import announce_ready, declare, fail, spin_until_stopped
 from stage_cell.nodes.host import run_node
 
@@ -55,15 +57,15 @@ def decimation_ticks(rate_hz: float, tick_s: float) -> int:
     return max(1, round(1.0 / (rate_hz * tick_s)))
 
 
-def _value(x: float) -> float | None:
-    return x if math.isfinite(x) else None
-
-
 def _schema(title: str, fields: list[str]) -> dict[str, Any]:
+    from stage_cell.export import NONFINITE_KEY
+
     props: dict[str, Any] = {"tick": {"type": "integer", "description": "tick of T_u"},
-                             "time_s": {"type": "number", "description": "simulated time, s"}}
-    props.update({f: {"type": ["number", "null"]} for f in fields})
-    return {"title": title, "type": "object", "properties": props}
+                             "time_s": {"type": "number", "description": "simulated time tick x T_u [s]"}}
+    props.update({f: {"type": "number", "description": "SI units"} for f in fields})
+    props[NONFINITE_KEY] = {"type": "object", "description": "fields whose value JSON cannot hold (NaN, infinities)",
+                            "additionalProperties": {"type": "string", "enum": ["NaN", "Infinity", "-Infinity"]}}
+    return {"title": title, "type": "object", "properties": props, "required": ["tick", "time_s"]}
 
 
 class PlantView:
@@ -79,10 +81,10 @@ class PlantView:
         self.emit = emit
         self.outputs = list(layout["outputs"])
         self.inputs = list(layout["inputs"])
-        self.tracks = [(t["metric"], t["axis"], t["reference_topic"]) for t in tracks]
-        self.references: dict[str, dict[tuple[int, str], float]] = {topic: {} for _, _, topic in self.tracks}
-        self.reference_end: dict[str, int] = {topic: 0 for _, _, topic in self.tracks}
-        self.pending: deque[tuple[int, list[float | None], list[float | None]]] = deque()
+        self.tracks = [(t["axis"], t["reference_topic"]) for t in tracks]
+        self.references: dict[str, dict[tuple[int, str], float]] = {topic: {} for _, topic in self.tracks}
+        self.reference_end: dict[str, int] = {topic: 0 for _, topic in self.tracks}
+        self.pending: deque[tuple[int, list[float], list[float]]] = deque()
         self.max_pending = max(1, round(PENDING_S / (step * tick_s)))
         self.last_tick = -1  # the latest truth tick taken
         self.sent_tick = -1  # the latest tick sent
@@ -91,9 +93,9 @@ class PlantView:
         """Each channel of this plant and its fields."""
         out = {f"/{self.plant}/outputs": self.outputs, f"/{self.plant}/inputs": self.inputs}
         if self.tracks:
-            metrics = [m for m, _, _ in self.tracks]
-            out[f"/{self.plant}/reference"] = metrics
-            out[f"/{self.plant}/error"] = metrics
+            tracked = [axis for axis, _ in self.tracks]
+            out[f"/{self.plant}/reference"] = tracked
+            out[f"/{self.plant}/error"] = tracked
         return out
 
     def add_truth(self, msg: Any) -> None:
@@ -109,14 +111,14 @@ class PlantView:
                 continue
             self.last_tick = tick
             row = data[i * width:(i + 1) * width]
-            self.pending.append((tick, [_value(row[j]) for j in y], [_value(row[j]) for j in u]))
+            self.pending.append((tick, [row[j] for j in y], [row[j] for j in u]))
         self._drain()
 
     def add_reference(self, topic: str, msg: Any) -> None:
         names = list(msg.channel_names)
         width = len(names)
         values = self.references[topic]
-        wanted = {axis for _, axis, t in self.tracks if t == topic}
+        wanted = {axis for axis, t in self.tracks if t == topic}
         columns = {axis: names.index(channels.reference_channels((axis,), 0)[0]) for axis in wanted}
         data = msg.data
         period = int(msg.period_ticks)
@@ -141,11 +143,11 @@ class PlantView:
             if not self.tracks:
                 continue
             reference, error = {}, {}
-            for metric, axis, topic in self.tracks:
+            for axis, topic in self.tracks:
                 r = self.references[topic].pop((tick, axis), None)
-                out = y[self.outputs.index(axis)]
-                reference[metric] = None if r is None else _value(r)
-                error[metric] = None if r is None or out is None else _value(r - out)
+                if r is not None:
+                    reference[axis] = r
+                    error[axis] = r - y[self.outputs.index(axis)]
             self.emit(f"/{self.plant}/reference", tick, reference)
             self.emit(f"/{self.plant}/error", tick, error)
             for values in self.references.values():  # what a stop or an overlap left behind
@@ -158,6 +160,8 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901 - the channels, the
     from foxglove import Capability
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from stage_interfaces.msg import MoveRecord, SampleBlock
+
+    from stage_cell.export import sample_object
 
     metadata = json.loads(declare(node, "run_metadata", "{}"))
     if not metadata.get("plants"):
@@ -177,9 +181,11 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901 - the channels, the
     foxglove_channels: dict[str, Any] = {}
     latest_ns = [0]
 
-    def emit(topic: str, tick: int, values: dict[str, float | None]) -> None:
+    def emit(topic: str, tick: int, values: dict[str, float]) -> None:
         stamp = round(tick * tick_s * 1e9)
-        foxglove_channels[topic].log({"tick": tick, "time_s": tick * tick_s, **values}, log_time=stamp)
+        names = list(values)
+        foxglove_channels[topic].log(sample_object(tick, tick * tick_s, names, [(n,) for n in names],
+                                                   list(values.values())), log_time=stamp)
         if stamp > latest_ns[0]:
             latest_ns[0] = stamp
             server.broadcast_time(stamp)
@@ -191,7 +197,7 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901 - the channels, the
         tracks = [t for t in metadata.get("tracks", []) if t["plant"] == plant]
         view = views[plant] = PlantView(plant, layout, tracks, step, tick_s, emit)
         by_truth[layout["truth_topic"]] = view
-        for _, _, topic in view.tracks:
+        for _, topic in view.tracks:
             if view not in by_reference.setdefault(topic, []):
                 by_reference[topic].append(view)
         for topic, fields in view.topics().items():
@@ -209,7 +215,7 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901 - the channels, the
         start, end = int(msg.start_tick), int(msg.end_tick)
         foxglove_channels["/moves"].log({
             "move_id": msg.move_id, "source": msg.source, "axes": list(msg.axes),
-            "targets": [_value(v) for v in msg.targets], "duration_s": msg.duration_s,
+            "targets": list(msg.targets), "duration_s": msg.duration_s,
             "start_tick": start, "end_tick": end, "start_s": start * tick_s, "end_s": end * tick_s,
         }, log_time=round(start * tick_s * 1e9))
 
