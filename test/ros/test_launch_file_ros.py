@@ -18,10 +18,10 @@ import pytest
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "unit"))
-from test_launch_file import _execute  # noqa: E402 - the stand-ins, shared with the unit test
+from test_launch_file import _execute
 
-from stage_cell.launch.launch_file import launch_file  # noqa: E402
-from stage_cell.scenario import load_scenario  # noqa: E402
+from stage_cell.launch.launch_file import launch_file
+from stage_cell.scenario import load_scenario
 
 _RUN_DIR = re.compile(r"run folder (?P<dir>\S+)$", re.MULTILINE)
 
