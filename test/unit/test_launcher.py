@@ -574,3 +574,26 @@ def test_rclpy_node_in_a_namespace_gets_its_params(
         assert "gain=2.5" in lines, "the params file keyed /step/stage_probe reached the node"
         assert "FQN /step/stage_probe" in lines
     assert cell.stop()["step.stage_probe"] not in (None, -signal.SIGKILL)
+
+
+def test_the_launcher_keeps_off_the_lockstep_cpus_while_the_cell_runs_and_is_put_back_after() -> None:
+    """Every thread of the launcher's process runs on the recorder's CPUs inside the context (a thread started
+    before it too), and on what it had after it."""
+    import os
+    import threading
+
+    from stage_cell.engine.ros import off_the_lockstep_cpus
+
+    allowed = sorted(os.sched_getaffinity(0))
+    target = (allowed[-1],)
+    release = threading.Event()
+    seen: list[set[int]] = []
+    worker = threading.Thread(target=lambda: (release.wait(10), seen.append(os.sched_getaffinity(0))))
+    worker.start()
+    nodes = [NodeSpec("bag_recorder", "m", {}, stop_last=True, cpus=target), NodeSpec("plant", "m", {}, cpus=(0,))]
+    with off_the_lockstep_cpus(nodes):
+        assert os.sched_getaffinity(0) == set(target)
+        release.set()
+        worker.join(10)
+    assert seen == [set(target)]
+    assert sorted(os.sched_getaffinity(0)) == allowed

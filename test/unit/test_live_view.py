@@ -10,7 +10,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from stage_cell.nodes.live_view import PENDING_S, PlantView, decimation_ticks
+from stage_cell.nodes.live_view import PENDING_S, PlantView, decimated, decimation_ticks
 
 LAYOUT = {"outputs": ["X", "Y"], "inputs": ["F"]}
 TRACKS = [{"metric": "X", "axis": "X", "reference_topic": "/ref"}]
@@ -42,6 +42,14 @@ def test_decimation_is_the_rate_in_ticks_and_a_rate_beyond_1_khz_is_refused() ->
     for bad in (0.0, -1.0, 1001.0, math.nan, math.inf):
         with pytest.raises(ValueError, match="rate_hz"):
             decimation_ticks(bad, 1e-4)
+
+
+@pytest.mark.parametrize("first, period, samples, step", [(0, 1, 10, 3), (7, 1, 20, 5), (8, 4, 9, 16),
+                                                          (3, 2, 11, 3), (5, 3, 7, 1)])
+def test_decimated_indices_are_the_samples_on_the_decimation_grid(first: int, period: int, samples: int,
+                                                                   step: int) -> None:
+    want = [i for i in range(samples) if (first + i * period) % step == 0]
+    assert list(decimated(first, period, samples, step)) == want
 
 
 def test_truth_waits_for_its_reference_then_goes_out_in_tick_order_with_the_error() -> None:

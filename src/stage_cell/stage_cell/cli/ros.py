@@ -173,6 +173,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
         cell_nodes,
         ensure_rclpy,
         live_view_url,
+        off_the_lockstep_cpus,
         plant_labels,
         wait_recorded,
     )
@@ -203,7 +204,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
     print(f"launching {scenario.name}: {', '.join(n.label for n in nodes)}; run folder {run_dir}", flush=True)
     print(lease.describe(), flush=True)
     try:
-        with Cell(nodes, run_dir, ready_timeout_s=options.startup_timeout_s) as cell:
+        with off_the_lockstep_cpus(nodes), Cell(nodes, run_dir, ready_timeout_s=options.startup_timeout_s) as cell:
             pids = ", ".join(f"{name} {pid}" for name, pid in cell.pids.items())
             print(f"all nodes ready (pids: {pids})", flush=True)
             if options.live_port is not None:

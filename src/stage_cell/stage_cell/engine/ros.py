@@ -19,7 +19,8 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -95,6 +96,36 @@ class CellOptions:
     live_rate_hz: float = LIVE_RATE_HZ
 
 
+
+
+@contextmanager
+def off_the_lockstep_cpus(nodes: list[NodeSpec]) -> Iterator[None]:
+    """While the cell runs, every thread of this process (the launcher, its client's spin thread, rclpy's DDS
+    threads) on the CPUs the cell gives its recorder and the rest, not on a lockstep's; put back after.
+
+    The launcher is unpinned otherwise, and when the other CPUs are busy (a recorder and a live view with its
+    client), the scheduler moves its threads onto a lockstep's core, which then shares it.
+    """
+    recorder = next((n for n in nodes if n.stop_last and n.cpus), None)
+    if recorder is None:
+        yield
+        return
+    tasks = Path("/proc/self/task")
+    before = {}
+    for task in tasks.iterdir():
+        try:
+            before[int(task.name)] = os.sched_getaffinity(int(task.name))
+            os.sched_setaffinity(int(task.name), recorder.cpus)
+        except OSError:  # a thread that ended meanwhile
+            continue
+    try:
+        yield
+    finally:
+        for tid, cpus in before.items():
+            try:
+                os.sched_setaffinity(tid, cpus)
+            except OSError:
+                continue
 
 
 def cpu_sets(pin: bool, pairs: int = 1) -> tuple[list[tuple[int, ...] | None], tuple[int, ...] | None]:
@@ -766,7 +797,8 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
     try:
         if commanded or options.commanded or progress is not None:
             client = _client_before_start(tick_s, progress is not None, generators, options.commanded)
-        with Cell(cell_nodes(scenario, bag, options), run_dir, ready_timeout_s=options.startup_timeout_s) as cell:
+        nodes = cell_nodes(scenario, bag, options)
+        with off_the_lockstep_cpus(nodes), Cell(nodes, run_dir, ready_timeout_s=options.startup_timeout_s) as cell:
             if options.live_port is not None:
                 print(f"live view: {live_view_url(cell)} (Foxglove: Open connection, Foxglove WebSocket)",
                       file=sys.stderr, flush=True)

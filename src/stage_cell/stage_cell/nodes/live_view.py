@@ -57,6 +57,15 @@ def decimation_ticks(rate_hz: float, tick_s: float) -> int:
     return max(1, round(1.0 / (rate_hz * tick_s)))
 
 
+def decimated(first_tick: int, period_ticks: int, samples: int, step: int) -> range | list[int]:
+    """The indices of a block's samples whose tick is a multiple of ``step`` (no loop over the others)."""
+    if step % period_ticks:
+        return [i for i in range(samples) if (first_tick + i * period_ticks) % step == 0]
+    stride = step // period_ticks
+    first = next((i for i in range(stride) if (first_tick + i * period_ticks) % step == 0), samples)
+    return range(first, samples, stride)
+
+
 def _schema(title: str, fields: list[str]) -> dict[str, Any]:
     from stage_cell.export import NONFINITE_KEY
 
@@ -105,9 +114,9 @@ class PlantView:
         u = [names.index(channels.APPLIED_INPUT + n) for n in self.inputs]
         data = msg.data
         period = int(msg.period_ticks)
-        for i in range(int(msg.num_samples)):
+        for i in decimated(int(msg.tick), period, int(msg.num_samples), self.step):
             tick = int(msg.tick) + i * period
-            if tick % self.step or tick <= self.last_tick:
+            if tick <= self.last_tick:
                 continue
             self.last_tick = tick
             row = data[i * width:(i + 1) * width]
@@ -122,9 +131,9 @@ class PlantView:
         columns = {axis: names.index(channels.reference_channels((axis,), 0)[0]) for axis in wanted}
         data = msg.data
         period = int(msg.period_ticks)
-        for i in range(int(msg.num_samples)):
+        for i in decimated(int(msg.tick), period, int(msg.num_samples), self.step):
             tick = int(msg.tick) + i * period
-            if tick % self.step == 0 and tick > self.sent_tick:
+            if tick > self.sent_tick:
                 for axis, j in columns.items():
                     values[(tick, axis)] = data[i * width + j]
         self.reference_end[topic] = max(self.reference_end[topic], int(msg.tick) + int(msg.num_samples) * period)
