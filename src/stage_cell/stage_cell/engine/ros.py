@@ -708,6 +708,13 @@ def stop_at_a_tick(cell: Cell, scenario: Scenario, duration_ticks: int | None, h
     return tick
 
 
+def _say_live_view(cell: Cell, options: CellOptions) -> None:
+    """Where the live view serves, on stderr (stdout is a run's JSON), when the cell has one."""
+    if options.live_port is not None:
+        print(f"live view: {live_view_url(cell)} (Foxglove: Open connection, Foxglove WebSocket)", file=sys.stderr,
+              flush=True)
+
+
 def live_view_url(cell: Cell, timeout_s: float = 10.0) -> str:
     """The URL the live view serves on (its ``LIVE ws://HOST:PORT ...`` line; it says it before ``READY``)."""
     return cell.wait_for_line("live_view", "LIVE ", timeout_s).split()[1]
@@ -799,9 +806,7 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
             client = _client_before_start(tick_s, progress is not None, generators, options.commanded)
         nodes = cell_nodes(scenario, bag, options)
         with off_the_lockstep_cpus(nodes), Cell(nodes, run_dir, ready_timeout_s=options.startup_timeout_s) as cell:
-            if options.live_port is not None:
-                print(f"live view: {live_view_url(cell)} (Foxglove: Open connection, Foxglove WebSocket)",
-                      file=sys.stderr, flush=True)
+            _say_live_view(cell, options)
             ends: list[int] = []
             for name in commanded:
                 generator = generator_node(scenario, name)
