@@ -7,7 +7,7 @@ what it publishes without it. Per plant it serves, decimated to ``rate_hz`` of *
 
 - ``/<plant>/outputs``: the true outputs (``y.`` channels of the truth), SI units;
 - ``/<plant>/inputs``: the applied inputs (``u.`` channels);
-- ``/<plant>/reference``: each tracked output's reference (``d0`` of its trajectory's stream), by output name;
+- ``/<plant>/reference``: each tracked output's reference (``d0`` of its trajectory's stream);
 - ``/<plant>/error``: reference - true output per tracked output (what ``stagecell analyze`` calls the error);
 - ``/moves``: every accepted move as the trajectory generator scheduled it (its move log).
 
@@ -15,7 +15,8 @@ Each message is one JSON object (``{"tick": k, "time_s": k T_u, "<signal>": valu
 channel, which Foxglove plots by field without the cell's ``.msg`` definitions) whose log time is its simulated
 time, ``k T_u`` in ns; the server's time (capability ``time``) follows the latest sample, so Foxglove's timeline
 is the cell's. The samples come in blocks (a plant publishes its truth every ``log_block_ticks``), so the view
-lags the lockstep by at most one block. Field names have no dots (``/master/outputs.X``: Foxglove's message path).
+lags the lockstep by at most one block. The fields are named as ``stagecell export`` names them (a tracked output as
+the analysis names it, its dots as nested fields: ``/stage/error.X2``, ``/master/error.master.X``).
 A value JSON cannot hold (NaN, an infinity) is left out and named under ``nonfinite``, as ``stagecell export``
 writes it (:func:`stage_cell.export.sample_object`); a reference that never came leaves its fields out.
 
@@ -71,7 +72,12 @@ def _schema(title: str, fields: list[str]) -> dict[str, Any]:
 
     props: dict[str, Any] = {"tick": {"type": "integer", "description": "tick of T_u"},
                              "time_s": {"type": "number", "description": "simulated time tick x T_u [s]"}}
-    props.update({f: {"type": "number", "description": "SI units"} for f in fields})
+    for name in fields:  # a dot in a name is a nested field, as stagecell export writes it
+        node = props
+        *parents, leaf = name.split(".")
+        for key in parents:
+            node = node.setdefault(key, {"type": "object", "properties": {}})["properties"]
+        node[leaf] = {"type": "number", "description": "SI units"}
     props[NONFINITE_KEY] = {"type": "object", "description": "fields whose value JSON cannot hold (NaN, infinities)",
                             "additionalProperties": {"type": "string", "enum": ["NaN", "Infinity", "-Infinity"]}}
     return {"title": title, "type": "object", "properties": props, "required": ["tick", "time_s"]}
@@ -90,9 +96,9 @@ class PlantView:
         self.emit = emit
         self.outputs = list(layout["outputs"])
         self.inputs = list(layout["inputs"])
-        self.tracks = [(t["axis"], t["reference_topic"]) for t in tracks]
-        self.references: dict[str, dict[tuple[int, str], float]] = {topic: {} for _, topic in self.tracks}
-        self.reference_end: dict[str, int] = {topic: 0 for _, topic in self.tracks}
+        self.tracks = [(t["metric"], t["axis"], t["reference_topic"]) for t in tracks]
+        self.references: dict[str, dict[tuple[int, str], float]] = {topic: {} for _, _, topic in self.tracks}
+        self.reference_end: dict[str, int] = {topic: 0 for _, _, topic in self.tracks}
         self.pending: deque[tuple[int, list[float], list[float]]] = deque()
         self.max_pending = max(1, round(PENDING_S / (step * tick_s)))
         self.last_tick = -1  # the latest truth tick taken
@@ -102,7 +108,7 @@ class PlantView:
         """Each channel of this plant and its fields."""
         out = {f"/{self.plant}/outputs": self.outputs, f"/{self.plant}/inputs": self.inputs}
         if self.tracks:
-            tracked = [axis for axis, _ in self.tracks]
+            tracked = [metric for metric, _, _ in self.tracks]
             out[f"/{self.plant}/reference"] = tracked
             out[f"/{self.plant}/error"] = tracked
         return out
@@ -127,7 +133,7 @@ class PlantView:
         names = list(msg.channel_names)
         width = len(names)
         values = self.references[topic]
-        wanted = {axis for axis, t in self.tracks if t == topic}
+        wanted = {axis for _, axis, t in self.tracks if t == topic}
         columns = {axis: names.index(channels.reference_channels((axis,), 0)[0]) for axis in wanted}
         data = msg.data
         period = int(msg.period_ticks)
@@ -152,11 +158,11 @@ class PlantView:
             if not self.tracks:
                 continue
             reference, error = {}, {}
-            for axis, topic in self.tracks:
+            for metric, axis, topic in self.tracks:
                 r = self.references[topic].pop((tick, axis), None)
                 if r is not None:
-                    reference[axis] = r
-                    error[axis] = r - y[self.outputs.index(axis)]
+                    reference[metric] = r
+                    error[metric] = r - y[self.outputs.index(axis)]
             self.emit(f"/{self.plant}/reference", tick, reference)
             self.emit(f"/{self.plant}/error", tick, error)
             for values in self.references.values():  # what a stop or an overlap left behind
@@ -193,7 +199,7 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901 - the channels, the
     def emit(topic: str, tick: int, values: dict[str, float]) -> None:
         stamp = round(tick * tick_s * 1e9)
         names = list(values)
-        foxglove_channels[topic].log(sample_object(tick, tick * tick_s, names, [(n,) for n in names],
+        foxglove_channels[topic].log(sample_object(tick, tick * tick_s, names, [tuple(n.split(".")) for n in names],
                                                    list(values.values())), log_time=stamp)
         if stamp > latest_ns[0]:
             latest_ns[0] = stamp
@@ -206,7 +212,7 @@ def _run(node: Node, stack: ExitStack) -> int:  # noqa: C901 - the channels, the
         tracks = [t for t in metadata.get("tracks", []) if t["plant"] == plant]
         view = views[plant] = PlantView(plant, layout, tracks, step, tick_s, emit)
         by_truth[layout["truth_topic"]] = view
-        for _, topic in view.tracks:
+        for _, _, topic in view.tracks:
             if view not in by_reference.setdefault(topic, []):
                 by_reference[topic].append(view)
         for topic, fields in view.topics().items():
