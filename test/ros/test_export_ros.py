@@ -17,7 +17,7 @@ import pytest
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "unit"))  # bagtools, shared with the unit tests
-from bagtools import check_csv_export, check_mcap_export, check_parquet_export, json_value
+from bagtools import check_csv_export, check_mcap_export, check_parquet_export, json_value, within_run
 
 from stage_cell.bag import read_moves, read_run_metadata, read_series
 from stage_cell.export import error_topic
@@ -52,7 +52,7 @@ def _export(repo: Path, bag: Path, out: Path, to: str) -> dict:
 def test_export_of_a_ros_run_has_every_sample_bit_for_bit(repo: Path, recorded: dict[str, Path], tmp_path: Path,
                                                           scenario: str) -> None:
     bag = recorded[scenario]
-    series = read_series(bag)
+    series = within_run(read_series(bag), bag)
     metadata = read_run_metadata(bag)
     duration = metadata["duration_ticks"]
     truth_topics = [plant["truth_topic"] for plant in metadata["plants"].values()]
@@ -68,6 +68,8 @@ def test_export_of_a_ros_run_has_every_sample_bit_for_bit(repo: Path, recorded: 
         assert all(isinstance(json_value(obj, track["metric"]), float) for _, _, obj in errors)
     for topic in truth_topics:
         assert len(samples[topic]) == duration
+    for topic, s in series.items():  # every stream: the run's ticks at its period, no more (issue 24)
+        assert summary["samples"][topic] == len(samples[topic]) == -(-duration // s.period_ticks), topic
     moves = read_moves(bag)  # the move log: one JSON message per MoveRecord
     assert bool(moves) == (scenario == "master_slave_ver4_disturbed")
     assert {m.topic for m in moves} <= set(summary["records"])

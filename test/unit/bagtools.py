@@ -272,3 +272,18 @@ def check_csv_export(files: list[Path], series: Mapping[str, Series]) -> None:
             assert np.array_equal(ticks[valid], s.ticks), (topic, channel)
             values = np.array([float(row[at]) for row in rows if row[at] != ""])
             assert same_bits(values, s.data[:, index], nan_sign=False), (topic, channel)
+
+
+def within_run(series: Mapping[str, Series], bag: Path) -> dict[str, Series]:
+    """The streams' samples at the run's ticks ``0 .. duration_ticks - 1`` (what the export writes: a trajectory's
+    stream runs a chunk past the end); all of them when the bag has no run duration."""
+    from dataclasses import replace
+
+    from stage_cell.bag import read_run_metadata
+
+    duration = read_run_metadata(bag).get("duration_ticks")
+    if not isinstance(duration, int):
+        return dict(series)
+    return {t: replace(s, ticks=s.ticks[(s.ticks >= 0) & (s.ticks < duration)],
+                       data=s.data[(s.ticks >= 0) & (s.ticks < duration)]) for t, s in series.items()}
+

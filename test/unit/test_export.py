@@ -27,6 +27,7 @@ from bagtools import (
     read_csv,
     same_bits,
     sample_block,
+    within_run,
     write_offline_bag,
 )
 
@@ -94,9 +95,11 @@ def odd(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_mcap_export_has_every_sample_at_its_time_bit_for_bit(gantry: Path, tmp_path: Path) -> None:
-    series = read_series(gantry)
+    series = within_run(read_series(gantry), gantry)
     done = export_bag(gantry, tmp_path / "run.mcap")
-    assert done.files == [tmp_path / "run.mcap"] and done.notes == []
+    assert done.files == [tmp_path / "run.mcap"]
+    # the reference and feedforward streams run a chunk ahead of the plant: only the run's ticks are exported
+    assert done.notes == ["samples after the run's last tick left out: /stage/reference, /stage/feedforward"]
     samples = check_mcap_export(tmp_path / "run.mcap", series)
     duration = bagmodule.read_run_metadata(gantry)["duration_ticks"]
     assert len(samples[TOPIC_TRUTH]) == duration == 5400  # one message per tick of the run
@@ -125,22 +128,23 @@ def test_mcap_schemas_are_json_schema_naming_every_field(gantry: Path, tmp_path:
 def test_parquet_export_is_one_table_per_period_bit_for_bit(gantry: Path, tmp_path: Path) -> None:
     import pyarrow.parquet as pq
 
-    series = read_series(gantry)
+    series = within_run(read_series(gantry), gantry)
     done = export_bag(gantry, tmp_path / "tables", to="parquet")
     assert done.files == [tmp_path / "tables" / "period_1_ticks.parquet"]
     check_parquet_export(done.files, series)
     table = pq.read_table(done.files[0])
     duration = bagmodule.read_run_metadata(gantry)["duration_ticks"]
-    # the reference runs a trajectory chunk past the run's end: the truth is null there
-    assert table.num_rows == series[TOPIC_REFERENCE].ticks.size and table.num_rows > duration
-    assert table.column(f"{TOPIC_TRUTH}.y.X2").null_count == table.num_rows - duration
+    # one row per tick of the run (the reference's chunk past the end is left out), every column full
+    assert table.num_rows == series[TOPIC_REFERENCE].ticks.size == duration
+    assert read_series(gantry)[TOPIC_REFERENCE].ticks.size > duration
+    assert all(table.column(name).null_count == 0 for name in table.column_names)
     assert table.schema.field(f"{TOPIC_TRUTH}.u.f_N").metadata[b"unit"] == b"N"
     assert table.schema.field("time_s").metadata[b"unit"] == b"s"
     assert json.loads(table.schema.metadata[b"stage_cell.run"])["scenario"] == "gantry_multirate_vsptc"
 
 
 def test_csv_export_reads_back_exactly(gantry: Path, tmp_path: Path) -> None:
-    series = read_series(gantry)
+    series = within_run(read_series(gantry), gantry)
     done = export_bag(gantry, tmp_path / "tables", to="csv")
     assert done.files == [tmp_path / "tables" / "period_1_ticks.csv"]
     check_csv_export(done.files, series)
@@ -155,7 +159,7 @@ def test_errors_are_the_analysis_errors(gantry: Path, tmp_path: Path) -> None:
     from stage_cell.analysis import load_run
 
     run = load_run(gantry)
-    series = read_series(gantry)
+    series = within_run(read_series(gantry), gantry)
     export_bag(gantry, tmp_path / "errors.mcap", topics=[ERROR_TOPIC])
     samples = mcap_samples(tmp_path / "errors.mcap")
     assert list(samples) == [ERROR_TOPIC] and run.axes == ("X2",)
@@ -168,7 +172,7 @@ def test_errors_are_the_analysis_errors(gantry: Path, tmp_path: Path) -> None:
 
 def test_nonfinite_values_and_periods(odd: Path, tmp_path: Path) -> None:
     """NaN and infinities: named under 'nonfinite' in JSON, NaN/inf in Parquet (bits kept) and CSV; -0.0 kept."""
-    series = read_series(odd)
+    series = within_run(read_series(odd), odd)
     truth = series["/odd/truth"].data
     assert np.isnan(truth).any() and np.isinf(truth).any() and (np.signbit(truth) & (truth == 0)).any()
     samples = check_mcap_export(export_bag(odd, tmp_path / "odd.mcap").files[0], series)
@@ -217,7 +221,7 @@ def test_field_paths_and_units() -> None:
 
 def test_open_gives_tables_and_frames(gantry: Path) -> None:
     view = bagmodule.open(gantry)
-    series = read_series(gantry)
+    series = within_run(read_series(gantry), gantry)
     assert view.topics == tuple(series) and view.metadata["scenario"] == "gantry_multirate_vsptc"
     table = view.table(TOPIC_TRUTH)
     truth = series[TOPIC_TRUTH]
@@ -324,7 +328,7 @@ def test_old_bags_read_as_before(tmp_path: Path) -> None:
     old_info = yaml.safe_load((old / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert old_info["ros_distro"] == "rosbags"
     assert all(e["topic_metadata"]["offered_qos_profiles"] == [] for e in old_info["topics_with_message_count"])
-    old_series, new_series = read_series(old), read_series(new)
+    old_series, new_series = within_run(read_series(old), old), within_run(read_series(new), new)
     assert list(old_series) == list(new_series)
     for topic, series in old_series.items():
         assert np.array_equal(series.ticks, new_series[topic].ticks) and same_bits(series.data,

@@ -26,12 +26,15 @@ per message, channels named in the message), which no plotting tool knows how to
 ``parquet`` and ``csv`` (a folder ``OUT``)
     One table per stream period: the topics with a sample every ``k`` ticks of T_u joined on the tick
     into ``OUT/period_<k>_ticks.parquet`` (``.csv``), columns ``tick``, ``time_s`` (tick x T_u, float64)
-    and ``<topic>.<channel>`` (``/stage/truth.y.X2``). A tick where a topic has no sample (its
-    reference runs a chunk past the run's end, say) is null in Parquet, an empty field in CSV; NaN
-    stays NaN. Parquet keeps each column's unit (:func:`stage_cell.bag.channel_unit`), topic and
+    and ``<topic>.<channel>`` (``/stage/truth.y.X2``). A tick where a topic has no sample (a run cut
+    short, say) is null in Parquet, an empty field in CSV; NaN stays NaN. Parquet keeps each column's unit (:func:`stage_cell.bag.channel_unit`), topic and
     channel in the field metadata and the period, the topics and the run description in the schema
     metadata; CSV has them in ``#`` comment lines above the header and writes floats as Python's
     ``repr`` (``nan``, ``inf``, ``-inf`` for the non-finite), which reads back bit for bit.
+
+Every format holds the run's ticks ``0 .. duration_ticks - 1`` of the run metadata (what the analysis reads;
+a trajectory's reference and feedforward streams run a chunk ahead of the plants, and their samples past the end
+are left out, as the export's notes say), so each stream has as many samples as the run has ticks at its period.
 
 Units come from the channel names (the plant files' convention ``f_N``, ``tau_Nm``, ``i_A``); the
 plants name outputs and states without one (``X2``, ``theta``): their unit is empty, and every value
@@ -162,6 +165,24 @@ def _select(view: BagView, topics: Sequence[str] | None, to: str) -> tuple[list[
             [t for t in wanted if t in derived])
 
 
+def _within_the_run(streams: list[Series], duration_ticks: object) -> tuple[list[Series], list[str]]:
+    """Each stream's samples at ticks ``0 .. duration_ticks - 1`` (the run's, as the analysis reads it), and the
+    topics that had more; all of them when the run metadata has no duration."""
+    from dataclasses import replace
+
+    if not isinstance(duration_ticks, int) or isinstance(duration_ticks, bool):
+        return streams, []
+    out, trimmed = [], []
+    for series in streams:
+        keep = (series.ticks >= 0) & (series.ticks < duration_ticks)
+        if keep.all():
+            out.append(series)
+            continue
+        trimmed.append(series.topic)
+        out.append(replace(series, ticks=series.ticks[keep], data=series.data[keep]))
+    return out, trimmed
+
+
 def export_bag(bag: Path | str, out: Path | str, to: str = "mcap", topics: Sequence[str] | None = None) -> Exported:
     """Export a bag of the cell to MCAP (JSON messages, one per sample), Parquet or CSV tables (module docstring).
 
@@ -211,6 +232,9 @@ def export_bag(bag: Path | str, out: Path | str, to: str = "mcap", topics: Seque
     except Exception as exc:  # (as above)
         raise ExportError(f"{bag}: cannot read the bag: {type(exc).__name__}: {exc}") from exc
     notes = []
+    streams, trimmed = _within_the_run(streams, view.metadata.get("duration_ticks"))
+    if trimmed:  # a trajectory's stream runs a chunk ahead of the plants: its last samples are past the end
+        notes.append(f"samples after the run's last tick left out: {', '.join(trimmed)}")
     if wanted_errors:
         from stage_cell.analysis.loading import BagError
 
