@@ -24,13 +24,13 @@ per message, channels named in the message), which no plotting tool knows how to
     (``stage_interfaces/msg/MoveRecord``, ``MoveGoal``) are JSON messages too, at their bag time.
 
 ``parquet`` and ``csv`` (a folder ``OUT``)
-    One table per stream period: the topics with a sample every ``k`` ticks of T_u joined on the tick
-    into ``OUT/period_<k>_ticks.parquet`` (``.csv``), columns ``tick``, ``time_s`` (tick x T_u, float64)
-    and ``<topic>.<channel>`` (``/stage/truth.y.X2``). A tick where a topic has no sample (a run cut
-    short, say) is null in Parquet, an empty field in CSV; NaN stays NaN. Parquet keeps each column's unit (:func:`stage_cell.bag.channel_unit`), topic and
-    channel in the field metadata and the period, the topics and the run description in the schema
-    metadata; CSV has them in ``#`` comment lines above the header and writes floats as Python's
-    ``repr`` (``nan``, ``inf``, ``-inf`` for the non-finite), which reads back bit for bit.
+    One table per stream period: the topics with a sample every ``k`` ticks of T_u joined on the tick into
+    ``OUT/period_<k>_ticks.parquet`` (``.csv``), columns ``tick``, ``time_s`` (tick x T_u, float64) and
+    ``<topic>.<channel>`` (``/stage/truth.y.X2``). A tick where a topic has no sample (a run cut short, say) is null in
+    Parquet, an empty field in CSV; NaN stays NaN. Parquet keeps each column's unit
+    (:func:`stage_cell.bag.channel_unit`), topic and channel in the field metadata and the period, the topics and the
+    run description in the schema metadata; CSV has them in ``#`` comment lines above the header and writes floats as
+    Python's ``repr`` (``nan``, ``inf``, ``-inf`` for the non-finite), which reads back bit for bit.
 
 Every format holds the run's ticks ``0 .. duration_ticks - 1`` of the run metadata (what the analysis reads;
 a trajectory's reference and feedforward streams run a chunk ahead of the plants, and their samples past the end
@@ -166,8 +166,8 @@ def _select(view: BagView, topics: Sequence[str] | None, to: str) -> tuple[list[
 
 
 def _within_the_run(streams: list[Series], duration_ticks: object) -> tuple[list[Series], list[str]]:
-    """Each stream's samples at ticks ``0 .. duration_ticks - 1`` (the run's, as the analysis reads it), and the
-    topics that had more; all of them when the run metadata has no duration."""
+    """Each stream's samples at ticks ``0 .. duration_ticks - 1`` (the run's, as the analysis reads it), and a note
+    naming the topics that had more; all of them when the run metadata has no duration."""
     from dataclasses import replace
 
     if not isinstance(duration_ticks, int) or isinstance(duration_ticks, bool):
@@ -180,7 +180,7 @@ def _within_the_run(streams: list[Series], duration_ticks: object) -> tuple[list
             continue
         trimmed.append(series.topic)
         out.append(replace(series, ticks=series.ticks[keep], data=series.data[keep]))
-    return out, trimmed
+    return out, [f"samples after the run's last tick left out: {', '.join(trimmed)}"] if trimmed else []
 
 
 def export_bag(bag: Path | str, out: Path | str, to: str = "mcap", topics: Sequence[str] | None = None) -> Exported:
@@ -231,10 +231,8 @@ def export_bag(bag: Path | str, out: Path | str, to: str = "mcap", topics: Seque
         raise ExportError(exc.args[0]) from None
     except Exception as exc:  # (as above)
         raise ExportError(f"{bag}: cannot read the bag: {type(exc).__name__}: {exc}") from exc
-    notes = []
-    streams, trimmed = _within_the_run(streams, view.metadata.get("duration_ticks"))
-    if trimmed:  # a trajectory's stream runs a chunk ahead of the plants: its last samples are past the end
-        notes.append(f"samples after the run's last tick left out: {', '.join(trimmed)}")
+    # a trajectory's stream runs a chunk ahead of the plants: its last samples are past the run's end
+    streams, notes = _within_the_run(streams, view.metadata.get("duration_ticks"))
     if wanted_errors:
         from stage_cell.analysis.loading import BagError
 
