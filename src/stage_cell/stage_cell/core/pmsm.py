@@ -1,0 +1,205 @@
+"""The PMSM drive of 000 Ch. 6: its q-axis models, the cascade's PIs and the single-rate current feedforward.
+
+Table 6.1, and how its units were read (the printed ones do not all fit the equations):
+
+- L = 130 mH, R = 5.15 Ohm, J = 4.0e-4 kg m^2 as printed;
+- B = 3.0e-3 printed "kg/(m s)": in J dw/dt = K_t i - B w it is a viscous torque per speed, N m s/rad;
+- K_t = 0.44 printed "mN m/A": Sec. 6.4.4 says K_t = 2 K_e and K_e = 0.22 V s/rad, so K_t is 0.44 N m/A
+  (0.44 mN m/A would make the motor 500 times weaker than its own back-EMF says);
+- K_e = 0.22 V s/rad as printed.
+
+The q axis (000 Fig. 6.2): ``L di/dt = V - R i - K_e w``, ``J dw/dt = K_t i - B w``, ``dtheta/dt = w``. From the
+voltage, the current is eq. (6.4) (relative degree one: a ZOH model has a stable zero and a single-rate inverse,
+eq. (6.5)-(6.7)); the speed is eq. (6.8) (relative degree two: the ZOH model's zero is next to -1, about -0.998
+at 140 us, and a single-rate inverse rings at the Nyquist frequency; the multirate PTC of eq. (6.12)-(6.14) is
+:class:`stage_cell.core.feedforward.MultirateVSPTC` on :func:`speed_path` with :func:`current_path` as its
+extra output, which gives u_o and i_o).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from stage_cell.core.discretize import zoh
+from stage_cell.core.feedforward import SisoPath, canonical_realization
+from stage_cell.core.lti import StateSpace
+
+_TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class PmsmParameters:
+    """The q-axis parameters of 000 Table 6.1 in SI units (module docstring: how each printed unit was read)."""
+
+    L_H: float = 0.130
+    R_ohm: float = 5.15
+    J_kg_m2: float = 4.0e-4
+    B_N_m_s_per_rad: float = 3.0e-3
+    K_t_N_m_per_A: float = 0.44
+    K_e_V_s_per_rad: float = 0.22
+
+    def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"PMSM parameter {name} must be a positive finite number, got {value!r}")
+
+    def scaled(self, **factors: float) -> PmsmParameters:
+        """These parameters with some multiplied (``K_t=1.5``); ``K_t`` also scales ``K_e`` (K_t = 2 K_e,
+        000 Sec. 6.4.4), as the text varies them. Keys: ``L``, ``R``, ``J``, ``B``, ``K_t``."""
+        names = {"L": "L_H", "R": "R_ohm", "J": "J_kg_m2", "B": "B_N_m_s_per_rad", "K_t": "K_t_N_m_per_A"}
+        unknown = sorted(set(factors) - set(names))
+        if unknown:
+            raise ValueError(f"no PMSM parameter {unknown}; the parameters are {', '.join(names)}")
+        values = dict(vars(self))
+        for key, factor in factors.items():
+            values[names[key]] *= factor
+            if key == "K_t":
+                values["K_e_V_s_per_rad"] *= factor
+        return PmsmParameters(**values)
+
+
+def denominator(p: PmsmParameters) -> np.ndarray:
+    """``L J s^2 + (R J + L B) s + R B + K_t K_e`` of eq. (6.4) and (6.8) (descending powers)."""
+    return np.array([p.L_H * p.J_kg_m2, p.R_ohm * p.J_kg_m2 + p.L_H * p.B_N_m_s_per_rad,
+                     p.R_ohm * p.B_N_m_s_per_rad + p.K_t_N_m_per_A * p.K_e_V_s_per_rad])
+
+
+def current_path(p: PmsmParameters) -> SisoPath:
+    """Eq. (6.4): ``i/V = (J s + B) / (L J s^2 + (R J + L B) s + R B + K_t K_e)``, with the back-EMF."""
+    return SisoPath("i_A", "V", np.array([p.J_kg_m2, p.B_N_m_s_per_rad]), denominator(p))
+
+
+def speed_path(p: PmsmParameters) -> SisoPath:
+    """Eq. (6.8): ``w/V = K_t / (L J s^2 + (R J + L B) s + R B + K_t K_e)``."""
+    return SisoPath("omega_rad_per_s", "V", np.array([p.K_t_N_m_per_A]), denominator(p))
+
+
+def drive_model(p: PmsmParameters, angle: bool = True) -> StateSpace:
+    """The q axis and the shaft (000 Fig. 6.2): states ``[i, w, theta]`` (``angle=False``: ``[i, w]``, the
+    model of eq. (6.4) and (6.8)), input ``V``, outputs the states."""
+    A = np.array([[-p.R_ohm / p.L_H, -p.K_e_V_s_per_rad / p.L_H, 0.0],
+                  [p.K_t_N_m_per_A / p.J_kg_m2, -p.B_N_m_s_per_rad / p.J_kg_m2, 0.0],
+                  [0.0, 1.0, 0.0]])
+    B = np.array([[1.0 / p.L_H], [0.0], [0.0]])
+    names = ("i_A", "omega_rad_per_s", "theta_rad")
+    n = 3 if angle else 2
+    return StateSpace(A[:n, :n], B[:n], np.eye(n), np.zeros((n, 1)), None, ("V",), names[:n], names[:n])
+
+
+def zoh_transfer_function(path: SisoPath, period_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ZOH model ``P[z] = num(z)/den(z)`` of ``path`` at ``period_s`` (descending powers, ``den`` monic)."""
+    discrete = zoh(canonical_realization(path, ())[0], period_s)
+    den = np.poly(discrete.A)
+    # det(zI - A + B C) = det(zI - A) (1 + C (zI - A)^-1 B): the difference of the two is P[z]'s numerator
+    # (D = 0); the leading terms cancel, to rounding
+    num = np.poly(discrete.A - discrete.B @ discrete.C) - den
+    first = np.nonzero(np.abs(num) > 1e-12 * np.max(np.abs(den)))[0]
+    return (num[first[0]:] if first.size else np.zeros(1)), den
+
+
+def sampled_zeros(model: StateSpace, output: str, period_s: float) -> np.ndarray:
+    """The zeros of the ZOH model of ``model`` from its input to ``output`` (eq. (6.8) at 140 us: one, about
+    -0.998): the eigenvalues of ``A - B c A / (c B)`` other than its one at 0 (see :func:`singlerate_inverse`)."""
+    discrete = zoh(model.select_outputs([output]), period_s)
+    A, B, c = discrete.A, discrete.B[:, :1], discrete.C[:1]
+    eig = np.linalg.eigvals(A - B @ (c @ A) / float((c @ B)[0, 0]))
+    return np.array(sorted((z for z in eig if abs(z) > 1e-9), key=lambda z: z.real))
+
+
+class SinglerateInverseError(ValueError):
+    """A single-rate inverse of a ZOH model whose zero is (next to) outside the unit circle: it would ring."""
+
+
+def singlerate_inverse(model: StateSpace, output: str, period_s: float, min_margin: float = 0.01) -> StateSpace:
+    """Eq. (6.5): ``C_1[z] = 1 / (z P[z])`` of the ZOH model of ``model`` (continuous) from its input to ``output``.
+
+    Realized from the model's states, not from polynomials: with ``x[k+1] = A x + B u`` and ``y = c x``, the input
+    that makes ``y[k+1] = r[k]`` is ``u = (r - c A x) / (c B)`` (relative degree one: ``c B != 0``), and the
+    inverse's states follow the model's. So with ``r[k] = y_d[k + 1]``, ``y[k] = y_d[k]`` at every sample on the
+    nominal plant (eq. (6.6)-(6.7)). Input ``r`` (the next sample's desired output), output the model's input.
+
+    The inverse's poles are the ZOH model's zeros (and one at 0). Raises :class:`SinglerateInverseError` when
+    ``c B`` is zero, when a zero is on or outside the unit circle, or when one is within ``min_margin`` of -1: its
+    pole would ring at the Nyquist frequency (the sampling zero of a relative-degree-two path, eq. (6.8): about
+    -0.998 at 140 us), which is why the speed loop needs the multirate PTC. A zero near +1 (eq. (6.4)'s
+    ``J s + B`` mapped) only makes it slow.
+    """
+    discrete = zoh(model.select_outputs([output]), period_s)
+    A, B, c = discrete.A, discrete.B[:, :1], discrete.C[:1]
+    cb = float((c @ B)[0, 0])
+    if cb == 0.0:
+        raise SinglerateInverseError(f"{output}/{model.input_names[0]}: c B = 0 at {period_s:g} s (relative degree "
+                                     "above one): no single-rate inverse")
+    ca = c @ A
+    A_inv = A - B @ ca / cb
+    zeros = [z for z in np.linalg.eigvals(A_inv) if abs(z) > 1e-9]  # the one at 0 is the advance z
+    bad = [z for z in zeros if abs(z) >= 1.0 or (z.real < 0 and abs(z) > 1.0 - min_margin)]
+    if bad:
+        worst = max(abs(z) for z in bad)
+        listed = ", ".join(f"{z.real:.6g}" + (f"{z.imag:+.3g}j" if abs(z.imag) > 0 else "") for z in bad)
+        why = ("outside the unit circle: its inverse is unstable" if worst >= 1.0 else
+               f"within {min_margin:g} of -1: its inverse would ring at the Nyquist frequency")
+        raise SinglerateInverseError(f"{output}/{model.input_names[0]} at {period_s:g} s: the ZOH model's zero "
+                                     f"{listed} (|z| = {worst:.6f}) is {why}; use the multirate PTC")
+    return StateSpace(A_inv, B / cb, -ca / cb, [[1.0 / cb]], period_s, ("r",), model.input_names[:1],
+                      discrete.state_names)
+
+
+def current_pi(p: PmsmParameters, bandwidth_hz: float, period_s: float) -> StateSpace:
+    """Eq. (6.2), ``C_i2(s) = (L s + R) / (tau_i s)`` with ``tau_i = 1 / (2 pi f_i)``, by Tustin at ``period_s``.
+
+    Without the back-EMF (eq. (6.1)) the continuous loop is eq. (6.3), ``1 / (tau_i s + 1)``; the back-EMF is
+    decoupled by adding ``K_e w`` to the voltage (Sec. 6.3.1, done by the caller). Input ``current_error``
+    (A), output ``V``.
+    """
+    if not (math.isfinite(bandwidth_hz) and bandwidth_hz > 0 and math.isfinite(period_s) and period_s > 0):
+        raise ValueError("need a positive bandwidth and period")
+    kp, ki = _TWO_PI * bandwidth_hz * p.L_H, _TWO_PI * bandwidth_hz * p.R_ohm
+    return _pi_tustin(kp, ki, period_s, "current_error", "V")
+
+
+def speed_pi_cancelling(p: PmsmParameters, bandwidth_hz: float, period_s: float) -> StateSpace:
+    """Eq. (6.10), ``C_w2(s) = (J s + B) / (K_t tau_w s)``: cancels the mechanical pole of eq. (6.9), so the speed
+    loop is eq. (6.11), ``1 / (tau_w s + 1)``. Tustin at ``period_s``; input ``speed_error``, output ``i_ref``."""
+    w = _TWO_PI * bandwidth_hz
+    return _pi_tustin(w * p.J_kg_m2 / p.K_t_N_m_per_A, w * p.B_N_m_s_per_rad / p.K_t_N_m_per_A, period_s,
+                      "speed_error", "i_ref")
+
+
+def speed_pi_placed(p: PmsmParameters, bandwidth_hz: float, period_s: float, damping: float = 1.0) -> StateSpace:
+    """Eq. (6.18)-(6.20): ``K_p = (2 zeta w_cl J - B) / K_t``, ``K_i = J w_cl^2 / K_t``, no pole cancellation;
+    the speed loop's poles are those of ``s^2 + 2 zeta w_cl s + w_cl^2`` (zeta = 1 in the text)."""
+    w = _TWO_PI * bandwidth_hz
+    kp = (2 * damping * w * p.J_kg_m2 - p.B_N_m_s_per_rad) / p.K_t_N_m_per_A
+    return _pi_tustin(kp, p.J_kg_m2 * w * w / p.K_t_N_m_per_A, period_s, "speed_error", "i_ref")
+
+
+def _pi_tustin(kp: float, ki: float, period_s: float, input_name: str, output_name: str) -> StateSpace:
+    """``kp + ki / s`` by Tustin: ``x[k+1] = x[k] + e[k]``, ``u = ki T x[k] + (kp + ki T / 2) e[k]``, written so
+    that its transfer function is ``kp + ki (T/2) (z + 1)/(z - 1)``."""
+    return StateSpace([[1.0]], [[1.0]], [[ki * period_s]], [[kp + ki * period_s / 2]], period_s,
+                      (input_name,), (output_name,), (f"{input_name}_sum",))
+
+
+def current_loop_poles(p: PmsmParameters, bandwidth_hz: float, period_s: float, delay_samples: int = 0,
+                       back_emf: bool = False) -> np.ndarray:
+    """The closed-loop poles of the current PI (:func:`current_pi`) on the ZOH current model, with a computation
+    delay of ``delay_samples`` (0 or 1: the voltage of sample k is applied at k + 1).
+
+    ``back_emf=False`` is the design model, eq. (6.1); ``True`` the current of eq. (6.4) (the speed's back-EMF,
+    not decoupled). The loop is stable when every pole is inside the unit circle.
+    """
+    if delay_samples not in (0, 1):
+        raise ValueError(f"delay_samples must be 0 or 1, got {delay_samples}")
+    path = current_path(p) if back_emf else SisoPath("i_A", "V", np.array([1.0]), np.array([p.L_H, p.R_ohm]))
+    num, den = zoh_transfer_function(path, period_s)
+    c = current_pi(p, bandwidth_hz, period_s)
+    # C(z) = (d z + (c - d)) / (z - 1) for x[k+1] = x[k] + e, u = c x + d e
+    cn = np.array([c.D[0, 0], c.C[0, 0] - c.D[0, 0]])
+    cd = np.array([1.0, -1.0])
+    delay = np.array([1.0] + [0.0] * delay_samples)
+    characteristic = np.polyadd(np.polymul(np.polymul(cd, den), delay), np.polymul(cn, num))
+    return np.roots(characteristic)
