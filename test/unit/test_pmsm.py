@@ -20,8 +20,11 @@ from stage_cell.core.pmsm import (
     current_path,
     current_pi,
     drive_model,
+    loop_margins,
+    response_figures,
     sampled_zeros,
     singlerate_inverse,
+    speed_loop_analysis,
     speed_path,
     speed_pi_cancelling,
     speed_pi_placed,
@@ -171,3 +174,35 @@ def test_the_speed_pis_cancel_the_mechanical_pole_or_place_a_double_pole_at_the_
     # J s^2 + (B + K_t kp) s + K_t ki = J (s + w)^2
     np.testing.assert_allclose([P.B_N_m_s_per_rad + P.K_t_N_m_per_A * kp, P.K_t_N_m_per_A * ki],
                                [2 * w * P.J_kg_m2, w * w * P.J_kg_m2], rtol=1e-12)
+
+
+FREQUENCIES = np.logspace(-1, 3, 4000)
+
+
+def test_the_proposed_system_tracks_perfectly_on_the_nominal_drive_eq_6_15() -> None:
+    """Eq. (6.15) is 1 when the plant is nominal, whichever speed PI."""
+    for speed_pi in ("cancelling", "placed"):
+        tracking = speed_loop_analysis(P, P, 100.0, 10.0, speed_pi).tracking
+        np.testing.assert_allclose(tracking(1j * 2 * math.pi * FREQUENCIES), 1.0, atol=1e-9)
+
+
+def test_with_50_percent_more_inertia_the_non_cancelling_pi_rejects_the_disturbance_better_with_enough_margin(
+) -> None:
+    """Sec. 6.4.5, Fig. 6.10-6.13: J + 50 %: ``|w / Delta i_0|`` is smaller without the pole cancellation (the
+    mechanical pole -B/J is low), and both speed loops keep positive margins, the non-cancelling one less."""
+    true = P.scaled(J=1.5)
+    figures, margins = {}, {}
+    for speed_pi in ("cancelling", "placed"):
+        analysis = speed_loop_analysis(true, P, 100.0, 10.0, speed_pi)
+        figures[speed_pi] = response_figures(analysis.from_current, FREQUENCIES)
+        margins[speed_pi] = {"J+50%": loop_margins(analysis.speed_loop),
+                             "nominal": loop_margins(speed_loop_analysis(P, P, 100.0, 10.0, speed_pi).speed_loop)}
+        # eq. (6.17)'s second transfer function as it must read (P_wi P_iu over the denominator), not 1
+        assert abs(analysis.from_voltage(1j * 2 * math.pi * 1.0)) < 0.5
+    print(figures, margins)
+    assert figures["placed"]["at_1_hz"] < figures["cancelling"]["at_1_hz"] / 3
+    assert figures["placed"]["peak"] < figures["cancelling"]["peak"]
+    for speed_pi in margins:
+        for case in margins[speed_pi].values():
+            assert case["phase_margin_deg"] > 30 and case["gain_margin_db"] > 6
+    assert margins["placed"]["J+50%"]["phase_margin_deg"] < margins["cancelling"]["J+50%"]["phase_margin_deg"]

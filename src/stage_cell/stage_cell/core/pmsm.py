@@ -203,3 +203,79 @@ def current_loop_poles(p: PmsmParameters, bandwidth_hz: float, period_s: float, 
     delay = np.array([1.0] + [0.0] * delay_samples)
     characteristic = np.polyadd(np.polymul(np.polymul(cd, den), delay), np.polymul(cn, num))
     return np.roots(characteristic)
+
+
+# --------------------------------------------------------------------------------------------------
+# 000 Sec. 6.4.5: the robustness of the proposed system, in continuous time (Fig. 6.8)
+
+
+@dataclass(frozen=True)
+class SpeedLoopAnalysis:
+    """Fig. 6.8's transfer functions (python-control ``TransferFunction``) for a true and a nominal drive.
+
+    ``tracking``: eq. (6.15), ``w/r`` (1 on the nominal drive: perfect tracking); ``from_current``: eq. (6.17)
+    ``w / Delta i_0``; ``from_voltage``: ``w / Delta u_0`` with the numerator ``P_wi P_iu`` (the text prints the
+    denominator there, which would make it 1); ``speed_loop``: the speed loop opened at the speed PI's output,
+    ``C_w P_wi P_iu C_i / (1 + P_iu C_i)``, whose margins Fig. 6.12-6.13 show.
+    """
+
+    tracking: object
+    from_current: object
+    from_voltage: object
+    speed_loop: object
+
+
+def speed_loop_analysis(true: PmsmParameters, nominal: PmsmParameters, current_hz: float, speed_hz: float,
+                        speed_pi: str = "cancelling", damping: float = 1.0) -> SpeedLoopAnalysis:
+    """Fig. 6.8 with the controllers designed on ``nominal`` and the plant ``true``: ``P_iu`` eq. (6.4), ``P_wi``
+    eq. (6.9), ``C_i`` eq. (6.2), ``C_w`` eq. (6.10) (``speed_pi="cancelling"``) or eq. (6.18)-(6.19)
+    (``"placed"``), and the nominal inverses of the feedforward."""
+    import control
+
+    if speed_pi not in ("cancelling", "placed"):
+        raise ValueError(f"speed_pi must be 'cancelling' or 'placed', got {speed_pi!r}")
+    s = control.tf("s")
+
+    def paths(p: PmsmParameters) -> tuple[object, object]:
+        p_iu = control.tf([p.J_kg_m2, p.B_N_m_s_per_rad], list(denominator(p)))
+        p_wi = control.tf([p.K_t_N_m_per_A], [p.J_kg_m2, p.B_N_m_s_per_rad])
+        return p_iu, p_wi
+
+    p_iu, p_wi = paths(true)
+    n_iu, n_wi = paths(nominal)
+    c_i = (nominal.L_H * s + nominal.R_ohm) * (_TWO_PI * current_hz) / s
+    w = _TWO_PI * speed_hz
+    if speed_pi == "cancelling":
+        c_w = (nominal.J_kg_m2 * s + nominal.B_N_m_s_per_rad) * w / (nominal.K_t_N_m_per_A * s)
+    else:
+        kp = (2 * damping * w * nominal.J_kg_m2 - nominal.B_N_m_s_per_rad) / nominal.K_t_N_m_per_A
+        c_w = kp + nominal.J_kg_m2 * w * w / nominal.K_t_N_m_per_A / s
+    inv_wi, inv_iu = 1 / n_wi, 1 / n_iu
+    den = p_wi * p_iu * c_i * c_w + p_iu * c_i + 1
+
+    def reduced(tf: object) -> object:
+        return control.minreal(tf, verbose=False)
+
+    return SpeedLoopAnalysis(
+        tracking=reduced(p_wi * p_iu * (c_i * c_w + c_i * inv_wi + inv_wi * inv_iu) / den),
+        from_current=reduced(p_wi * p_iu * c_i / den),
+        from_voltage=reduced(p_wi * p_iu / den),
+        speed_loop=reduced(c_w * p_wi * p_iu * c_i / (1 + p_iu * c_i)),
+    )
+
+
+def response_figures(tf: object, frequencies_hz: np.ndarray) -> dict[str, float]:
+    """``|tf|`` at 1 Hz, its peak over ``frequencies_hz`` and the peak's frequency (Fig. 6.10's numbers)."""
+    magnitude = np.abs(tf(1j * _TWO_PI * np.asarray(frequencies_hz)))
+    peak = int(np.argmax(magnitude))
+    return {"at_1_hz": float(abs(tf(1j * _TWO_PI))), "peak": float(magnitude[peak]),
+            "peak_hz": float(frequencies_hz[peak])}
+
+
+def loop_margins(loop: object) -> dict[str, float]:
+    """Gain margin (dB, ``inf`` when the phase never crosses -180 deg) and phase margin (deg) of an open loop."""
+    import control
+
+    gm, pm, _, _ = control.margin(loop)
+    return {"gain_margin_db": float(20 * math.log10(gm)) if math.isfinite(gm) else math.inf,
+            "phase_margin_deg": float(pm)}
