@@ -279,3 +279,37 @@ def loop_margins(loop: object) -> dict[str, float]:
     gm, pm, _, _ = control.margin(loop)
     return {"gain_margin_db": float(20 * math.log10(gm)) if math.isfinite(gm) else math.inf,
             "phase_margin_deg": float(pm)}
+
+
+def feedforward_input_variations(true: PmsmParameters, nominal: PmsmParameters,
+                                 frequencies_hz: np.ndarray) -> dict[str, np.ndarray]:
+    """Eq. (6.16) per unit of reference, ``|Delta i_0 / r|`` and ``|Delta u_0 / r|`` (Fig. 6.9).
+
+    ``P_wi^-1 = (J s + B) / K_t`` and ``P_wi^-1 P_iu^-1 = (L J s^2 + (R J + L B) s + R B + K_t K_e) / K_t``:
+    the part of the feedforward's current and voltage that the true drive does not need.
+    """
+    s = 1j * _TWO_PI * np.asarray(frequencies_hz, dtype=float)
+
+    def inverses(p: PmsmParameters) -> tuple[np.ndarray, np.ndarray]:
+        return (p.J_kg_m2 * s + p.B_N_m_s_per_rad) / p.K_t_N_m_per_A, np.polyval(denominator(p), s) / p.K_t_N_m_per_A
+
+    current_true, voltage_true = inverses(true)
+    current_nominal, voltage_nominal = inverses(nominal)
+    return {"current": np.abs(current_true - current_nominal), "voltage": np.abs(voltage_true - voltage_nominal)}
+
+
+def cubic_speed_profile(final_rad_per_s: float, rise_s: float, duration_s: float,
+                        period_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """A third-order speed reference (Sec. 6.4.3), ``final (3 s^2 - 2 s^3)`` with ``s = t / rise``, then held:
+    its times and values every ``period_s``."""
+    t = np.arange(0.0, duration_s + period_s / 2, period_s)
+    s = np.minimum(t / rise_s, 1.0)
+    return t, final_rad_per_s * (3 * s**2 - 2 * s**3)
+
+
+def tracking_error(tracking: object, times_s: np.ndarray, reference: np.ndarray) -> float:
+    """The largest ``|r - w|`` of the continuous tracking response (eq. (6.15)) to ``reference`` (Fig. 6.11)."""
+    import control
+
+    response = control.forced_response(tracking, times_s, reference)
+    return float(np.max(np.abs(reference - np.asarray(response.outputs).ravel())))

@@ -25,6 +25,7 @@ KINDS: dict[str, str] = {
     "peak_filter": "stage_cell.design.peak_filter",
     "aflv_feedback": "stage_cell.design.aflv",
     "multirate_pwm": "stage_cell.design.multirate_pwm",
+    "pmsm_robustness": "stage_cell.design.pmsm_robustness",
 }
 
 

@@ -1,0 +1,84 @@
+"""``stagecell design pmsm_robustness``: 000 Sec. 6.4.5 (Fig. 6.9-6.13) as numbers.
+
+For the PMSM drive of Table 6.1 (:mod:`stage_cell.core.pmsm`; the spec's ``parameters``), the feedforward and
+the feedback designed on it, and a true drive whose inertia is ``inertia_factor`` times the nominal one (the
+text: J + 50 %), it reports:
+
+- Fig. 6.9: eq. (6.16), ``|Delta i_0 / r|`` and ``|Delta u_0 / r|`` at 1, 10 and 100 Hz;
+- Fig. 6.10: eq. (6.17), ``|w / Delta i_0|`` and ``|w / Delta u_0|`` with each speed PI (eq. (6.10), cancelling
+  the mechanical pole; eq. (6.18)-(6.19), not): the value at 1 Hz, the peak and its frequency;
+- Fig. 6.11: the largest speed error of the continuous tracking response, eq. (6.15), to a third-order speed
+  profile (the spec's ``profile``: chosen);
+- Fig. 6.12-6.13: the gain and phase margins of the speed loop with each PI, nominal and with the inertia error.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from stage_cell.config import Section
+from stage_cell.design import DesignResult, format_value
+
+PIS = ("cancelling", "placed")
+
+
+def run(spec: Section, plots_dir: Path | None) -> DesignResult:
+    from stage_cell.core import pmsm
+
+    spec.raw("description", "")
+    table = spec.section("parameters")
+    nominal = pmsm.PmsmParameters(**{name: table.number(name, positive=True) for name in (
+        "L_H", "R_ohm", "J_kg_m2", "B_N_m_s_per_rad", "K_t_N_m_per_A", "K_e_V_s_per_rad")})
+    table.done()
+    current_hz = spec.number("current_loop_hz", positive=True)
+    speed_hz = spec.number("speed_loop_hz", positive=True)
+    factor = spec.number("inertia_factor", positive=True)
+    damping = spec.number("damping", positive=True)
+    profile = spec.section("profile")
+    final = profile.number("final_rad_per_s", positive=True)
+    rise = profile.number("rise_s", positive=True)
+    duration = profile.number("duration_s", positive=True)
+    step = profile.number("step_s", positive=True)
+    profile.done()
+    spec.done()
+
+    true = nominal.scaled(J=factor)
+    frequencies = np.logspace(-1, 3, 4000)
+    variations = pmsm.feedforward_input_variations(true, nominal, np.array([1.0, 10.0, 100.0]))
+    times, reference = pmsm.cubic_speed_profile(final, rise, duration, step)
+    per_pi = {}
+    for speed_pi in PIS:
+        perturbed = pmsm.speed_loop_analysis(true, nominal, current_hz, speed_hz, speed_pi, damping)
+        exact = pmsm.speed_loop_analysis(nominal, nominal, current_hz, speed_hz, speed_pi, damping)
+        per_pi[speed_pi] = {
+            "from_current": pmsm.response_figures(perturbed.from_current, frequencies),
+            "from_voltage": pmsm.response_figures(perturbed.from_voltage, frequencies),
+            "max_speed_error_rad_per_s": pmsm.tracking_error(perturbed.tracking, times, reference),
+            "max_speed_error_nominal_rad_per_s": pmsm.tracking_error(exact.tracking, times, reference),
+            "margins": {"nominal": pmsm.loop_margins(exact.speed_loop),
+                        "inertia_error": pmsm.loop_margins(perturbed.speed_loop)},
+        }
+    data = {
+        "inertia_factor": factor, "current_loop_hz": current_hz, "speed_loop_hz": speed_hz,
+        "input_variations": {kind: dict(zip(("1_hz", "10_hz", "100_hz"), map(float, values), strict=True))
+                             for kind, values in variations.items()},
+        "speed_pis": per_pi,
+        "smaller_disturbance_response": min(PIS, key=lambda k: per_pi[k]["from_current"]["at_1_hz"]),
+    }
+    lines = [f"J x {factor:g} (true) against the nominal drive; current loop {current_hz:g} Hz, speed loop "
+             f"{speed_hz:g} Hz",
+             "Fig. 6.9, eq. (6.16): |Delta i_0 / r| (A s/rad) and |Delta u_0 / r| (V s/rad) at 1 / 10 / 100 Hz: "
+             + "; ".join(f"{kind} " + " / ".join(f"{v:.3g}" for v in values)
+                         for kind, values in variations.items()),
+             f"{'speed PI':<12} {'|w/di0| 1 Hz':>13} {'peak':>8} {'at Hz':>7} {'max err':>10} {'PM nom':>7} "
+             f"{'PM J err':>8} {'GM J err':>8}"]
+    for speed_pi, f in per_pi.items():
+        c, m = f["from_current"], f["margins"]
+        lines.append(f"{speed_pi:<12} {c['at_1_hz']:13.3f} {c['peak']:8.3f} {c['peak_hz']:7.2f} "
+                     f"{f['max_speed_error_rad_per_s']:10.4g} {m['nominal']['phase_margin_deg']:7.1f} "
+                     f"{m['inertia_error']['phase_margin_deg']:8.1f} "
+                     f"{format_value(m['inertia_error']['gain_margin_db'], 1):>8}")
+    lines.append(f"the smaller disturbance response (|w / Delta i_0| at 1 Hz): {data['smaller_disturbance_response']}")
+    return DesignResult("", "", data, lines)

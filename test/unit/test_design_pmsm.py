@@ -1,0 +1,54 @@
+"""``stagecell design pmsm_robustness`` (000 Sec. 6.4.5, Fig. 6.9-6.13): the numbers of the text's figures.
+
+Predicted from Table 6.1, the 100 Hz / 10 Hz loops and J + 50 % (the text's); the speed profile is chosen.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from stage_cell.config import ConfigError
+from stage_cell.design import run_design
+
+
+def test_the_non_cancelling_speed_pi_rejects_the_inertia_error_better_and_both_keep_margins() -> None:
+    """Fig. 6.10-6.13: with J + 50 % the PI of eq. (6.18)-(6.19) has the smaller ``|w / Delta i_0|`` (at 1 Hz and
+    at its peak) and the smaller speed error on the profile; both loops keep positive margins, the
+    non-cancelling one less phase; on the nominal drive both track perfectly (eq. (6.15) = 1)."""
+    data = run_design("pmsm_robustness").data
+    cancelling, placed = data["speed_pis"]["cancelling"], data["speed_pis"]["placed"]
+    assert data["smaller_disturbance_response"] == "placed"
+    assert placed["from_current"]["at_1_hz"] < cancelling["from_current"]["at_1_hz"] / 3
+    assert placed["from_current"]["peak"] < cancelling["from_current"]["peak"]
+    assert placed["max_speed_error_rad_per_s"] < cancelling["max_speed_error_rad_per_s"]
+    for pi in (cancelling, placed):
+        assert pi["max_speed_error_nominal_rad_per_s"] < 1e-6 * 100.0
+        for case in pi["margins"].values():
+            assert case["phase_margin_deg"] > 30 and case["gain_margin_db"] > 6
+    assert placed["margins"]["inertia_error"]["phase_margin_deg"] < cancelling["margins"]["inertia_error"][
+        "phase_margin_deg"]
+
+
+def test_fig_6_9_the_current_variation_is_the_inertia_error_times_the_acceleration() -> None:
+    """Eq. (6.16) with only J wrong: ``Delta i_0 / r = Delta J s / K_t``, 10 times larger per decade."""
+    variations = run_design("pmsm_robustness").data["input_variations"]["current"]
+    assert variations["1_hz"] == pytest.approx(0.5 * 4.0e-4 * 2 * 3.141592653589793 / 0.44, rel=1e-12)
+    assert variations["10_hz"] == pytest.approx(10 * variations["1_hz"], rel=1e-12)
+
+
+def test_the_command_prints_json_and_a_wrong_key_is_named(repo: Path, tmp_path: Path) -> None:
+    proc = subprocess.run([str(repo / ".venv/bin/stagecell"), "design", "pmsm_robustness", "--json"],
+                          capture_output=True, text=True, timeout=120, cwd=repo)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["smaller_disturbance_response"] == "placed"
+    spec = (repo / "config" / "designs" / "pmsm_robustness.yaml").read_text()
+    (tmp_path / "misspelt.yaml").write_text(spec.replace("damping:", "dampng:"))
+    with pytest.raises(ConfigError, match="misspelt.yaml: damping: required key is missing"):
+        run_design(str(tmp_path / "misspelt.yaml"))
+    (tmp_path / "extra.yaml").write_text(spec + "inertia_factr: 2.0\n")
+    with pytest.raises(ConfigError, match="inertia_factr"):
+        run_design(str(tmp_path / "extra.yaml"))
