@@ -14,6 +14,7 @@ current_loop_hz: 100.0           # 000 Sec. 6.4.5: "Speed control and current co
 speed_loop_hz: 10.0
 inertia_factor: 1.5              # 000 Sec. 6.4.5: "an inertia J variation of +50 %"
 damping: 1.0                     # 000 eq. (6.20): zeta_cl = 1
+feedforward_factors: [0.5, 0.75, 1.25, 1.5]   # 000 Sec. 6.4.4: each parameter from -50 % to +50 %
 profile:                         # chosen: a third-order speed profile (Sec. 6.4.3 prints no numbers)
   final_rad_per_s: 100.0
   rise_s: 0.05

@@ -52,3 +52,16 @@ def test_the_command_prints_json_and_a_wrong_key_is_named(repo: Path, tmp_path: 
     (tmp_path / "extra.yaml").write_text(spec + "inertia_factr: 2.0\n")
     with pytest.raises(ConfigError, match="inertia_factr"):
         run_design(str(tmp_path / "extra.yaml"))
+
+
+def test_fig_6_7_k_t_is_the_most_sensitive_feedforward_parameter_then_j_and_r_the_least() -> None:
+    """Sec. 6.4.4 in the continuous analysis: K_t (with K_e) first, J second, robust to R (its worst error under a
+    tenth of K_t's); L against B is reported as it comes out on the chosen profile (here B before L: the
+    viscous torque matters while the speed is held), not asserted."""
+    data = run_design("pmsm_robustness").data
+    ranking, sensitivity = data["ranking"], data["feedforward_sensitivity_rad_per_s"]
+    print(ranking, {k: max(v) for k, v in sensitivity.items()})
+    assert ranking[:2] == ["K_t", "J"] and ranking[-1] == "R"
+    assert max(sensitivity["R"]) < max(sensitivity["K_t"]) / 10
+    assert set(ranking) == {"K_t", "J", "L", "B", "R"}
+

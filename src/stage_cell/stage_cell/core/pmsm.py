@@ -226,10 +226,12 @@ class SpeedLoopAnalysis:
 
 
 def speed_loop_analysis(true: PmsmParameters, nominal: PmsmParameters, current_hz: float, speed_hz: float,
-                        speed_pi: str = "cancelling", damping: float = 1.0) -> SpeedLoopAnalysis:
+                        speed_pi: str = "cancelling", damping: float = 1.0,
+                        feedforward: PmsmParameters | None = None) -> SpeedLoopAnalysis:
     """Fig. 6.8 with the controllers designed on ``nominal`` and the plant ``true``: ``P_iu`` eq. (6.4), ``P_wi``
     eq. (6.9), ``C_i`` eq. (6.2), ``C_w`` eq. (6.10) (``speed_pi="cancelling"``) or eq. (6.18)-(6.19)
-    (``"placed"``), and the nominal inverses of the feedforward."""
+    (``"placed"``), and the inverses of the feedforward, designed on ``feedforward`` (default ``nominal``; Sec.
+    6.4.4 varies only these, "while the feedback controllers were not changed")."""
     import control
 
     if speed_pi not in ("cancelling", "placed"):
@@ -242,7 +244,7 @@ def speed_loop_analysis(true: PmsmParameters, nominal: PmsmParameters, current_h
         return p_iu, p_wi
 
     p_iu, p_wi = paths(true)
-    n_iu, n_wi = paths(nominal)
+    n_iu, n_wi = paths(nominal if feedforward is None else feedforward)
     c_i = (nominal.L_H * s + nominal.R_ohm) * (_TWO_PI * current_hz) / s
     w = _TWO_PI * speed_hz
     if speed_pi == "cancelling":
@@ -305,6 +307,20 @@ def cubic_speed_profile(final_rad_per_s: float, rise_s: float, duration_s: float
     t = np.arange(0.0, duration_s + period_s / 2, period_s)
     s = np.minimum(t / rise_s, 1.0)
     return t, final_rad_per_s * (3 * s**2 - 2 * s**3)
+
+
+#: The feedforward parameters Sec. 6.4.4 varies (K_t with K_e: K_t = 2 K_e).
+FEEDFORWARD_PARAMETERS = ("K_t", "J", "L", "B", "R")
+
+
+def feedforward_sensitivity(p: PmsmParameters, current_hz: float, speed_hz: float, factors: tuple[float, ...],
+                            times_s: np.ndarray, reference: np.ndarray) -> dict[str, list[float]]:
+    """Sec. 6.4.4 (Fig. 6.7) in the continuous analysis: for each parameter of :data:`FEEDFORWARD_PARAMETERS`,
+    the largest speed error on ``reference`` with the feedforward designed on that parameter times each of
+    ``factors``, the plant and the feedback (eq. (6.2), (6.10)) nominal."""
+    return {key: [tracking_error(speed_loop_analysis(p, p, current_hz, speed_hz,
+                                                     feedforward=p.scaled(**{key: f})).tracking, times_s, reference)
+                  for f in factors] for key in FEEDFORWARD_PARAMETERS}
 
 
 def tracking_error(tracking: object, times_s: np.ndarray, reference: np.ndarray) -> float:

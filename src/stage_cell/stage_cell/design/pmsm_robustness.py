@@ -9,7 +9,11 @@ text: J + 50 %), it reports:
   the mechanical pole; eq. (6.18)-(6.19), not): the value at 1 Hz, the peak and its frequency;
 - Fig. 6.11: the largest speed error of the continuous tracking response, eq. (6.15), to a third-order speed
   profile (the spec's ``profile``: chosen);
-- Fig. 6.12-6.13: the gain and phase margins of the speed loop with each PI, nominal and with the inertia error.
+- Fig. 6.12-6.13: the gain and phase margins of the speed loop with each PI, nominal and with the inertia error;
+- Fig. 6.7 in the same continuous analysis: each feedforward parameter times each of ``feedforward_factors``
+  (K_e tied to K_t), plant and feedback nominal, the largest speed error on the profile, and the parameters
+  ranked by their worst one (the text: K_t, J, L, then robust to B and R; how L and B rank depends on the
+  profile, which is chosen: the ranking is reported as it comes out, the profile is not tuned to the figure).
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:
     speed_hz = spec.number("speed_loop_hz", positive=True)
     factor = spec.number("inertia_factor", positive=True)
     damping = spec.number("damping", positive=True)
+    factors = tuple(spec.numbers("feedforward_factors"))
     profile = spec.section("profile")
     final = profile.number("final_rad_per_s", positive=True)
     rise = profile.number("rise_s", positive=True)
@@ -60,7 +65,12 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:
             "margins": {"nominal": pmsm.loop_margins(exact.speed_loop),
                         "inertia_error": pmsm.loop_margins(perturbed.speed_loop)},
         }
+    sensitivity = pmsm.feedforward_sensitivity(nominal, current_hz, speed_hz, factors, times, reference)
+    worst = {key: max(errors) for key, errors in sensitivity.items()}
     data = {
+        "feedforward_factors": list(factors),
+        "feedforward_sensitivity_rad_per_s": sensitivity,
+        "ranking": sorted(worst, key=worst.get, reverse=True),
         "inertia_factor": factor, "current_loop_hz": current_hz, "speed_loop_hz": speed_hz,
         "input_variations": {kind: dict(zip(("1_hz", "10_hz", "100_hz"), map(float, values), strict=True))
                              for kind, values in variations.items()},
@@ -81,4 +91,7 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:
                      f"{m['inertia_error']['phase_margin_deg']:8.1f} "
                      f"{format_value(m['inertia_error']['gain_margin_db'], 1):>8}")
     lines.append(f"the smaller disturbance response (|w / Delta i_0| at 1 Hz): {data['smaller_disturbance_response']}")
+    lines.append(f"Fig. 6.7, the feedforward designed on each parameter x {', '.join(f'{f:g}' for f in factors)} "
+                 "(plant and feedback nominal), worst speed error (rad/s): "
+                 + ", ".join(f"{key} {worst[key]:.3g}" for key in data["ranking"]))
     return DesignResult("", "", data, lines)
