@@ -347,3 +347,20 @@ def test_sample_times_are_tick_times_u() -> None:
     assert time_s.tolist() == [t * T_U for t in ticks.tolist()]
     assert time_ns.tolist() == [round(t * T_U * 1e9) for t in ticks.tolist()]
     assert time_ns.tolist() == [round(t * Fraction(1, 3000) * 10**9) for t in ticks.tolist()]  # the cell's stamps
+
+
+def test_the_message_definitions_are_found_in_an_ament_prefix_too(tmp_path: Path,
+                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    """A full ROS 2 install or a colcon install space names its prefixes in AMENT_PREFIX_PATH; with no venv share
+    (sys.prefix elsewhere) the recorder's typestore still finds the .msg files there."""
+    import sys
+
+    prefix = tmp_path / "install" / "stage_interfaces"
+    (prefix / "share" / "stage_interfaces").mkdir(parents=True)
+    source = bagmodule.interface_definitions_dir()
+    import shutil
+
+    shutil.copytree(source, prefix / "share" / "stage_interfaces" / "msg")
+    monkeypatch.setattr(sys, "prefix", str(tmp_path / "no_venv"))
+    monkeypatch.setenv("AMENT_PREFIX_PATH", f"{tmp_path / 'elsewhere'}:{prefix}")
+    assert bagmodule.interface_definitions_dir() == prefix / "share" / "stage_interfaces" / "msg"

@@ -86,9 +86,13 @@ RECORDED_TOPICS: dict[str, str] = {
 
 
 def interface_definitions_dir() -> Path:
-    """Where the ``stage_interfaces`` ``.msg`` files are: installed share, else the source tree."""
+    """Where the ``stage_interfaces`` ``.msg`` files are: the venv's share (``make setup``), each prefix of
+    ``AMENT_PREFIX_PATH`` (a colcon workspace's install space, a full ROS 2 install), else the source tree."""
+    import os
+
+    prefixes = [Path(sys.prefix), *(Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p)]
     for candidate in (
-        Path(sys.prefix) / "share" / "stage_interfaces" / "msg",
+        *(prefix / "share" / "stage_interfaces" / "msg" for prefix in prefixes),
         Path(__file__).resolve().parents[3] / "stage_interfaces" / "msg",
     ):
         if (candidate / "SampleBlock.msg").exists():
