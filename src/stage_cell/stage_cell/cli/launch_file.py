@@ -13,17 +13,14 @@ from stage_cell.engine.layouts import DEFAULT_LAYOUT, LAYOUTS
 
 
 def cmd_launch_file(args: argparse.Namespace) -> int:
-    from stage_cell.config import ConfigError
+    from stage_cell.cli.ros import load_scenario_or_report
     from stage_cell.launch.launch_file import launch_file
-    from stage_cell.scenario import load_scenario
 
     if args.layout not in LAYOUTS:
         print(f"error: unknown layout {args.layout!r}; layouts are {', '.join(LAYOUTS)}", file=sys.stderr)
         return 2
-    try:
-        scenario = load_scenario(args.scenario)
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    scenario = load_scenario_or_report(args.scenario)
+    if scenario is None:
         return 2
     sys.stdout.write(launch_file(scenario, args.layout))
     return 0

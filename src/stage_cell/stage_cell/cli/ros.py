@@ -40,8 +40,8 @@ def _error(message: str, code: int = 2) -> int:
     return code
 
 
-def _load(name: str) -> Scenario | None:
-    """The scenario ``name``, or None when it is invalid (the error is printed)."""
+def load_scenario_or_report(name: str) -> Scenario | None:
+    """The scenario ``name``, or None when it is invalid (the error is printed: the command then exits 2)."""
     from stage_cell.config import ConfigError
     from stage_cell.scenario import load_scenario
 
@@ -102,7 +102,7 @@ def cmd_run_ros(args: argparse.Namespace) -> int:
     wrong = live_view_option_error(args)
     if wrong:
         return _error(wrong)
-    scenario = _load(args.scenario)
+    scenario = load_scenario_or_report(args.scenario)
     if scenario is None:
         return 2
     root = Path(args.out) if args.out else DEFAULT_RUNS
@@ -181,7 +181,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
     from stage_cell.launcher import Cell, CellError, make_run_dir
 
     ensure_rclpy()
-    scenario = _load(args.scenario)
+    scenario = load_scenario_or_report(args.scenario)
     if scenario is None:
         return 2
     rtf = args.max_real_time_factor
@@ -633,7 +633,7 @@ def cmd_bench_live(args: argparse.Namespace) -> int:
 
     if args.scenario == "all" or "," in args.scenario:
         return _error("--live: one --scenario at a time")
-    scenario = _load(args.scenario)
+    scenario = load_scenario_or_report(args.scenario)
     if scenario is None:
         return 2
     layout = DEFAULT_LAYOUT if args.layout == "all" else args.layout
@@ -697,7 +697,7 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, th
                   file=sys.stderr)
             return 2
         return _bench_table(args, layouts, names)
-    scenario = _load(args.scenario)
+    scenario = load_scenario_or_report(args.scenario)
     if scenario is None:
         return 2
     # The cells run first, so that the first one's start-up counts from the command's start (imports included).
@@ -783,7 +783,7 @@ def cmd_soak(args: argparse.Namespace) -> int:
         return _error(f"--moves must be >= 1 and --duration > 0 s, got {args.moves} and {args.duration}")
     if not (math.isfinite(args.step) and args.step != 0):
         return _error(f"--step must be a finite, non-zero distance, got {args.step}")
-    if _load(args.scenario) is None:
+    if load_scenario_or_report(args.scenario) is None:
         return 2
     try:
         report = soak(args.scenario, args.moves, args.duration, args.step, Path(args.out), layout=args.layout)
@@ -909,7 +909,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     show = sys.stderr.isatty()
     runs = []
     for name in DEMO_SCENARIOS:
-        scenario = _load(name)
+        scenario = load_scenario_or_report(name)
         if scenario is None:
             return 2
         print(f"running {name} through the ROS cell ...", flush=True)

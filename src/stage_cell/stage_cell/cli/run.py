@@ -35,17 +35,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _run_one(args: argparse.Namespace) -> int:
-    from stage_cell.config import ConfigError
-    from stage_cell.scenario import load_scenario
+    from stage_cell.cli.ros import load_scenario_or_report
 
     if args.engine == "ros":
         from stage_cell.cli.ros import cmd_run_ros
 
         return cmd_run_ros(args)
-    try:
-        scenario = load_scenario(args.scenario)
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    scenario = load_scenario_or_report(args.scenario)
+    if scenario is None:
         return 2
     from stage_cell.analysis import input_lines, metric_lines
     from stage_cell.analysis.summary import run_summary
@@ -73,9 +70,8 @@ def _run_one(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from stage_cell.config import ConfigError
+    from stage_cell.cli.ros import load_scenario_or_report
     from stage_cell.engine.offline import run_offline
-    from stage_cell.scenario import load_scenario
 
     if args.engine == "ros":
         from stage_cell.cli.ros import cmd_bench_live, cmd_bench_ros
@@ -87,10 +83,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if args.repeat < 1:
         print(f"error: --repeat must be >= 1, got {args.repeat}", file=sys.stderr)
         return 2
-    try:
-        scenario = load_scenario(args.scenario)
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    scenario = load_scenario_or_report(args.scenario)
+    if scenario is None:
         return 2
     run_offline(scenario)  # warm-up: imports, caches
     walls: list[float] = []
