@@ -20,3 +20,8 @@ profile:                         # chosen: a third-order speed profile (Sec. 6.4
   rise_s: 0.05
   duration_s: 0.3
   step_s: 1.0e-4
+singlerate_check_period_s: 1.4e-4   # 000 Sec. 6.4.3: the speed loop's control period (the ZOH zero of eq. (6.8))
+current_loop_check:              # 000 Sec. 6.3.3: "A bandwidth of 1000 Hz ... cannot be practically achieved ... 5-kHz"
+  bandwidth_hz: 1000.0
+  carriers_hz: [5000.0, 10000.0]
+  delay_samples: 1               # the computation delay the cell's scenarios model

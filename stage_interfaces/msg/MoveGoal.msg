@@ -10,7 +10,7 @@ string[] axes
 float64[] targets
 # Move duration in seconds (T_u multiples are enforced by the trajectory generator).
 float64 duration_s
-# Polynomial order of the profile: 5, 6 or 7 (000 Table 2.1, 002 Sec. 4.1).
+# Polynomial order of the profile: 3, 5, 6 or 7 (000 Sec. 6.4.3, Table 2.1, 002 Sec. 4.1).
 uint8 polynomial_order
 # Tick at which the move starts; -1 means as soon as possible.
 int64 start_tick

@@ -55,6 +55,10 @@ XTHY_FEEDBACK = ("xthy_fb_conventional_1", "xthy_fb_conventional_2", "xthy_fb_mi
 NANO_PWM = ("nano_pwm_conv1_spec1", "nano_pwm_conv1_spec2", "nano_pwm_conv2_spec1", "nano_pwm_conv2_spec2",
             "nano_pwm_conv2_vsf_spec2", "nano_pwm_proposed_ff", "nano_pwm_proposed_hold_ff", "nano_pwm_proposed_spec1",
             "nano_pwm_proposed_spec2", "nano_pwm_proposed_vsf_ff", "nano_pwm_proposed_vsf_spec2")
+#: 000 Ch. 6 (issue 23): the PMSM drive's current loop (feedback at 1 kHz / 100 Hz, the 2-DOF single-rate PTC) and
+#: speed loop (the cascade, the multirate speed PTC); the figures: test/unit/test_pmsm_cell.py
+PMSM = ("pmsm_current_fb1000_sine", "pmsm_current_fb100_sine", "pmsm_current_2dof_sine", "pmsm_current_fb1000_step",
+        "pmsm_current_fb100_step", "pmsm_current_2dof_step", "pmsm_speed_cascade", "pmsm_speed_ptc")
 #: The same graph with other attitude feedback and no preview; offline: test/unit/test_aflv_cell.py.
 AFLV_OFFLINE = ("aflv_pi", "aflv_multirate_fb", "aflv_singlerate_fb")
 #: 000 Ch. 9 through ROS: the proposed system on the 4-DOF Nano-stage II, one coordinate_servo process with
@@ -117,13 +121,13 @@ def _assert_metrics(got: dict, want: dict, what: str, rounding_floor: float = 1e
 def test_the_suite_covers_every_shipped_scenario() -> None:
     assert sorted(scenario_names()) == sorted([*BEFORE_GRAPH, *GRAPHS, *MASTER_SLAVE_ROS, *MASTER_SLAVE_OFFLINE,
                                                *AFLV_ROS, *AFLV_OFFLINE, *NANO2_ROS, *NANO2_OFFLINE,
-                                               *SINGLE_LOOP_LATER, *XTHY_FEEDBACK, *NANO_PWM])
+                                               *SINGLE_LOOP_LATER, *XTHY_FEEDBACK, *NANO_PWM, *PMSM])
 
 
 #: Every shipped scenario runs through ROS in the default layout (the composed cell makes that affordable; the
 #: other layouts run a representative set, test_layouts.py).
 EVERY_SCENARIO = [*GRAPHS, *MASTER_SLAVE_ROS, *MASTER_SLAVE_OFFLINE, *AFLV_ROS, *AFLV_OFFLINE, *NANO2_ROS,
-                  *NANO2_OFFLINE, *sorted(BEFORE_GRAPH), *SINGLE_LOOP_LATER, *XTHY_FEEDBACK, *NANO_PWM]
+                  *NANO2_OFFLINE, *sorted(BEFORE_GRAPH), *SINGLE_LOOP_LATER, *XTHY_FEEDBACK, *NANO_PWM, *PMSM]
 
 
 @pytest.fixture(scope="module")

@@ -65,3 +65,18 @@ def test_fig_6_7_k_t_is_the_most_sensitive_feedforward_parameter_then_j_and_r_th
     assert max(sensitivity["R"]) < max(sensitivity["K_t"]) / 10
     assert set(ranking) == {"K_t", "J", "L", "B", "R"}
 
+
+
+def test_the_design_shows_the_single_rate_speed_inverse_ringing_and_the_1_khz_current_loop_limit() -> None:
+    """000 Sec. 6.4: eq. (6.8)'s ZOH zero at 140 us is next to -1 ("almost unstable"): a single-rate inverse forced on
+    the profile carries an alternating input that decays by 0.22 % per sample, so 100 ms (714 samples) after the
+    profile it is still about 0.9978^714 = 0.21 of its size; Sec. 6.3.3: the 1 kHz PI with a sample of delay is
+    unstable at 5 kHz, stable at 10 kHz."""
+    data = run_design("pmsm_robustness").data
+    ring = data["singlerate_speed_inverse"]
+    assert -0.999 < ring["zero"] < -0.997
+    assert ring["ring_relative"] > 0.05
+    samples = ring["after_s"] / 1.4e-4
+    assert ring["ring_after_V"] / ring["ring_V"] == pytest.approx(abs(ring["zero"]) ** samples, rel=0.1)
+    check = data["current_loop_check"]
+    assert check["stable"] == {"5000_hz": False, "10000_hz": True}

@@ -29,6 +29,10 @@ FUSED_PLANTS: dict[str, tuple[str, ...]] = {
     "master_slave_ver2": ("slave",),  # the master: its dead time and the feedforward lead
     "master_slave_ver2_disturbed": ("slave",),
     "master_slave_ver2_friction": ("slave",),
+    # 000 Ch. 6: one drive, one linear cascade (its absent error sides: a nominal of 0, the encoder's angle)
+    **{f"pmsm_{name}": ("drive",) for name in (
+        "current_2dof_sine", "current_2dof_step", "current_fb1000_sine", "current_fb1000_step", "current_fb100_sine",
+        "current_fb100_step", "speed_cascade", "speed_ptc")},
     "step_stage_multirate_vsptc": ("stage",),
     "step_stage_singlerate_vsptc": ("stage",),
     "xthy_conventional_1": ("stage",),

@@ -70,10 +70,10 @@ def test_the_speed_models_zoh_zero_at_140_us_is_next_to_minus_one_and_its_invers
 
 def test_the_current_models_zoh_zero_is_near_the_mapped_mechanical_zero_and_its_inverse_is_stable() -> None:
     """Eq. (6.4)'s zero ``-B/J`` maps to about ``e^{-B T/J}`` (a ZOH maps poles exactly, zeros to O(T^2))."""
-    (zero,) = sampled_zeros(MODEL, "i_A", 2e-4)
+    (zero,) = sampled_zeros(MODEL, "i_q_A", 2e-4)
     mapped = math.exp(-P.B_N_m_s_per_rad / P.J_kg_m2 * 2e-4)
     assert zero.imag == 0 and abs(zero.real - mapped) < (P.R_ohm / P.L_H * 2e-4) ** 2
-    inverse = singlerate_inverse(MODEL, "i_A", 2e-4)
+    inverse = singlerate_inverse(MODEL, "i_q_A", 2e-4)
     assert np.max(np.abs(np.linalg.eigvals(inverse.A))) < 1
 
 
@@ -84,7 +84,7 @@ def test_singlerate_current_feedforward_tracks_at_every_sample_on_the_nominal_pl
     period = 1.0 / carrier_hz
     ticks = np.arange(int(0.05 / period) + 1)
     desired = np.sin(2 * math.pi * 100.0 * ticks * period)
-    feedforward = singlerate_inverse(MODEL, "i_A", period)
+    feedforward = singlerate_inverse(MODEL, "i_q_A", period)
     voltage = _simulate(feedforward, desired[1:, None])
     plant = zoh(drive_model(P), period)
     current = _simulate(plant, voltage)[:, 0]
@@ -144,7 +144,7 @@ def test_the_multirate_speed_ptc_tracks_at_frames_and_its_nominal_current_is_the
     instant and the plant's current equals the nominal i_0 at every sample."""
     period = 140e-6
     ff = MultirateVSPTC(speed_path(P), [current_path(P)], period, 3)
-    assert ff.frame_ticks == 2 and ff.nominal_names[1] == "i_A"
+    assert ff.frame_ticks == 2 and ff.nominal_names[1] == "i_q_A"
     ticks = np.arange(0, 800)
     reference = _cubic_speed(ticks, period, 100.0, 0.05)
     inputs, nominal = [], []

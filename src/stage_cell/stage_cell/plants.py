@@ -166,6 +166,15 @@ def load_plant(name_or_path: str) -> PlantConfig:
     truth_model = _build_model(builder, truth_params, overrides)
     truth_spec = _truth_spec(truth, root.file, nominal.system.input_names, nominal.system.output_names)
     truth.done()
+    if root.has("tracked_outputs"):
+        # the outputs the cell's trajectories plan, when not the builder's (000 Sec. 6.3: the drive's current)
+        tracked = tuple(root.strings("tracked_outputs"))
+        unknown = [name for name in tracked if name not in nominal.system.output_names]
+        if unknown or not tracked or len(set(tracked)) != len(tracked):
+            raise root.error("tracked_outputs", f"expected distinct outputs of {model} "
+                                                f"{list(nominal.system.output_names)}, got {list(tracked)}")
+        nominal = dataclasses.replace(nominal, tracked_outputs=tracked)
+        truth_model = dataclasses.replace(truth_model, tracked_outputs=tracked)
     velocity = root.section("velocity_outputs", required=False)
     velocity_outputs = {key: velocity.string(key) for key in velocity.keys()}
     velocity.done()

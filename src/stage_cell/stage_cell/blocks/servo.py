@@ -25,7 +25,7 @@ class FeedbackLoop:
 
     ``measured`` / ``nominal`` index the controller inputs into the measurement
     vector and the nominal-signal vector, so that error ``j`` is
-    ``nominal[nominal_index[j]] - measured[measured_index[j]]``.
+    ``nominal[nominal_index[j]] - measured[measured_index[j]]`` (a side at :data:`ABSENT` is left out).
     """
 
     controller: StateSpace
@@ -58,6 +58,26 @@ def loop_matrix(loop: FeedbackLoop) -> np.ndarray:
     """``[[C, D], [A, B]]``: one product gives the loop's output and next state, ``[u; x[k+1]] = M [x[k]; e[k]]``."""
     c = loop.controller
     return np.vstack([np.hstack([c.C, c.D]), np.hstack([c.A, c.B])])
+
+
+#: the index of an error's absent side: ``e = -y[k]`` when the nominal stream has no such signal (it is 0: a
+#: feedback-only loop's current, 000 Sec. 6.4.1), ``e = y_o[i]`` when the loop reads a nominal signal alone (the
+#: nominal speed beside an encoder's angle, 000 Sec. 6.4.3)
+ABSENT = -1
+
+
+def error_expression(nominal_index: int, measured_index: int, measured: str = "measured") -> str:
+    """The expression of one error ``e = nominal[i] - measured[k]``, either side possibly :data:`ABSENT`.
+
+    Both the servo's compiled step and the fused loop write their errors with it, so they agree bit for bit.
+    """
+    if nominal_index == ABSENT and measured_index == ABSENT:
+        raise ValueError("an error reads a nominal signal, a measured one or both")
+    if nominal_index == ABSENT:
+        return f"-{measured}[{measured_index}]"
+    if measured_index == ABSENT:
+        return f"nominal[{nominal_index}]"
+    return f"nominal[{nominal_index}] - {measured}[{measured_index}]"
 
 
 def loop_errors(loop: FeedbackLoop) -> list[tuple[int, int]]:
@@ -139,7 +159,7 @@ class ServoBlock:
         self._fused = []
         for loop in self.loops:
             c = loop.controller
-            prelude = [f"e{j} = nominal[{i}] - measured[{k}]" for j, (i, k) in enumerate(loop_errors(loop))]
+            prelude = [f"e{j} = {error_expression(i, k)}" for j, (i, k) in enumerate(loop_errors(loop))]
             operands = [f"x[{j}]" for j in range(c.n_states)] + [f"e{j}" for j in range(c.n_inputs)]
             step = compile_linear_function(loop_matrix(loop), operands, "x, nominal, measured", "controller_step",
                                            prelude)

@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from stage_cell.core.trajectory import POINT_TO_POINT_ORDERS
 from stage_cell.engine.layouts import add_intra_process_argument, add_layout_argument, step_together
 from stage_cell.engine.live_view import LIVE_RATE_HZ, add_live_view_argument, live_view_option_error
 from stage_cell.json_values import jsonable
@@ -847,7 +848,8 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
     )
     move.add_argument("targets", metavar="AXIS=TARGET", nargs="+", help="axis and absolute target (m or rad)")
     move.add_argument("--duration", type=float, required=True, metavar="S", help="move duration in seconds")
-    move.add_argument("--order", type=int, default=5, choices=(5, 6, 7), help="polynomial order (default 5)")
+    move.add_argument("--order", type=int, default=5, choices=POINT_TO_POINT_ORDERS,
+                      help="polynomial order (default 5; 3: the cubic speed profile of 000 Sec. 6.4.3)")
     move.add_argument("--start-tick", type=int, default=-1, metavar="K",
                       help="tick (T_u) at which the move starts; -1: as soon as possible (default)")
     move.add_argument("--id", default=None, help="move id (default: generated)")

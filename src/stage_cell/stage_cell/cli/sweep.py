@@ -94,6 +94,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
           f"on {info['workers']} workers")
     for status, count in info["statuses"].items():
         print(f"  {status}: {count}")
+    if "ranking" in info:  # the spec's ranking (000 Sec. 6.4.4, Fig. 6.7), most sensitive first
+        worst = info["ranking_worst"]
+        ranked = ", ".join(f"{c} {worst[str(c)]:.3g}" if worst[str(c)] is not None else f"{c} none"
+                           for c in info["ranking"])
+        print(f"ranking of {info['ranking_by']} by the worst {info['ranking_figure']}: {ranked}")
+        if "text_ranking" in info:
+            same = info["ranking_agrees_with_text"]
+            print(f"  text: {', '.join(map(str, info['text_ranking']))}"
+                  + (" (the same)" if same else f"; differs: {'; '.join(info['ranking_differences'])}"))
     if bench is not None:
         rates = ", ".join(f"{k} worker(s) {v:.2f} points/s" for k, v in bench["points_per_second"].items())
         print(f"bench: {rates}; speed-up {bench['speedup']:.2f} x")

@@ -16,6 +16,8 @@ Methods (000 Ch. 2; 002 Sec. 2 and 4.1):
 - :class:`SinglerateVSPTC`: ``u_0 = N[z](a_n y^(n) + ... + a_1 y')`` with ``N(s) = 1/N_y(s)``
   discretized by Tustin (eq. (2.10)-(2.11)), nominal outputs from the ZOH nominal
   plant (eq. (2.12)).
+- :class:`SinglerateInverse`: ``u_o = y_d[k+1]``'s single-rate inverse of a relative-degree-one path, exact at
+  every sample (000 eq. (6.5)-(6.7), the PMSM's current loop).
 - :class:`MultirateVSPTC`: canonical form with virtual position (eq. (2.13)-(2.17)),
   ``u_o[i] = B^-1 (I - z^-1 A) x_d[i+1]`` (eq. (2.3)), ``y_o = C x_d + D u_o`` (eq. (2.4)).
   With a constant numerator this is the plain SISO multirate feedforward of 002 Sec. 2.1.
@@ -209,6 +211,86 @@ class SinglerateVSPTC:
             nominal[t] = self.plant.C @ self._xp + self.plant.D[:, 0] * u[t]
             self._xp = self.plant.A @ self._xp + self.plant.B[:, 0] * u[t]
         return FeedforwardFrame(u[:, None], nominal)
+
+
+class SinglerateInverse:
+    """Single-rate PTC of a relative-degree-one path (000 Sec. 6.3.2, eq. (6.5)-(6.7)).
+
+    ``u_o[k] = C_1[z] r[k]`` with ``C_1[z] = 1 / (z P[z])`` (:func:`singlerate_inverse`) of the ZOH model of
+    ``tracked`` at T_u, and ``r[k] = y_d[k + 1]``: on the nominal plant ``y[k] = y_d[k]`` at every sample (eq.
+    (6.7)). The inverse's state is the model's (the canonical form of ``tracked`` with ``extra``), so the nominal
+    signals ``y_o[k] = C x[k]`` are the model's outputs at the samples. Only the reference's values are read (no
+    derivatives): the frame of ticks ``k0 .. k0 + N`` gives ``r`` for its ``N`` ticks. Raises
+    :class:`SinglerateInverseError` for a path whose sampled zero would make the inverse ring or diverge (eq.
+    (6.8), the speed from the voltage).
+    """
+
+    def __init__(self, tracked: SisoPath, extra: Sequence[SisoPath], tick_period_s: float,
+                 frame_ticks: int = 1) -> None:
+        self.axis = tracked.output
+        self.input_names = (tracked.input,)
+        canonical, _ = canonical_realization(tracked, extra)
+        self.nominal_names = canonical.output_names
+        self.inverse = singlerate_inverse(canonical, tracked.output, tick_period_s)
+        self._output_matrix = zoh(canonical, tick_period_s).C
+        self.frame_ticks = frame_ticks
+        self.reset()
+
+    def reset(self) -> None:
+        self._x = np.zeros(self.inverse.n_states)  # at rest at 0: the block sees the motion from its start
+
+    def frames(self, reference: Reference, count: int) -> FeedforwardFrame:
+        return frames_one_by_one(self, reference, count)
+
+    def frame(self, reference: Reference) -> FeedforwardFrame:
+        r = np.asarray(reference[self.axis])[:, 0]
+        inv, x = self.inverse, self._x
+        u = np.empty(self.frame_ticks)
+        nominal = np.empty((self.frame_ticks, len(self.nominal_names)))
+        for t in range(self.frame_ticks):
+            nominal[t] = self._output_matrix @ x
+            u[t] = (inv.C @ x)[0] + inv.D[0, 0] * r[t + 1]  # eq. (6.5) with r[k] = y_d[k + 1]
+            x = inv.A @ x + inv.B[:, 0] * r[t + 1]
+        self._x = x
+        return FeedforwardFrame(u[:, None], nominal)
+
+class SinglerateInverseError(ValueError):
+    """A single-rate inverse of a ZOH model whose zero is (next to) outside the unit circle: it would ring."""
+
+
+def singlerate_inverse(model: StateSpace, output: str, period_s: float, min_margin: float = 0.01) -> StateSpace:
+    """Eq. (6.5): ``C_1[z] = 1 / (z P[z])`` of the ZOH model of ``model`` (continuous) from its input to ``output``.
+
+    Realized from the model's states, not from polynomials: with ``x[k+1] = A x + B u`` and ``y = c x``, the input
+    that makes ``y[k+1] = r[k]`` is ``u = (r - c A x) / (c B)`` (relative degree one: ``c B != 0``), and the
+    inverse's states follow the model's. So with ``r[k] = y_d[k + 1]``, ``y[k] = y_d[k]`` at every sample on the
+    nominal plant (eq. (6.6)-(6.7)). Input ``r`` (the next sample's desired output), output the model's input.
+
+    The inverse's poles are the ZOH model's zeros (and one at 0). Raises :class:`SinglerateInverseError` when
+    ``c B`` is zero, when a zero is on or outside the unit circle, or when one is within ``min_margin`` of -1: its
+    pole would ring at the Nyquist frequency (the sampling zero of a relative-degree-two path, eq. (6.8): about
+    -0.998 at 140 us), which is why the speed loop needs the multirate PTC. A zero near +1 (eq. (6.4)'s
+    ``J s + B`` mapped) only makes it slow.
+    """
+    discrete = zoh(model.select_outputs([output]), period_s)
+    A, B, c = discrete.A, discrete.B[:, :1], discrete.C[:1]
+    cb = float((c @ B)[0, 0])
+    if cb == 0.0:
+        raise SinglerateInverseError(f"{output}/{model.input_names[0]}: c B = 0 at {period_s:g} s (relative degree "
+                                     "above one): no single-rate inverse")
+    ca = c @ A
+    A_inv = A - B @ ca / cb
+    zeros = [z for z in np.linalg.eigvals(A_inv) if abs(z) > 1e-9]  # the one at 0 is the advance z
+    bad = [z for z in zeros if abs(z) >= 1.0 or (z.real < 0 and abs(z) > 1.0 - min_margin)]
+    if bad:
+        worst = max(abs(z) for z in bad)
+        listed = ", ".join(f"{z.real:.6g}" + (f"{z.imag:+.3g}j" if abs(z.imag) > 0 else "") for z in bad)
+        why = ("outside the unit circle: its inverse is unstable" if worst >= 1.0 else
+               f"within {min_margin:g} of -1: its inverse would ring at the Nyquist frequency")
+        raise SinglerateInverseError(f"{output}/{model.input_names[0]} at {period_s:g} s: the ZOH model's zero "
+                                     f"{listed} (|z| = {worst:.6f}) is {why}; use the multirate PTC")
+    return StateSpace(A_inv, B / cb, -ca / cb, [[1.0 / cb]], period_s, ("r",), model.input_names[:1],
+                      discrete.state_names)
 
 
 def _held(system: StateSpace, tick_period_s: float, hold: str) -> StateSpace:

@@ -778,6 +778,31 @@ def nano_stage2(
     }
     return PlantModel(system, tfs, NANO_STAGE2_POSE, diagonal)
 
+def pmsm_drive(L_H: float, R_ohm: float, J_kg_m2: float, B_N_m_s_per_rad: float, K_t_N_m_per_A: float,
+               K_e_V_s_per_rad: float) -> PlantModel:
+    """The q axis of the PMSM drive of 000 Ch. 6 (Fig. 6.2, Table 6.1) from its voltage, and its shaft.
+
+    ``L di/dt = v - R i - K_e w``, ``J dw/dt = K_t i - B w``, ``dtheta/dt = w``
+    (:func:`stage_cell.core.pmsm.drive_model`). The voltage is the inverter's average over a carrier period,
+    held over it (the ZOH that eq. (6.5) assumes). Input ``v_q_V`` [V]; outputs ``i_q_A`` [A],
+    ``omega_rad_per_s`` and the encoder's ``theta_rad``. Transfer functions: eq. (6.4) (current), eq. (6.8)
+    (speed), and the angle ``K_t / (den s)``; the tracked output is the speed (Sec. 6.4; a plant file's
+    ``tracked_outputs`` makes it the current, Sec. 6.3).
+    """
+    from stage_cell.core import pmsm
+
+    try:
+        p = pmsm.PmsmParameters(L_H, R_ohm, J_kg_m2, B_N_m_s_per_rad, K_t_N_m_per_A, K_e_V_s_per_rad)
+    except ValueError as exc:
+        raise ValueError(str(exc)) from None
+    current, speed = pmsm.current_path(p), pmsm.speed_path(p)
+    tfs = {
+        (current.output, current.input): (current.numerator, current.denominator),
+        (speed.output, speed.input): (speed.numerator, speed.denominator),
+        (pmsm.ANGLE, pmsm.VOLTAGE): (speed.numerator, np.append(speed.denominator, 0.0)),
+    }
+    return PlantModel(pmsm.drive_model(p), tfs, (pmsm.SPEED,))
+
 
 def _cancel_origin(num: np.ndarray, den: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``num / den`` without the poles at ``s = 0`` it shares with zeros there (exact: trailing zeros)."""
@@ -798,4 +823,5 @@ MODEL_BUILDERS: dict[str, Callable[..., PlantModel]] = {
     "aflv_scan_stage": aflv_scan_stage,
     "nano_stage2": nano_stage2,
     "nano_stage_pwm": nano_stage_pwm,
+    "pmsm_drive": pmsm_drive,
 }

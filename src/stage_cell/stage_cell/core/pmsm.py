@@ -24,10 +24,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from stage_cell.core.discretize import zoh
-from stage_cell.core.feedforward import SisoPath, canonical_realization
+from stage_cell.core.feedforward import (  # noqa: F401 - the single-rate inverse is the current loop's (Sec. 6.3.2)
+    SinglerateInverseError,
+    SisoPath,
+    canonical_realization,
+    singlerate_inverse,
+)
 from stage_cell.core.lti import StateSpace
 
 _TWO_PI = 2.0 * math.pi
+
+#: the drive's input and outputs (the plant ``pmsm_drive``): q voltage [V], q current [A], speed, encoder angle
+VOLTAGE, CURRENT, SPEED, ANGLE = "v_q_V", "i_q_A", "omega_rad_per_s", "theta_rad"
 
 
 @dataclass(frozen=True)
@@ -69,24 +77,24 @@ def denominator(p: PmsmParameters) -> np.ndarray:
 
 def current_path(p: PmsmParameters) -> SisoPath:
     """Eq. (6.4): ``i/V = (J s + B) / (L J s^2 + (R J + L B) s + R B + K_t K_e)``, with the back-EMF."""
-    return SisoPath("i_A", "V", np.array([p.J_kg_m2, p.B_N_m_s_per_rad]), denominator(p))
+    return SisoPath(CURRENT, VOLTAGE, np.array([p.J_kg_m2, p.B_N_m_s_per_rad]), denominator(p))
 
 
 def speed_path(p: PmsmParameters) -> SisoPath:
     """Eq. (6.8): ``w/V = K_t / (L J s^2 + (R J + L B) s + R B + K_t K_e)``."""
-    return SisoPath("omega_rad_per_s", "V", np.array([p.K_t_N_m_per_A]), denominator(p))
+    return SisoPath(SPEED, VOLTAGE, np.array([p.K_t_N_m_per_A]), denominator(p))
 
 
 def drive_model(p: PmsmParameters, angle: bool = True) -> StateSpace:
     """The q axis and the shaft (000 Fig. 6.2): states ``[i, w, theta]`` (``angle=False``: ``[i, w]``, the
-    model of eq. (6.4) and (6.8)), input ``V``, outputs the states."""
+    model of eq. (6.4) and (6.8)), input ``v_q_V``, outputs the states."""
     A = np.array([[-p.R_ohm / p.L_H, -p.K_e_V_s_per_rad / p.L_H, 0.0],
                   [p.K_t_N_m_per_A / p.J_kg_m2, -p.B_N_m_s_per_rad / p.J_kg_m2, 0.0],
                   [0.0, 1.0, 0.0]])
     B = np.array([[1.0 / p.L_H], [0.0], [0.0]])
-    names = ("i_A", "omega_rad_per_s", "theta_rad")
+    names = (CURRENT, SPEED, ANGLE)
     n = 3 if angle else 2
-    return StateSpace(A[:n, :n], B[:n], np.eye(n), np.zeros((n, 1)), None, ("V",), names[:n], names[:n])
+    return StateSpace(A[:n, :n], B[:n], np.eye(n), np.zeros((n, 1)), None, (VOLTAGE,), names[:n], names[:n])
 
 
 def zoh_transfer_function(path: SisoPath, period_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -109,45 +117,6 @@ def sampled_zeros(model: StateSpace, output: str, period_s: float) -> np.ndarray
     return np.array(sorted((z for z in eig if abs(z) > 1e-9), key=lambda z: z.real))
 
 
-class SinglerateInverseError(ValueError):
-    """A single-rate inverse of a ZOH model whose zero is (next to) outside the unit circle: it would ring."""
-
-
-def singlerate_inverse(model: StateSpace, output: str, period_s: float, min_margin: float = 0.01) -> StateSpace:
-    """Eq. (6.5): ``C_1[z] = 1 / (z P[z])`` of the ZOH model of ``model`` (continuous) from its input to ``output``.
-
-    Realized from the model's states, not from polynomials: with ``x[k+1] = A x + B u`` and ``y = c x``, the input
-    that makes ``y[k+1] = r[k]`` is ``u = (r - c A x) / (c B)`` (relative degree one: ``c B != 0``), and the
-    inverse's states follow the model's. So with ``r[k] = y_d[k + 1]``, ``y[k] = y_d[k]`` at every sample on the
-    nominal plant (eq. (6.6)-(6.7)). Input ``r`` (the next sample's desired output), output the model's input.
-
-    The inverse's poles are the ZOH model's zeros (and one at 0). Raises :class:`SinglerateInverseError` when
-    ``c B`` is zero, when a zero is on or outside the unit circle, or when one is within ``min_margin`` of -1: its
-    pole would ring at the Nyquist frequency (the sampling zero of a relative-degree-two path, eq. (6.8): about
-    -0.998 at 140 us), which is why the speed loop needs the multirate PTC. A zero near +1 (eq. (6.4)'s
-    ``J s + B`` mapped) only makes it slow.
-    """
-    discrete = zoh(model.select_outputs([output]), period_s)
-    A, B, c = discrete.A, discrete.B[:, :1], discrete.C[:1]
-    cb = float((c @ B)[0, 0])
-    if cb == 0.0:
-        raise SinglerateInverseError(f"{output}/{model.input_names[0]}: c B = 0 at {period_s:g} s (relative degree "
-                                     "above one): no single-rate inverse")
-    ca = c @ A
-    A_inv = A - B @ ca / cb
-    zeros = [z for z in np.linalg.eigvals(A_inv) if abs(z) > 1e-9]  # the one at 0 is the advance z
-    bad = [z for z in zeros if abs(z) >= 1.0 or (z.real < 0 and abs(z) > 1.0 - min_margin)]
-    if bad:
-        worst = max(abs(z) for z in bad)
-        listed = ", ".join(f"{z.real:.6g}" + (f"{z.imag:+.3g}j" if abs(z.imag) > 0 else "") for z in bad)
-        why = ("outside the unit circle: its inverse is unstable" if worst >= 1.0 else
-               f"within {min_margin:g} of -1: its inverse would ring at the Nyquist frequency")
-        raise SinglerateInverseError(f"{output}/{model.input_names[0]} at {period_s:g} s: the ZOH model's zero "
-                                     f"{listed} (|z| = {worst:.6f}) is {why}; use the multirate PTC")
-    return StateSpace(A_inv, B / cb, -ca / cb, [[1.0 / cb]], period_s, ("r",), model.input_names[:1],
-                      discrete.state_names)
-
-
 def current_pi(p: PmsmParameters, bandwidth_hz: float, period_s: float) -> StateSpace:
     """Eq. (6.2), ``C_i2(s) = (L s + R) / (tau_i s)`` with ``tau_i = 1 / (2 pi f_i)``, by Tustin at ``period_s``.
 
@@ -158,7 +127,7 @@ def current_pi(p: PmsmParameters, bandwidth_hz: float, period_s: float) -> State
     if not (math.isfinite(bandwidth_hz) and bandwidth_hz > 0 and math.isfinite(period_s) and period_s > 0):
         raise ValueError("need a positive bandwidth and period")
     kp, ki = _TWO_PI * bandwidth_hz * p.L_H, _TWO_PI * bandwidth_hz * p.R_ohm
-    return _pi_tustin(kp, ki, period_s, "current_error", "V")
+    return _pi_tustin(kp, ki, period_s, "current_error", VOLTAGE)
 
 
 def speed_pi_cancelling(p: PmsmParameters, bandwidth_hz: float, period_s: float) -> StateSpace:
@@ -184,6 +153,86 @@ def _pi_tustin(kp: float, ki: float, period_s: float, input_name: str, output_na
                       (input_name,), (output_name,), (f"{input_name}_sum",))
 
 
+#: the speed PIs of the cascade: eq. (6.10) (cancelling the mechanical pole) and eq. (6.18)-(6.19) (placed)
+SPEED_PIS = ("cancelling", "placed")
+
+
+def cascade_controller(p: PmsmParameters, current_hz: float, period_s: float, speed_hz: float | None = None,
+                       speed_pi: str = "cancelling", damping: float = 1.0, decoupling: bool = True,
+                       encoder: bool = False, delay_samples: int = 0) -> StateSpace:
+    """The speed-current cascade of 000 Fig. 6.5 as one discrete controller from its errors to the voltage.
+
+    ``v = C_i2[z] ((i_o + C_w2[z] e_w) - i) - K_e e_w``: the current PI of eq. (6.2) (:func:`current_pi`), around
+    it the speed PI (``speed_hz``; eq. (6.10) or, ``speed_pi="placed"``, eq. (6.18)-(6.19) with ``damping``; None:
+    the current loop alone, Sec. 6.3), and with ``decoupling`` the back-EMF decoupling of Sec. 6.3.1, ``K_e w``
+    added to the voltage: against the feedforward's nominal speed, ``K_e (w - w_o) = -K_e e_w``, since ``u_o``
+    already holds ``K_e w_o`` (eq. (6.4) has the back-EMF); with no nominal speed it is ``K_e w`` itself.
+
+    Inputs (each ``nominal - measured``, a side missing from the loop's signals taken as 0):
+
+    - ``current_error`` ``i_o - i``;
+    - ``speed_error`` ``w_o - w`` (a speed measured directly), or with ``encoder`` (000 Sec. 6.4.3: "the real
+      speed by difference between two positions", "two samples delay") ``nominal_speed`` ``w_o`` and
+      ``angle_error`` ``-theta``: the speed is ``(theta[k-1] - theta[k-3]) / (2 T)``, the difference of two
+      encoder positions two samples apart read a sample late, centred two samples back, and it is compared with
+      the nominal speed two samples late, ``w_o[k-2]`` (the text delays the target and w_o by two samples).
+
+    ``delay_samples`` 1: the computation delay, the feedback's voltage of sample k applied at k + 1 (the
+    feedforward, known ahead, is not delayed). Output ``v_q_V``.
+    """
+    if delay_samples not in (0, 1):
+        raise ValueError(f"the computation delay is 0 or 1 sample, got {delay_samples}")
+    if speed_pi not in SPEED_PIS:
+        raise ValueError(f"speed_pi must be one of {SPEED_PIS}, got {speed_pi!r}")
+    T = float(period_s)
+    update: dict[str, dict[str, float]] = {}  # each state's next value, a linear form in states and inputs
+    inputs = ["current_error"]
+    speed_error: dict[str, float] = {}
+    if encoder:
+        inputs += ["nominal_speed", "angle_error"]
+        update.update({"nominal_speed_1": {"nominal_speed": 1.0}, "nominal_speed_2": {"nominal_speed_1": 1.0},
+                       "angle_1": {"angle_error": 1.0}, "angle_2": {"angle_1": 1.0}, "angle_3": {"angle_2": 1.0}})
+        speed_error = {"nominal_speed_2": 1.0, "angle_1": 1.0 / (2 * T), "angle_3": -1.0 / (2 * T)}
+    elif speed_hz is not None or decoupling:
+        inputs.append("speed_error")
+        speed_error = {"speed_error": 1.0}
+    current_error = {"current_error": 1.0}
+    if speed_hz is not None:
+        pi = (speed_pi_cancelling(p, speed_hz, T) if speed_pi == "cancelling"
+              else speed_pi_placed(p, speed_hz, T, damping))
+        update["speed_error_sum"] = _sum({"speed_error_sum": 1.0}, speed_error)
+        current_error = _sum(current_error, _scaled(speed_error, pi.D[0, 0]), {"speed_error_sum": pi.C[0, 0]})
+    ci = current_pi(p, current_hz, T)
+    update["current_error_sum"] = _sum({"current_error_sum": 1.0}, current_error)
+    voltage = _sum(_scaled(current_error, ci.D[0, 0]), {"current_error_sum": ci.C[0, 0]})
+    if decoupling:
+        voltage = _sum(voltage, _scaled(speed_error, -p.K_e_V_s_per_rad))
+    if delay_samples:
+        update["voltage_1"] = voltage
+        voltage = {"voltage_1": 1.0}
+    states = list(update)
+
+    def row(form: dict[str, float], names: list[str]) -> list[float]:
+        return [form.get(name, 0.0) for name in names]
+
+    A = np.array([row(update[s], states) for s in states])
+    B = np.array([row(update[s], inputs) for s in states])
+    return StateSpace(A, B, [row(voltage, states)], [row(voltage, inputs)], T, tuple(inputs), (VOLTAGE,),
+                      tuple(states))
+
+
+def _sum(*forms: dict[str, float]) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for form in forms:
+        for name, c in form.items():
+            out[name] = out.get(name, 0.0) + c
+    return out
+
+
+def _scaled(form: dict[str, float], factor: float) -> dict[str, float]:
+    return {name: factor * c for name, c in form.items()}
+
+
 def current_loop_poles(p: PmsmParameters, bandwidth_hz: float, period_s: float, delay_samples: int = 0,
                        back_emf: bool = False) -> np.ndarray:
     """The closed-loop poles of the current PI (:func:`current_pi`) on the ZOH current model, with a computation
@@ -194,7 +243,7 @@ def current_loop_poles(p: PmsmParameters, bandwidth_hz: float, period_s: float, 
     """
     if delay_samples not in (0, 1):
         raise ValueError(f"delay_samples must be 0 or 1, got {delay_samples}")
-    path = current_path(p) if back_emf else SisoPath("i_A", "V", np.array([1.0]), np.array([p.L_H, p.R_ohm]))
+    path = current_path(p) if back_emf else SisoPath(CURRENT, VOLTAGE, np.array([1.0]), np.array([p.L_H, p.R_ohm]))
     num, den = zoh_transfer_function(path, period_s)
     c = current_pi(p, bandwidth_hz, period_s)
     # C(z) = (d z + (c - d)) / (z - 1) for x[k+1] = x[k] + e, u = c x + d e

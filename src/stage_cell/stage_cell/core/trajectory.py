@@ -16,8 +16,13 @@ Profiles
 * :func:`scan`: the gantry scan of 000 Sec. 2.8 / Table 2.2(a), the same
   sixth-order acceleration to ``v_const`` (600 mm/s) over ``t_acc`` (0.706 s),
   after which "v_const does not change".
-* :func:`point_to_point`: rest-to-rest moves of order 5 (000 Sec. 3.6, Table 3.1),
+* :func:`point_to_point`: rest-to-rest moves of order 3 (the "third-order polynomial"
+  speed reference of the PMSM experiments, 000 Sec. 6.4.3), 5 (000 Sec. 3.6, Table 3.1),
   6 (the Table 2.1 profile without cruise) and 7 (002 Sec. 4.1: 0 -> 100 um in 20 ms).
+* :func:`sine`: a sinusoid over whole ticks, then rest (the 100 Hz sinusoidal current
+  reference of 000 Sec. 6.3.3).
+* :func:`first_order_step`: the "first-order delayed step-type trajectory" of
+  000 Sec. 6.3.3 (time constant 1 ms), then rest.
 * :func:`sequence`: multi-axis move lists with dwell, as commanded to the cell.
 
 All times are in seconds and positions in SI units (m or rad).
@@ -27,7 +32,7 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -35,10 +40,12 @@ from numpy.typing import ArrayLike, NDArray
 
 Array = NDArray[np.float64]
 
-POINT_TO_POINT_ORDERS = (5, 6, 7)
+POINT_TO_POINT_ORDERS = (3, 5, 6, 7)
 
 # Normalized rest-to-rest shapes p(s) on s in [0, 1], p(0) = 0, p(1) = 1, ascending powers of s.
-# Quintic: p', p'' zero at both ends. Septic: p', p'', p''' zero at both ends.
+# Cubic: p' zero at both ends (p'' = +-6 there: the acceleration steps). Quintic: p', p'' zero at
+# both ends. Septic: p', p'', p''' zero at both ends.
+_CUBIC = (0.0, 0.0, 3.0, -2.0)
 _QUINTIC = (0.0, 0.0, 0.0, 10.0, -15.0, 6.0)
 _SEPTIC = (0.0, 0.0, 0.0, 0.0, 35.0, -84.0, 70.0, -20.0)
 # Sixth-order acceleration shape: the integral of the quintic smoothstep 10 s^3 - 15 s^4 + 6 s^5,
@@ -48,6 +55,11 @@ _ACCEL6 = (0.0, 0.0, 0.0, 0.0, 2.5, -3.0, 1.0)
 # Tolerances of the continuity check of :meth:`PiecewisePolynomial.concatenate`.
 _JOIN_REL_TOL = 1e-9
 _JOIN_ABS_TOL = 1e-12
+
+# Degree of the per-tick Taylor segments of :func:`sine` and :func:`first_order_step`.
+_TAYLOR_DEGREE = 7
+# Relative tolerance of "a whole number of ticks" for their durations.
+_WHOLE_TICKS_REL_TOL = 1e-9
 
 
 # --------------------------------------------------------------------------------------------
@@ -299,7 +311,7 @@ class PiecewisePolynomial:
         dt = _finite("dt", dt)
         return PiecewisePolynomial([segment.shifted(dt) for segment in self._segments])
 
-    def concatenate(self, other: PiecewisePolynomial) -> PiecewisePolynomial:
+    def concatenate(self, other: PiecewisePolynomial, checked_orders: int = 2) -> PiecewisePolynomial:
         """This trajectory until ``other.t_start``, then ``other``.
 
         ``other`` must start no earlier than this trajectory's motion ends
@@ -308,10 +320,13 @@ class PiecewisePolynomial:
         the gap between them). Position, velocity and acceleration must agree at the
         junction (relative tolerance 1e-9, absolute 1e-12 in SI units), else
         ValueError. Jerk is not checked: the order-5 profile steps in jerk at its ends
-        by design.
+        by design. ``checked_orders`` (1 or 2) is the highest derivative checked: 1 for
+        the order-3 profile, whose acceleration steps at its ends by design.
         """
         if not isinstance(other, PiecewisePolynomial):
             raise ValueError(f"other must be a PiecewisePolynomial, got {type(other).__name__}")
+        if checked_orders not in (1, 2):
+            raise ValueError(f"checked_orders must be 1 or 2, got {checked_orders!r}")
         t_join = other.t_start
         if t_join < self.t_end_of_motion:
             raise ValueError(
@@ -320,7 +335,7 @@ class PiecewisePolynomial:
         last = self._segments[-1]
         left = last.derivative_values(t_join, 2)
         right = other._segments[0].derivative_values(t_join, 2)
-        for k, name in enumerate(("position", "velocity", "acceleration")):
+        for k, name in enumerate(("position", "velocity", "acceleration")[: checked_orders + 1]):
             if not math.isclose(left[k], right[k], rel_tol=_JOIN_REL_TOL, abs_tol=_JOIN_ABS_TOL):
                 raise ValueError(
                     f"other does not continue this trajectory at t = {t_join}: {name} {float(right[k])!r} "
@@ -450,8 +465,11 @@ def point_to_point(
         Start and target positions.
     duration_s : float
         Move time in seconds (> 0).
-    order : {5, 6, 7}
-        5: quintic ``10 s^3 - 15 s^4 + 6 s^5``, velocity and acceleration zero at
+    order : {3, 5, 6, 7}
+        3: cubic ``3 s^2 - 2 s^3``, velocity zero at both ends, the acceleration
+        stepping to ``+-6 (end - start) / duration_s^2`` there (the "third-order
+        polynomial" speed reference of 000 Sec. 6.4.3). 5: quintic
+        ``10 s^3 - 15 s^4 + 6 s^5``, velocity and acceleration zero at
         both ends (the 5th-order polynomial of 000 Sec. 3.6). 7: septic
         ``35 s^4 - 84 s^5 + 70 s^6 - 20 s^7``, velocity, acceleration and jerk zero
         at both ends (002 Sec. 4.1, 0 -> 100 um in 20 ms). 6: the sixth-order
@@ -473,7 +491,7 @@ def point_to_point(
     if order == 6:
         half = 0.5 * duration_s
         return accel_cruise_decel(start, end - start, half, 0.0, half, t_start)
-    shape = _QUINTIC if order == 5 else _SEPTIC
+    shape = {3: _CUBIC, 5: _QUINTIC, 7: _SEPTIC}[order]
     t_end = t_start + duration_s
     move = PolynomialSegment(t_start, t_end, _scaled(shape, end - start, duration_s, start))
     return PiecewisePolynomial([move, PolynomialSegment(t_end, math.inf, (end,))])
@@ -510,6 +528,170 @@ def scan(v_const: float, t_acc: float, start: float = 0.0, t_start: float = 0.0)
     return PiecewisePolynomial([accel, cruise])
 
 
+def _whole_ticks(name: str, duration_s: float, tick_period_s: float) -> int:
+    """``duration_s / tick_period_s`` as an integer >= 1; ValueError unless whole (relative tolerance 1e-9)."""
+    exact = duration_s / tick_period_s
+    ticks = round(exact)
+    if ticks < 1 or abs(exact - ticks) > _WHOLE_TICKS_REL_TOL * exact:
+        raise ValueError(
+            f"{name} = {duration_s!r} s is not a whole number of ticks of T_u = {tick_period_s!r} s "
+            f"({exact!r} ticks)"
+        )
+    return ticks
+
+
+def _taylor_ticks(
+    derivatives: Callable[[float], Sequence[float]], ticks: int, tick_period_s: float, t_start: float,
+    degree: int = _TAYLOR_DEGREE,
+) -> PiecewisePolynomial:
+    """A smooth function as one Taylor polynomial per tick of T_u, then rest at its final value.
+
+    Parameters
+    ----------
+    derivatives : callable
+        ``derivatives(elapsed)`` is ``[y, y', ..., y^(degree)]`` (at least ``degree + 1``
+        values) at ``t_start + elapsed``; ``elapsed = k T_u`` is formed from the tick ``k``,
+        so the function is evaluated at each tick's own time, not at a sum of rounded steps.
+    ticks : int
+        Number of tick intervals (>= 1).
+    tick_period_s, t_start : float
+        T_u and the start time in seconds.
+    degree : int
+        Degree of each segment.
+
+    Returns
+    -------
+    PiecewisePolynomial
+        Segment ``k`` on ``[t_start + k T_u, t_start + (k + 1) T_u)`` with coefficients
+        ``y^(j)(t_k) / j!``: value and derivatives up to ``degree`` are the function's own at
+        every tick (the rounding of the function aside). At the end of a segment it differs
+        from the next one's start by the Taylor remainder; for ``sin(omega t)`` that is at most
+        ``(omega T_u)^(degree + 1) / (degree + 1)!`` relative to the amplitude, for
+        ``exp(-t / tau)`` ``(T_u / tau)^(degree + 1) / (degree + 1)!``. After the last tick,
+        a rest segment at the function's value at ``t_start + ticks T_u`` to ``inf``.
+    """
+    # Every boundary computed once from its tick and shared by the two segments it separates,
+    # so the segments are exactly contiguous.
+    boundaries = [t_start + k * tick_period_s for k in range(ticks + 1)]
+    factorials = [float(math.factorial(j)) for j in range(degree + 1)]
+    segments = []
+    for k in range(ticks):
+        values = derivatives(k * tick_period_s)
+        coefficients = tuple(float(values[j]) / factorials[j] for j in range(degree + 1))
+        segments.append(PolynomialSegment(boundaries[k], boundaries[k + 1], coefficients))
+    final = float(derivatives(ticks * tick_period_s)[0])
+    segments.append(PolynomialSegment(boundaries[-1], math.inf, (final,)))
+    return PiecewisePolynomial(segments)
+
+
+def sine(
+    amplitude: float, frequency_hz: float, cycles: float, tick_period_s: float, offset: float = 0.0,
+    phase_deg: float = 0.0, t_start: float = 0.0,
+) -> PiecewisePolynomial:
+    """Sinusoid ``offset + amplitude sin(2 pi f (t - t_start) + phase)`` for ``cycles`` periods, then rest.
+
+    The sinusoidal current reference of the PMSM experiments (000 Sec. 6.3.3: "a
+    sinusoidal wave with a frequency of 100 Hz").
+
+    Parameters
+    ----------
+    amplitude : float
+        Amplitude (finite; a negative one is the same as 180 degrees of phase).
+    frequency_hz : float
+        Frequency ``f`` in Hz (> 0).
+    cycles : float
+        Number of periods (> 0, not necessarily whole); ``cycles / f`` must be a whole
+        number of ticks of ``tick_period_s`` (relative tolerance 1e-9), else ValueError.
+    tick_period_s : float
+        T_u in seconds (> 0): every segment starts on a tick of it (when ``t_start`` does).
+    offset : float
+        The value the sinusoid oscillates about.
+    phase_deg : float
+        Phase at ``t_start`` in degrees.
+    t_start : float
+        Time the sinusoid begins.
+
+    Returns
+    -------
+    PiecewisePolynomial
+        One degree-7 Taylor segment per tick (see :func:`_taylor_ticks`: the value at tick
+        ``k`` is ``offset + amplitude * math.sin(2 pi f k T_u + phase)``), then a rest
+        segment at the value reached at ``t_start + cycles / f``. Before ``t_start`` the value
+        is held at ``offset + amplitude sin(phase)``. Unless the phase there is +-90 degrees
+        the velocity steps at ``t_start`` and at the end (from and to rest).
+    """
+    amplitude = _finite("amplitude", amplitude)
+    frequency_hz = _positive("frequency_hz", frequency_hz)
+    cycles = _positive("cycles", cycles)
+    tick_period_s = _positive("tick_period_s", tick_period_s)
+    offset = _finite("offset", offset)
+    phase = math.radians(_finite("phase_deg", phase_deg))
+    t_start = _finite("t_start", t_start)
+    ticks = _whole_ticks(f"cycles / frequency_hz ({cycles!r} / {frequency_hz!r} Hz)", cycles / frequency_hz,
+                         tick_period_s)
+    omega = 2.0 * math.pi * frequency_hz
+
+    def derivatives(elapsed: float) -> list[float]:
+        angle = omega * elapsed + phase
+        s, c = math.sin(angle), math.cos(angle)
+        cycle = (s, c, -s, -c)  # d/dt sin = cos, d/dt cos = -sin
+        values = [amplitude * omega**j * cycle[j % 4] for j in range(_TAYLOR_DEGREE + 1)]
+        values[0] += offset
+        return values
+
+    return _taylor_ticks(derivatives, ticks, tick_period_s, t_start)
+
+
+def first_order_step(
+    start: float, end: float, time_constant_s: float, duration_s: float, tick_period_s: float,
+    t_start: float = 0.0,
+) -> PiecewisePolynomial:
+    """First-order delayed step ``start + (end - start)(1 - exp(-(t - t_start) / tau))``, then rest.
+
+    000 Sec. 6.3.3: "a first-order delayed step-type trajectory, in order to test the
+    transient response. The time constant of the trajectory is equal to 1 ms."
+
+    Parameters
+    ----------
+    start, end : float
+        Initial value and the value approached as ``t -> inf``.
+    time_constant_s : float
+        ``tau`` in seconds (> 0).
+    duration_s : float
+        How long the exponential is followed (> 0, a whole number of ticks of
+        ``tick_period_s``, relative tolerance 1e-9, else ValueError).
+    tick_period_s : float
+        T_u in seconds (> 0).
+    t_start : float
+        Time the step begins.
+
+    Returns
+    -------
+    PiecewisePolynomial
+        One degree-7 Taylor segment per tick (see :func:`_taylor_ticks`), then a rest
+        segment at the value reached at ``t_start + duration_s`` (``end`` only to within
+        ``exp(-duration_s / tau)``). The velocity steps at ``t_start`` from 0 to
+        ``(end - start) / tau``, as the reference of 000 Sec. 6.3.3 does, and at the end to 0.
+    """
+    start = _finite("start", start)
+    distance = _finite("end", end) - start
+    tau = _positive("time_constant_s", time_constant_s)
+    duration_s = _positive("duration_s", duration_s)
+    tick_period_s = _positive("tick_period_s", tick_period_s)
+    t_start = _finite("t_start", t_start)
+    ticks = _whole_ticks("duration_s", duration_s, tick_period_s)
+
+    def derivatives(elapsed: float) -> list[float]:
+        x = elapsed / tau
+        decay = math.exp(-x)
+        # 1 - exp(-x) as -expm1(-x): no cancellation near the start
+        values = [start - distance * math.expm1(-x)]
+        values += [distance * (-1.0) ** (j + 1) * decay / tau**j for j in range(1, _TAYLOR_DEGREE + 1)]
+        return values
+
+    return _taylor_ticks(derivatives, ticks, tick_period_s, t_start)
+
+
 @dataclass(frozen=True)
 class Move:
     """One step of a multi-axis move list.
@@ -520,7 +702,7 @@ class Move:
         Axis name -> absolute target position; axes not named hold their position.
     duration_s : float
         Move time in seconds (> 0), common to all axes.
-    order : {5, 6, 7}
+    order : {3, 5, 6, 7}
         Polynomial order, see :func:`point_to_point`.
     dwell_s : float
         Rest after the move before the next one starts, in seconds (>= 0).
@@ -605,7 +787,8 @@ def append_move(
             t_end = t + move.duration_s
             still = (position,)
             step = PiecewisePolynomial([PolynomialSegment(t, t_end, still), PolynomialSegment(t_end, math.inf, still)])
-        result[axis] = step if first else trajectory.concatenate(step)
+        # the order-3 profile steps in acceleration at its ends by design (see point_to_point)
+        result[axis] = step if first else trajectory.concatenate(step, 1 if move.order == 3 else 2)
     return result
 
 

@@ -47,6 +47,12 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:
     duration = profile.number("duration_s", positive=True)
     step = profile.number("step_s", positive=True)
     profile.done()
+    check_period = spec.number("singlerate_check_period_s", positive=True)
+    loop_check = spec.section("current_loop_check")
+    check_hz = loop_check.number("bandwidth_hz", positive=True)
+    carriers = tuple(loop_check.numbers("carriers_hz"))
+    check_delay = loop_check.integer("delay_samples", 1, minimum=0)
+    loop_check.done()
     spec.done()
 
     true = nominal.scaled(J=factor)
@@ -67,7 +73,15 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:
         }
     sensitivity = pmsm.feedforward_sensitivity(nominal, current_hz, speed_hz, factors, times, reference)
     worst = {key: max(errors) for key, errors in sensitivity.items()}
+    singlerate = _singlerate_speed_inverse(nominal, check_period, final, rise, duration)
+    current_poles = {f"{c:g}_hz": float(np.max(np.abs(pmsm.current_loop_poles(nominal, check_hz, 1.0 / c,
+                                                                               check_delay))))
+                     for c in carriers}
     data = {
+        "singlerate_speed_inverse": singlerate,
+        "current_loop_check": {"bandwidth_hz": check_hz, "delay_samples": check_delay,
+                               "largest_pole_magnitude": current_poles,
+                               "stable": {c: m < 1.0 for c, m in current_poles.items()}},
         "feedforward_factors": list(factors),
         "feedforward_sensitivity_rad_per_s": sensitivity,
         "ranking": sorted(worst, key=worst.get, reverse=True),
@@ -77,7 +91,15 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:
         "speed_pis": per_pi,
         "smaller_disturbance_response": min(PIS, key=lambda k: per_pi[k]["from_current"]["at_1_hz"]),
     }
-    lines = [f"J x {factor:g} (true) against the nominal drive; current loop {current_hz:g} Hz, speed loop "
+    lines = [f"eq. (6.8) at {check_period * 1e6:g} us: the ZOH zero {singlerate['zero']:.6f}; a single-rate inverse "
+             f"forced on the profile rings at the Nyquist frequency: {singlerate['ring_V']:.3g} V alternating "
+             f"({singlerate['ring_relative']:.2g} of its input's range), {singlerate['ring_after_V']:.3g} V "
+             f"{singlerate['after_s'] * 1e3:g} ms after the profile ends: refused, the speed loop takes the "
+             "multirate PTC",
+             f"the {check_hz:g} Hz current PI with {check_delay} sample(s) of delay: largest closed-loop pole "
+             + ", ".join(f"{m:.4f} at {c.replace('_hz', ' Hz')} ({'stable' if m < 1 else 'UNSTABLE'})"
+                         for c, m in current_poles.items()),
+             f"J x {factor:g} (true) against the nominal drive; current loop {current_hz:g} Hz, speed loop "
              f"{speed_hz:g} Hz",
              "Fig. 6.9, eq. (6.16): |Delta i_0 / r| (A s/rad) and |Delta u_0 / r| (V s/rad) at 1 / 10 / 100 Hz: "
              + "; ".join(f"{kind} " + " / ".join(f"{v:.3g}" for v in values)
@@ -95,3 +117,27 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:
                  "(plant and feedback nominal), worst speed error (rad/s): "
                  + ", ".join(f"{key} {worst[key]:.3g}" for key in data["ranking"]))
     return DesignResult("", "", data, lines)
+
+
+def _singlerate_speed_inverse(nominal: object, period_s: float, final: float, rise: float,
+                              duration: float) -> dict[str, float]:
+    """000 Sec. 6.4: what a single-rate inverse of eq. (6.8) would do. Its pole is the ZOH model's zero next to -1,
+    so the input it computes on the profile (``r[k] = w_d[k+1]``) carries an alternating part, ``(u[k] - 2 u[k+1]
+    + u[k+2]) / 4``, that decays by ``1 - |zero|`` per sample: the ringing the text warns of."""
+    from stage_cell.core import pmsm
+
+    model = pmsm.drive_model(nominal, angle=False)
+    (zero,) = pmsm.sampled_zeros(model, pmsm.SPEED, period_s)
+    inverse = pmsm.singlerate_inverse(model, pmsm.SPEED, period_s, min_margin=0.0)
+    times, reference = pmsm.cubic_speed_profile(final, rise, duration, period_s)
+    x = np.zeros(inverse.n_states)
+    u = np.empty(reference.size - 1)
+    for k, r in enumerate(reference[1:]):
+        u[k] = (inverse.C @ x)[0] + inverse.D[0, 0] * r
+        x = inverse.A @ x + inverse.B[:, 0] * r
+    alternating = np.abs(u[:-2] - 2 * u[1:-1] + u[2:]) / 4
+    after = min(0.1, duration - rise - 2 * period_s)
+    late = times[:-3] >= rise + after
+    return {"zero": float(zero.real), "ring_V": float(np.max(alternating)),
+            "ring_relative": float(np.max(alternating) / np.ptp(u)),
+            "ring_after_V": float(np.max(alternating[late])), "after_s": float(after)}

@@ -33,7 +33,7 @@ from collections.abc import Callable
 from typing import Any
 
 from stage_cell.blocks.plant import LinearStep
-from stage_cell.blocks.servo import LinearLaw
+from stage_cell.blocks.servo import ABSENT, LinearLaw, error_expression
 from stage_cell.core.straightline import define, row_expression
 
 _ROUNDER = 1.5 * 2.0**52
@@ -62,7 +62,7 @@ def declared_steps(plant: Any, controller: Any) -> tuple[LinearStep, LinearLaw] 
         return None
     n_u, n_y = step.n_inputs, step.n_outputs
     fits = law.n_inputs == n_u == controller.n_inputs and all(
-        0 <= loop.input_index < n_u and all(0 <= measured < n_y for _, measured in loop.errors)
+        0 <= loop.input_index < n_u and all(0 <= measured < n_y or measured == ABSENT for _, measured in loop.errors)
         for loop in law.loops
     )
     return (step, law) if fits else None
@@ -111,7 +111,7 @@ def _source(step: LinearStep, law: LinearLaw, n: int) -> str:
     for index, loop in enumerate(law.loops):
         errors = [f"e{index}_{j}" for j in range(len(loop.errors))]
         for name, (i, k) in zip(errors, loop.errors, strict=True):
-            lines.append(f"        {name} = nominal[{i}] - y[{k}]")
+            lines.append(f"        {name} = {error_expression(i, k, 'y')}")
         rows = ", ".join(row_expression(row, controller_states[index] + errors) for row in loop.matrix)
         targets = ", ".join([f"o{index}", *controller_states[index]])
         lines.append(f"        {targets}, = ({rows},)")

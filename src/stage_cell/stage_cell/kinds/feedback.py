@@ -22,7 +22,10 @@ pole placement on a mass on a spring, ``1 / (M s^2 + C s + K)`` from the transfe
 (000 Sec. 2.9, eq. (2.22)-(2.24)), ``pid_notch`` and ``src_simo`` (000 Sec. 8.4: self resonance cancellation),
 ``position_current`` (000 Fig. 5.6: a PID position loop around the pole-zero-cancelling PI current loop of an
 inverter-fed plant, both on the errors against the nominal outputs; without ``position_bandwidth_hz`` the current
-loop alone, for the d axis).
+loop alone, for the d axis), ``pmsm_cascade`` (000 Fig. 6.5: the speed PI of eq. (6.10) or (6.18)-(6.19)
+around the current PI of eq. (6.2) with the back-EMF decoupling of Sec. 6.3.1, the speed measured or from the
+encoder's two-sample difference of Sec. 6.4.3, a computation delay of 0 or 1 sample; without
+``speed_bandwidth_hz`` the current loop alone, Sec. 6.3).
 Options: ``disturbance_observer`` (000 Sec. 2.5.5, eq. (2.18)-(2.20)), ``series_filter`` (003
 eq. (1): a peak filter after the controller), ``velocity_observer`` (000 Ch. 7: minimum-order,
 full-order or LSSCO velocity estimate in the loop). Every law is SISO: it drives one input.
@@ -48,7 +51,8 @@ if TYPE_CHECKING:
     from stage_cell.core.lti import StateSpace
     from stage_cell.plants import PlantConfig, PlantInstance
 
-LAWS = ("none", "pppi", "pid", "i_pd", "observer_regulator", "pid_notch", "src_simo", "position_current")
+LAWS = ("none", "pppi", "pid", "i_pd", "observer_regulator", "pid_notch", "src_simo", "position_current",
+        "pmsm_cascade")
 
 
 @dataclass(frozen=True)
@@ -172,7 +176,26 @@ class PositionCurrentSpec:
     current_bandwidth_hz: float
 
 
-Law = PPPISpec | PIDSpec | IPDSpec | ObserverRegulatorSpec | PIDNotchSpec | SRCSimoSpec | PositionCurrentSpec | None
+@dataclass(frozen=True)
+class PmsmCascadeSpec:
+    """000 Fig. 6.5 on the PMSM drive (:func:`stage_cell.core.pmsm.cascade_controller`; parameters from the plant
+    file). ``output`` is the speed with a speed loop, else the current; ``encoder_output`` "" : the speed is
+    measured (``speed_output``), else it is the encoder's two-sample difference (Sec. 6.4.3)."""
+
+    output: str
+    current_output: str
+    speed_output: str
+    current_bandwidth_hz: float
+    speed_bandwidth_hz: float | None
+    speed_pi: str
+    damping: float
+    decoupling: bool
+    encoder_output: str
+    computation_delay_samples: int
+
+
+Law = (PPPISpec | PIDSpec | IPDSpec | ObserverRegulatorSpec | PIDNotchSpec | SRCSimoSpec | PositionCurrentSpec
+       | PmsmCascadeSpec | None)
 
 
 @dataclass(frozen=True)
@@ -198,6 +221,10 @@ class FeedbackSpec(BlockSpec):
         """Nominal signals the law needs from the feedforward beyond the tracked output and its velocity."""
         if isinstance(self.controller, PositionCurrentSpec):
             return (self.controller.current_output,)
+        if isinstance(self.controller, PmsmCascadeSpec):
+            c = self.controller
+            return tuple(dict.fromkeys(name for name, used in ((c.current_output, True), (c.speed_output, bool(
+                c.decoupling or c.speed_bandwidth_hz))) if used and name != c.output))
         return (self.controller.auxiliary_output,) if isinstance(self.controller, SRCSimoSpec) else ()
 
     @property
@@ -213,6 +240,12 @@ class FeedbackSpec(BlockSpec):
                 names.append(c.auxiliary_output)
             if isinstance(c, PositionCurrentSpec):
                 names.append(c.current_output)
+            if isinstance(c, PmsmCascadeSpec):
+                names.append(c.current_output)
+                if c.encoder_output:
+                    names.append(c.encoder_output)
+                elif c.decoupling or c.speed_bandwidth_hz:
+                    names.append(c.speed_output)
         if self.disturbance_observer is not None:
             names.append(self.disturbance_observer.measured_output)
         if self.velocity_observer is not None:
@@ -292,6 +325,8 @@ def _law(law: str, section: Section, plant: PlantConfig, outputs: tuple[str, ...
             "position_bandwidth_hz") else None
         return PositionCurrentSpec(output if position is not None else current, current, position,
                                    section.number("current_bandwidth_hz", positive=True))
+    elif law == "pmsm_cascade":
+        return _pmsm_cascade_spec(section, plant, outputs)
     elif law == "pid_notch":
         bandwidth = section.number("bandwidth_hz", positive=True)
         mass, viscosity = section.number("mass_kg", positive=True), section.number("viscosity", 0.0, minimum=0.0)
@@ -308,6 +343,33 @@ def _law(law: str, section: Section, plant: PlantConfig, outputs: tuple[str, ...
         hpf = section.raw("hpf_hz", None)
         return SRCSimoSpec(output, bandwidth, auxiliary,
                            None if hpf is None else section.number("hpf_hz", positive=True))
+
+
+def _pmsm_cascade_spec(section: Section, plant: PlantConfig, outputs: tuple[str, ...]) -> PmsmCascadeSpec:
+    """``pmsm_cascade``'s keys (000 Fig. 6.5); the signal names default to the ``pmsm_drive`` model's."""
+    from stage_cell.core import pmsm
+
+    current = section.string("current_output", pmsm.CURRENT, choices=outputs)
+    speed = section.string("speed_output", pmsm.SPEED, choices=outputs)
+    speed_hz = section.number("speed_bandwidth_hz", positive=True) if section.has("speed_bandwidth_hz") else None
+    measurement = section.string("speed_measurement", "speed", choices=("speed", "encoder"))
+    encoder = section.string("encoder_output", pmsm.ANGLE, choices=outputs) if measurement == "encoder" else ""
+    if not encoder and section.has("encoder_output"):
+        raise section.error("encoder_output", "the encoder's angle is read with speed_measurement: encoder")
+    spec = PmsmCascadeSpec(
+        speed if speed_hz is not None else current, current, speed, section.number("current_bandwidth_hz",
+                                                                                   positive=True),
+        speed_hz, section.string("speed_pi", "cancelling", choices=pmsm.SPEED_PIS),
+        section.number("damping", 1.0, positive=True), section.boolean("decoupling", True), encoder,
+        section.integer("computation_delay_samples", 0, minimum=0),
+    )
+    if spec.computation_delay_samples > 1:
+        raise section.error("computation_delay_samples", f"0 or 1 sample, got {spec.computation_delay_samples}")
+    if speed_hz is None:
+        for key in ("speed_pi", "damping"):
+            if section.has(key):
+                raise section.error(key, "a speed PI needs speed_bandwidth_hz (without it: the current loop alone)")
+    return spec
 
 
 def _rigid_body(plant: PlantConfig, output: str, input_name: str) -> tuple[float | None, float]:
@@ -496,6 +558,8 @@ def _loop_of(c: Law, plant: PlantConfig, nominal_names: tuple[str, ...],
                                  f"{list(nominal_names)}")
             measured.append(outputs.index(c.current_output))
             nominal.append(nominal_names.index(c.current_output))
+    elif isinstance(c, PmsmCascadeSpec):
+        controller, measured, nominal = _pmsm_cascade(c, plant, nominal_names, T_y)
     elif isinstance(c, PIDNotchSpec | SRCSimoSpec):
         controller, extra_measured, extra_nominal = _src_controller(c, plant, nominal_names, T_y)
         measured += extra_measured
@@ -522,6 +586,36 @@ def _position_current(c: PositionCurrentSpec, plant: PlantConfig, T_y: float) ->
     gains = fb.pid_pole_placement(p["M_kg"] / p["K_t_N_per_A"], p["B_N_s_per_m"] / p["K_t_N_per_A"],
                                   c.position_bandwidth_hz)
     return fb.cascade(fb.pid_controller(*gains, T_y), inner)
+
+
+def _pmsm_cascade(c: PmsmCascadeSpec, plant: PlantConfig, nominal_names: tuple[str, ...],
+                  T_y: float) -> tuple[StateSpace, list[int], list[int]]:
+    """000 Fig. 6.5's cascade on a ``pmsm_drive`` plant, and the (measured, nominal) indices of its inputs; a
+    nominal signal the stream lacks (a feedback-only loop's current) is 0 (:data:`~stage_cell.blocks.servo.ABSENT`)."""
+    from stage_cell.blocks.servo import ABSENT
+    from stage_cell.core import pmsm
+
+    p = plant.nominal_parameters
+    names = ("L_H", "R_ohm", "J_kg_m2", "B_N_m_s_per_rad", "K_t_N_m_per_A", "K_e_V_s_per_rad")
+    if plant.model != "pmsm_drive" or any(key not in p for key in names):
+        raise ValueError(f"pmsm_cascade needs a pmsm_drive plant; {plant.name} is a {plant.model}")
+    controller = pmsm.cascade_controller(
+        pmsm.PmsmParameters(*(p[key] for key in names)), c.current_bandwidth_hz, T_y, c.speed_bandwidth_hz,
+        c.speed_pi, c.damping, c.decoupling, bool(c.encoder_output), c.computation_delay_samples)
+    outputs = plant.nominal.system.output_names
+
+    def nominal(name: str) -> int:
+        return nominal_names.index(name) if name in nominal_names else ABSENT
+
+    sides = {"current_error": (nominal(c.current_output), outputs.index(c.current_output)),
+             "speed_error": (nominal(c.speed_output), outputs.index(c.speed_output)),
+             "nominal_speed": (nominal(c.speed_output), ABSENT),
+             "angle_error": (ABSENT, outputs.index(c.encoder_output) if c.encoder_output else ABSENT)}
+    pairs = [sides[name] for name in controller.input_names]
+    if any(i == ABSENT and k == ABSENT for i, k in pairs):
+        raise ValueError(f"the encoder speed needs a nominal speed {c.speed_output}; the feedforward gives "
+                         f"{list(nominal_names)}")
+    return controller, [k for _, k in pairs], [i for i, _ in pairs]
 
 
 def _velocity_estimate(spec: VelocityObserverSpec, instance: PlantInstance) -> VelocityEstimate:

@@ -13,7 +13,9 @@ YAML (graph form, under ``blocks.<name>``)::
 
 Methods: ``none``, ``conventional`` (000 Sec. 2.8: rigid-body acceleration and velocity
 feedforward, ``h2``/``h1`` optional), ``singlerate_vsptc`` and ``multirate_vsptc`` (000
-Sec. 2.4), ``multirate_pwm_ptc`` (000 Sec. 5.4: the multirate PTC on the PWM-hold model of an
+Sec. 2.4), ``singlerate_ptc`` (000 Sec. 6.3.2, eq. (6.5)-(6.7): the single-rate inverse of a path of
+relative degree one, ``T_r = T_u``, exact at every sample; refused with the reason for a path whose sampled zero
+would ring, eq. (6.8)), ``multirate_pwm_ptc`` (000 Sec. 5.4: the multirate PTC on the PWM-hold model of an
 inverter-fed plant whose inputs are switching times, eq. (5.3)-(5.8)), ``current_reference_ptc`` (000 Sec.
 5.4.2's "Conventional 1" and, with ``current_loop_hz``, "Conventional 2": the multirate PTC on the ZOH model from
 the current reference, eq. (5.5)-(5.6), whose output ``i_ref`` the cascade's current loop takes), ``mimo_ptc``
@@ -24,7 +26,9 @@ Nano-stage II without the pitching); ``mimo_ptc`` may name a decoupled part of t
 ``inputs`` and ``axes`` (the Nano-stage II's (x, theta_y) with indices (2, 2)). On a plant instance
 with ``coordinates`` every method works in the controllers' axes (000 eq. (9.2)-(9.3)). The block
 produces ``u_o`` for every input of its plant and the nominal signals (``y_o``, ``omega_o``, ...)
-that feedback blocks compare with the measurement.
+that feedback blocks compare with the measurement. ``design_model: {parameters: [J_kg_m2], factor: 1.5}`` makes
+the block design on the plant file's nominal parameters with those scaled (000 Sec. 6.4.4: the feedforward's
+parameters varied, the plant and the feedback kept).
 """
 
 from __future__ import annotations
@@ -44,11 +48,11 @@ from stage_cell.core.models import PlantModel
 from stage_cell.kinds.base import BlockKind, BlockSpec, Graph, NodeOptions, ParseContext, Port, Ports, kind_of, role_of
 
 METHODS = (
-    "none", "conventional", "singlerate_vsptc", "multirate_vsptc", "multirate_pwm_ptc", "current_reference_ptc",
-    "mimo_ptc", "independent_siso_ptc", "precompensated_ptc",
+    "none", "conventional", "singlerate_vsptc", "singlerate_ptc", "multirate_vsptc", "multirate_pwm_ptc",
+    "current_reference_ptc", "mimo_ptc", "independent_siso_ptc", "precompensated_ptc",
 )
 #: Methods that invert one path ``axis / input``
-SISO_METHODS = ("none", "conventional", "singlerate_vsptc", "multirate_vsptc", "multirate_pwm_ptc")
+SISO_METHODS = ("none", "conventional", "singlerate_vsptc", "singlerate_ptc", "multirate_vsptc", "multirate_pwm_ptc")
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,9 @@ class FeedforwardSpec(BlockSpec):
     vsf_prewarp_hz: float | None = None
     #: current_reference_ptc: the first-order current loop it models [Hz] (None: ideal, "Conventional 1")
     current_loop_hz: float | None = None
+    #: ``design_model``: the plant file's nominal parameters the block designs on scaled, ``(names, factor)``
+    #: (000 Sec. 6.4.4: the feedforward's parameters varied with the feedback fixed); None: the plant's model
+    design_scale: tuple[tuple[str, ...], float] | None = None
 
 
 def parse_method(
@@ -113,11 +120,20 @@ def parse_method(
         if vsf.data:
             vsf_prewarp_hz = vsf.number("prewarp_hz", positive=True)
         vsf.done()
+    design = section.section("design_model", required=False)
+    design_scale = None
+    if design.data:
+        names = tuple(design.strings("parameters"))
+        if not names or len(set(names)) != len(names):
+            raise design.error("parameters", f"expected distinct parameter names of the plant file, got {list(names)}")
+        design_scale = (names, design.number("factor", positive=True))
+    design.done()
     return FeedforwardSpec(
         name=name, kind="feedforward", plant=plant, period_ticks=period_ticks, reference=reference, method=method,
         virtual_position=virtual_position, indices=indices, h2=h2, h1=h1, file=str(section.file),
         key=key if key is not None else section.path, axis=axis, input=input_name, inputs=mimo_inputs,
         axes=mimo_axes, model=model, vsf_prewarp_hz=vsf_prewarp_hz, current_loop_hz=current_loop_hz,
+        design_scale=design_scale,
     )
 
 
@@ -176,7 +192,7 @@ def _build(spec: FeedforwardSpec, scenario: Graph) -> FeedforwardBlock:
     instance = scenario.plants[spec.plant]
     trajectory = scenario.blocks[spec.reference]  # a trajectory or a synchronizer: axes, max_order
     streamed = trajectory.kind == "synchronizer"
-    nominal = instance.design  # the plant's model, or the controllers' axes of it (000 eq. (9.2)-(9.3))
+    nominal = _design_model(spec, instance)
     system = nominal.system
     T_u = float(scenario.tick_s)
     n_r = spec.period_ticks
@@ -203,6 +219,8 @@ def _build(spec: FeedforwardSpec, scenario: Graph) -> FeedforwardBlock:
             ff = ffm.ConventionalFeedforward(axis, input_name, h2, h1, gains, n_r)
         elif method == "singlerate_vsptc":
             ff = ffm.SinglerateVSPTC(tracked, system, [axis, *([vel] if vel else [])], T_u, n_r)
+        elif method == "singlerate_ptc":
+            ff = ffm.SinglerateInverse(tracked, extras, T_u, n_r)
         else:
             # the method sees the motion relative to the start (RestOffset): it starts at rest at 0
             hold = "pwm" if method == "multirate_pwm_ptc" else "zoh"
@@ -227,6 +245,34 @@ def _build(spec: FeedforwardSpec, scenario: Graph) -> FeedforwardBlock:
         )
     starts = scenario.start_values(spec.reference)
     return FeedforwardBlock(ff, n_r, rest_offset(instance, starts, ff.input_names, ff.nominal_names))
+
+
+def _design_model(spec: FeedforwardSpec, instance: object) -> PlantModel:
+    """The model the block designs on: the plant's (or the controllers' axes of it, 000 eq. (9.2)-(9.3)), or with
+    ``design_model`` the plant's built on its nominal parameters with some scaled (000 Sec. 6.4.4, Fig. 6.7: each
+    parameter the feedforward is designed on from -50 % to +50 %, the plant and the feedback unchanged)."""
+    import dataclasses
+
+    from stage_cell.core.models import MODEL_BUILDERS
+
+    if spec.design_scale is None:
+        return instance.design
+    config = instance.config
+    names, factor = spec.design_scale
+    key = f"{spec.key}.design_model.parameters"
+    if instance.coordinates is not None:
+        raise ConfigError(spec.file, key, "design_model scales the plant's own model; this plant is controlled in "
+                                          "the axes of its coordinates file")
+    unknown = [n for n in names if n not in config.nominal_parameters]
+    if unknown:
+        raise ConfigError(spec.file, key, f"{unknown} are not parameters of {config.name}: "
+                                          f"{sorted(config.nominal_parameters)}")
+    parameters = {n: v * factor if n in names else v for n, v in config.nominal_parameters.items()}
+    try:
+        model = MODEL_BUILDERS[config.model](**parameters)
+    except ValueError as exc:
+        raise ConfigError(spec.file, f"{spec.key}.design_model", str(exc)) from None
+    return dataclasses.replace(model, tracked_outputs=config.nominal.tracked_outputs)
 
 
 def _wanted(scenario: Graph, spec: FeedforwardSpec) -> list[str]:

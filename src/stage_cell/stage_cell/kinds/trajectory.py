@@ -9,10 +9,21 @@ YAML (graph form, under ``blocks.<name>``)::
     tolerance: {P_x: 0.5e-6}    # settling band per axis (optional)
 
 The short form's ``trajectory`` and ``metrics.tolerance`` sections are the same two
-sections. Profiles: ``point_to_point`` (000 eq. (2.41): order 5-7 polynomial),
-``accel_cruise_decel`` (000 Sec. 2.7), ``back_and_forth`` (000 Fig. 9.7: such moves out and back,
-``strokes`` of them ``dwell_s`` apart), ``scan`` (000 Sec. 2.8), ``sequence`` (moves back to
-back with dwells) and ``hold``. Every trajectory is checked against the plant's travel.
+sections. Profiles: ``point_to_point`` (000 eq. (2.41): order 5-7 polynomial; order 3, the
+"third-order polynomial" speed reference of 000 Sec. 6.4.3), ``accel_cruise_decel`` (000 Sec. 2.7),
+``back_and_forth`` (000 Fig. 9.7: such moves out and back, ``strokes`` of them ``dwell_s`` apart),
+``scan`` (000 Sec. 2.8), ``sequence`` (moves back to back with dwells), ``hold``, and the current
+references of 000 Sec. 6.3.3: ``sine`` ("a sinusoidal wave with a frequency of 100 Hz") and
+``first_order_step`` ("a first-order delayed step-type trajectory ... time constant ... 1 ms")::
+
+    profile: {kind: sine, axis: y, amplitude: 1.0e-6, frequency_hz: 100, cycles: 3,
+              offset: 0.0, phase_deg: 0.0, t_start_s: 0.01}    # offset: the plant's initial position
+    profile: {kind: first_order_step, axis: y, start: 0.0, end: 1.0e-6, time_constant_s: 0.001,
+              duration_s: 0.01, t_start_s: 0.01}              # start: the plant's initial position
+
+Both are followed for a whole number of ticks of T_u (``cycles / frequency_hz``, ``duration_s``),
+one degree-7 Taylor polynomial per tick, then held. Every trajectory is checked against the plant's
+travel.
 """
 
 from __future__ import annotations
@@ -39,7 +50,9 @@ from stage_cell.kinds.base import (
 )
 from stage_cell.plants import PlantConfig
 
-PROFILE_KINDS = ("point_to_point", "accel_cruise_decel", "back_and_forth", "scan", "sequence", "hold")
+PROFILE_KINDS = (
+    "point_to_point", "accel_cruise_decel", "back_and_forth", "scan", "sequence", "hold", "sine", "first_order_step",
+)
 
 
 @dataclass(frozen=True)
@@ -138,6 +151,14 @@ def parse_profile(  # noqa: C901 - one branch per profile kind
             elif kind == "scan":
                 main = tj.scan(section.number("v_const"), section.number("t_acc_s"),
                                section.number("start", rest.get(axis, 0.0)), t0)
+            elif kind == "sine":  # 000 Sec. 6.3.3: the sinusoidal current reference
+                main = tj.sine(section.number("amplitude"), section.number("frequency_hz", positive=True),
+                               section.number("cycles", positive=True), T_u,
+                               section.number("offset", rest.get(axis, 0.0)), section.number("phase_deg", 0.0), t0)
+            elif kind == "first_order_step":  # 000 Sec. 6.3.3: the first-order delayed step
+                main = tj.first_order_step(section.number("start", rest.get(axis, 0.0)), section.number("end"),
+                                           section.number("time_constant_s", positive=True),
+                                           section.number("duration_s", positive=True), T_u, t0)
             else:
                 main = tj.hold(section.number("position", rest.get(axis, 0.0)), t0)
             trajectories = {axis: main}
@@ -164,11 +185,14 @@ def check_travel(
     if limits is None:
         return
     lo, hi = limits
-    edges = [s.t_start for s in traj.segments if s.t_start <= duration_s]
-    samples = np.concatenate(
-        [np.linspace(s.t_start, min(s.t_end, duration_s), 400) for s in traj.segments if s.t_start <= duration_s]
+    # Each segment on its own samples, its start included: a sine or a first-order step has one
+    # segment per tick (thousands), and the whole trajectory's evaluate would scan all the samples
+    # once per segment.
+    values = np.concatenate(
+        [traj.evaluate(np.array([duration_s]))]
+        + [s.evaluate(np.linspace(s.t_start, min(s.t_end, duration_s), 400)) for s in traj.segments
+           if s.t_start <= duration_s]
     )
-    values = traj.evaluate(np.concatenate([edges, samples, [duration_s]]))
     if np.any(values < lo - 1e-15) or np.any(values > hi + 1e-15):
         raise ConfigError(
             section.file, section.path,

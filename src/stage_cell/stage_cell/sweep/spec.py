@@ -10,10 +10,19 @@ may pass through a reference to another config file and continue in it: the shor
 
 - grids: ``values: [...]``, ``linspace: [start, stop, num]`` or ``logspace: [start, stop, num]``
   (the exponents' base-10 values); several grid axes span their product;
+  A grid axis may carry ``labels: [...]``, one distinct string per value, for values that are not
+  numbers (a list of parameter names, say): the plots, the table and the ranking name the values
+  by their labels;
 - Monte Carlo draws: ``distribution`` ``uniform`` (``low``, ``high``), ``normal`` (``mean``, ``std``,
   optional ``low``/``high`` truncation) or ``loguniform`` (``low``, ``high``), with ``relative_to``
   (a path whose base value scales them); all draw axes share ``samples`` and ``seed``, so each draw
   is one joint sample, crossed with the grid.
+
+``ranking: {by: <grid axis>, figure: <figure>, text: [...], why: "..."}`` orders the categories of
+the axis ``by`` (its labels, or its values) by the largest value of ``figure`` over each category's
+``ok`` points, the most sensitive first (000 Sec. 6.4.4, Fig. 6.7: each parameter the PMSM's
+feedforward is designed on, ranked by the speed error it causes). ``text`` is the source's order
+and ``why`` says why the two may differ; :func:`stage_cell.sweep.report.ranking` compares them.
 
 Everything is checked before anything runs: unknown paths, empty axes, bad distributions and
 figures that are not in the base's JSON name the file and the key (:func:`load_sweep`,
@@ -22,6 +31,7 @@ figures that are not in the base's JSON name the file and the key (:func:`load_s
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,10 +59,41 @@ class Axis:
     std: float | None = None
     relative_to: str = ""
     file_key: str = ""
+    #: a grid axis's names of its values (one per value, distinct); empty: the values name themselves
+    labels: tuple[str, ...] = ()
 
     @property
     def is_grid(self) -> bool:
         return not self.distribution
+
+    @property
+    def is_categorical(self) -> bool:
+        """A grid axis whose values are categories, not numbers: it has labels or a value that is not a number."""
+        return self.is_grid and (bool(self.labels) or not all(_is_number(v) for v in self.values))
+
+    def category(self, value: Any) -> Any:
+        """The name of grid ``value``: its label, or the value itself (a list or mapping as compact JSON).
+
+        Parameters
+        ----------
+        value : Any
+            One of :attr:`values`.
+
+        Returns
+        -------
+        Any
+            The label if the axis has labels; else a number or string as it is, anything else as JSON.
+        """
+        if self.labels:
+            return self.labels[self.values.index(value)]
+        if isinstance(value, str) or _is_number(value):
+            return value
+        return json.dumps(value, separators=(",", ":"))
+
+    @property
+    def categories(self) -> tuple[Any, ...]:
+        """The name of every grid value, in the axis's order (:meth:`category`)."""
+        return tuple(self.category(v) for v in self.values)
 
 
 @dataclass(frozen=True)
@@ -61,6 +102,20 @@ class Mark:
 
     label: str
     values: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Ranking:
+    """Rank the categories of grid axis ``by`` by the largest value of ``figure`` (000 Sec. 6.4.4, Fig. 6.7).
+
+    ``text`` is the source's order of the same categories (empty: none given), ``why`` a free text
+    on why the sweep's order may differ from it.
+    """
+
+    by: str
+    figure: str
+    text: tuple[str, ...] = ()
+    why: str = ""
 
 
 @dataclass(frozen=True)
@@ -84,10 +139,19 @@ class SweepSpec:
     labels: dict[str, str] = field(default_factory=dict)
     #: grid points to point out (a seed's table entries): ringed on the maps, listed in the report
     marks: tuple[Mark, ...] = ()
+    #: the categories of a grid axis ranked by a figure (``ranking:``); None: no ranking
+    ranking: Ranking | None = None
 
     @property
     def axes(self) -> tuple[Axis, ...]:
         return self.grid + self.draws
+
+    def axis(self, name: str) -> Axis:
+        """The axis named ``name`` (KeyError if there is none)."""
+        for axis in self.axes:
+            if axis.name == name:
+                return axis
+        raise KeyError(name)
 
 
 def _grid_values(item: Section) -> tuple[Any, ...]:
@@ -136,6 +200,21 @@ def _draw_axis(item: Section, name: str, key: str) -> Axis:
     return Axis(name, key, (), distribution, low, high, mean, std, relative, item.path)
 
 
+def _labels(item: Section, values: tuple[Any, ...]) -> tuple[str, ...]:
+    """A grid axis's ``labels``: one distinct, non-empty string per value (empty if not given)."""
+    if not item.has("labels"):
+        return ()
+    raw = item.raw("labels")
+    if not isinstance(raw, list) or not all(isinstance(v, str) and v for v in raw):
+        raise item.error("labels", f"expected a list of non-empty strings, one per value, got {raw!r}")
+    if len(raw) != len(values):
+        raise item.error("labels", f"{len(raw)} labels for {len(values)} values; give one label per value")
+    repeated = sorted({v for v in raw if raw.count(v) > 1})
+    if repeated:
+        raise item.error("labels", f"labels must be distinct; repeated: {repeated}")
+    return tuple(raw)
+
+
 def _axes(section: Section) -> tuple[list[Axis], list[Axis]]:
     raw = section.raw("axes")
     if not isinstance(raw, list) or not raw:
@@ -153,7 +232,8 @@ def _axes(section: Section) -> tuple[list[Axis], list[Axis]]:
         if item.has("distribution"):
             draws.append(_draw_axis(item, name, key))
         else:
-            grid.append(Axis(name, key, _grid_values(item), file_key=item.path))
+            values = _grid_values(item)
+            grid.append(Axis(name, key, values, file_key=item.path, labels=_labels(item, values)))
         item.done()
     return grid, draws
 
@@ -207,9 +287,39 @@ def load_sweep(name_or_path: str) -> SweepSpec:
             raise labels_section.error(key, f"not a base of the sweep: {list(bases)}")
     labels_section.done()
     marks = _marks(root, grid)
+    ranking = _ranking(root, grid, figures)
     root.done()
     return SweepSpec(path.stem, str(root.file), description, target, bases, tuple(grid), tuple(draws), samples,
-                     seed, figures, fixed, stability, labels, marks)
+                     seed, figures, fixed, stability, labels, marks, ranking)
+
+
+def _ranking(section: Section, grid: list[Axis], figures: dict[str, str]) -> Ranking | None:
+    """The spec's ``ranking``: ``by`` a grid axis, ``figure`` a figure, ``text`` the axis's categories in the source's
+    order (each once), ``why`` free text."""
+    if not section.has("ranking"):
+        return None
+    item = section.section("ranking")
+    by = item.string("by")
+    axes = {a.name: a for a in grid}
+    if by not in axes:
+        raise item.error("by", f"{by!r} is not a grid axis; grid axes are {sorted(axes)}")
+    name = item.string("figure")
+    if name not in figures:
+        raise item.error("figure", f"{name!r} is not a figure; figures are {sorted(figures)}")
+    text: tuple[str, ...] = ()
+    if item.has("text"):
+        categories = [str(c) for c in axes[by].categories]
+        raw = item.raw("text")
+        if not isinstance(raw, list):
+            raise item.error("text", f"expected a list of the categories of axis {by!r}: {categories}; got {raw!r}")
+        given = [str(v) for v in raw]
+        if sorted(given) != sorted(categories):
+            raise item.error("text", f"expected the categories of axis {by!r} in the source's order, each once: "
+                                     f"{categories}; got {given}")
+        text = tuple(given)
+    why = str(item.raw("why", "")).strip()
+    item.done()
+    return Ranking(by, name, text, why)
 
 
 def _marks(section: Section, grid: list[Axis]) -> tuple[Mark, ...]:
@@ -226,6 +336,8 @@ def _marks(section: Section, grid: list[Axis]) -> tuple[Mark, ...]:
         if sorted(values) != sorted(names):
             raise item.error("values", f"a mark gives one value of every grid axis {names}, got {sorted(values)}")
         for axis in grid:
+            if axis.labels and values[axis.name] in axis.labels and values[axis.name] not in axis.values:
+                values[axis.name] = axis.values[axis.labels.index(values[axis.name])]  # a mark may name a label
             if values[axis.name] not in axis.values:
                 raise values_section.error(axis.name, f"{values[axis.name]!r} is not on the grid: {list(axis.values)}")
         values_section.done()
