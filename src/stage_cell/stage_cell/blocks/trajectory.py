@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
+from functools import cache
 
 import numpy as np
 
 from stage_cell.core.trajectory import PiecewisePolynomial, boundary_ticks
+
+
+@cache
+def _falling_factorials(k: int, size: int) -> np.ndarray:
+    """``j! / (j - k)!`` for ``j = k .. size - 1``: the factors of the k-th derivative's coefficients."""
+    return np.array([float(math.perm(j, k)) for j in range(k, size)])
 
 
 class TickBlockSampler:
@@ -30,13 +38,18 @@ class TickBlockSampler:
             self._matrices.append(matrix)
 
     def _matrix(self, segment: object) -> np.ndarray:
-        """``(degree + 1, orders)``: row j holds the coefficients of ``tau**j`` of every derivative."""
+        """``(degree + 1, orders)``: row j holds the coefficients of ``tau**j`` of every derivative.
+
+        Row k of the transpose is :meth:`~stage_cell.core.trajectory.PolynomialSegment.derivative_coefficients`
+        ``(k)``, ``c_j j! / (j - k)!``, formed with the same products in numpy (a per-tick Taylor reference,
+        000 Sec. 6.3.3, has a segment per tick).
+        """
         max_order = self.max_order
+        c = np.asarray(segment.coefficients, dtype=float)
         degree = max(segment.degree, max_order)
         matrix = np.zeros((max_order + 1, degree + 1))  # row k: coefficients of y^(k) in tau
-        for k in range(max_order + 1):
-            c = segment.derivative_coefficients(k)
-            matrix[k, : len(c)] = c
+        for k in range(min(max_order, segment.degree) + 1):
+            matrix[k, : c.size - k] = c[k:] * _falling_factorials(k, c.size)
         return matrix.T.copy()
 
     @property
