@@ -67,7 +67,19 @@ class TickBlockSampler:
         ticks = np.arange(first_tick, first_tick + count)
         index = starts.searchsorted(ticks, side="right") - 1
         out = np.zeros((count, self.max_order + 1))
-        for i in np.unique(index):
+        used, position = np.unique(index, return_inverse=True)
+        matrices = [self._matrices[i] for i in used if i >= 0]
+        if used[0] >= 0 and len({m.shape for m in matrices}) == 1:
+            # every tick in a segment of the same shape (a per-tick Taylor reference, 000 Sec. 6.3.3): one
+            # gathered Horner, the same products per element as _evaluate's
+            gathered = np.stack(matrices)[position]
+            t = ((ticks - starts[index]) * self.tick_period_s)[:, None]
+            out = gathered[:, -1, :].copy()
+            for j in range(gathered.shape[1] - 2, -1, -1):
+                out *= t
+                out += gathered[:, j, :]
+            return out
+        for i in used:
             mask = index == i
             if i < 0:
                 out[mask, 0] = self.trajectory.start_value
