@@ -597,3 +597,17 @@ def test_the_launcher_keeps_off_the_lockstep_cpus_while_the_cell_runs_and_is_put
         worker.join(10)
     assert seen == [set(target)]
     assert sorted(os.sched_getaffinity(0)) == allowed
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="pinning needs two CPUs")
+def test_a_composed_lockstep_keeps_a_core_and_a_lone_lockstep_of_processes_is_not_pinned() -> None:
+    """``engine.ros.cpu_sets``: a lockstep group in one process (or several groups) gets a core of its own, the
+    rest the other cores; one group spread over processes (per-node, one plant) is not pinned, nor is anything
+    with pinning off (the measurements behind the rule: the function's docstring)."""
+    from stage_cell.engine.ros import cpu_sets
+
+    cpus = sorted(os.sched_getaffinity(0))
+    assert cpu_sets(True, 1) == ([(cpus[0],)], tuple(cpus[1:]))
+    assert cpu_sets(True, 1, one_process_per_node=True) == ([None], None)
+    assert cpu_sets(True, 2, one_process_per_node=True)[0] == [(cpus[0],), (cpus[1 % len(cpus)],)]
+    assert cpu_sets(False, 1) == ([None], None)

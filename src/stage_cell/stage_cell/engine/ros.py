@@ -128,20 +128,27 @@ def off_the_lockstep_cpus(nodes: list[NodeSpec]) -> Iterator[None]:
                 continue
 
 
-def cpu_sets(pin: bool, pairs: int = 1) -> tuple[list[tuple[int, ...] | None], tuple[int, ...] | None]:
+def cpu_sets(pin: bool, pairs: int = 1, one_process_per_node: bool = False,
+             ) -> tuple[list[tuple[int, ...] | None], tuple[int, ...] | None]:
     """CPUs for each lockstep group (a plant and its controllers) and for the other nodes.
 
-    The critical path is one round trip per step between a plant and its controllers.
-    Waking a process on another core costs more than the round trip itself on a small VM
-    (here: 0.14-0.27 ms per lean round trip on one core, 0.35-0.63 ms across two), so each
-    group shares one core. With one group, everything off the critical path (trajectory,
-    feedforward, recorder) runs on the other cores; with as many groups as cores, the groups
-    take a core each and the rest is not pinned (measured on graph_two_plants, 2 cores: a core
-    per group gave 0.39-0.42 x real time, both groups on one core 0.22-0.26). With fewer than
-    two CPUs, or ``pin=False``, nothing is pinned.
+    A lockstep group in one process (``single``, ``per-plant``) takes a core; everything off the critical path
+    (trajectory, feedforward, recorder) runs on the other cores, so it never preempts the lockstep. With as many
+    groups as cores, the groups take a core each and the rest is not pinned (graph_two_plants, 2 cores: a core
+    per group 0.39-0.42 x real time, both groups on one core 0.22-0.26; per-node on 2026-12-18, 0.61-0.63 ms
+    per T_y pinned against 0.68-0.72 unpinned).
+
+    ``one_process_per_node`` with a single group: nothing is pinned. Its critical path is a wake-up of another
+    process at every hop, and on this machine (2026-12-18, ``stagecell bench --engine ros --layout per-node``)
+    waking a process on the other core costs less than switching to it on the same one: bare lean round trips
+    0.26-0.29 ms across the cores against 0.37 ms on one, and gantry_multirate_vsptc per-node 0.38-0.41 ms per
+    T_y unpinned against 0.50-0.55 pinned (aflv_vsptc 0.49-0.54 against 0.62-0.63). The other cores for the
+    rest made it worse (0.64-0.66: the pair then meets the recorder on the second core). Earlier on this VM
+    the opposite held (0.14-0.27 ms on one core, 0.35-0.63 across two), which is why a composed group keeps
+    its core. With fewer than two CPUs, or ``pin=False``, nothing is pinned.
     """
     cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-    if not pin or len(cpus) < 2:
+    if not pin or len(cpus) < 2 or (one_process_per_node and pairs == 1):
         return [None] * pairs, None
     groups: list[tuple[int, ...] | None] = [(cpus[i % len(cpus)],) for i in range(pairs)]
     rest = tuple(cpus[pairs:]) if pairs < len(cpus) else None
@@ -263,7 +270,8 @@ def cell_nodes(scenario: Scenario, bag_path: Path, options: CellOptions) -> list
     metadata = run_metadata(scenario, None if options.interactive else duration)
     # a core per lockstep process: per plant, or one for the single layout's one process (whose plants step in
     # one thread), the recorder and the rest of the cell on the other cores
-    groups, others = cpu_sets(options.pin_cpus, 1 if options.layout == "single" else len(scenario.plants))
+    groups, others = cpu_sets(options.pin_cpus, 1 if options.layout == "single" else len(scenario.plants),
+                              options.layout == "per-node")
     group_of = {plant: groups[i % len(groups)] for i, plant in enumerate(scenario.plants)}
     if options.interactive:
         metadata["settle_start_tick"] = 0
