@@ -239,6 +239,14 @@ def test_the_feedforward_designs_on_scaled_parameters_and_names_a_wrong_one(tmp_
 
 
 def test_the_cascade_refuses_a_plant_that_is_not_the_drive_and_bad_keys(tmp_path: Path) -> None:
+    """Its parameters are the drive's (Table 6.1): on the Nano-stage of Ch. 5 it names the block and the model;
+    a delay of 2 samples and a speed PI key without a speed loop are named too."""
+    path = _variant(tmp_path, "nano_pwm_proposed_ff", blocks={"q_axis": {
+        "controller": "pmsm_cascade", "current_output": "i_q", "speed_output": "i_d", "decoupling": False,
+        "current_bandwidth_hz": 1000.0}})
+    with pytest.raises(ConfigError, match=r"blocks\.q_axis\.controller: pmsm_cascade needs a pmsm_drive plant.*"
+                                          r"nano_stage_pwm is a nano_stage_pwm"):
+        load_scenario(str(path))
     path = _variant(tmp_path, "pmsm_speed_ptc", blocks={"servo": {"computation_delay_samples": 2}})
     with pytest.raises(ConfigError, match="computation_delay_samples"):
         load_scenario(str(path))

@@ -349,6 +349,9 @@ def _pmsm_cascade_spec(section: Section, plant: PlantConfig, outputs: tuple[str,
     """``pmsm_cascade``'s keys (000 Fig. 6.5); the signal names default to the ``pmsm_drive`` model's."""
     from stage_cell.core import pmsm
 
+    if plant.model != "pmsm_drive":
+        raise section.error("controller", f"pmsm_cascade needs a pmsm_drive plant (its parameters are the drive's, "
+                                          f"000 Table 6.1); {plant.name} is a {plant.model}")
     current = section.string("current_output", pmsm.CURRENT, choices=outputs)
     speed = section.string("speed_output", pmsm.SPEED, choices=outputs)
     speed_hz = section.number("speed_bandwidth_hz", positive=True) if section.has("speed_bandwidth_hz") else None
@@ -595,10 +598,8 @@ def _pmsm_cascade(c: PmsmCascadeSpec, plant: PlantConfig, nominal_names: tuple[s
     from stage_cell.blocks.servo import ABSENT
     from stage_cell.core import pmsm
 
-    p = plant.nominal_parameters
+    p = plant.nominal_parameters  # a pmsm_drive's (checked where the law is read)
     names = ("L_H", "R_ohm", "J_kg_m2", "B_N_m_s_per_rad", "K_t_N_m_per_A", "K_e_V_s_per_rad")
-    if plant.model != "pmsm_drive" or any(key not in p for key in names):
-        raise ValueError(f"pmsm_cascade needs a pmsm_drive plant; {plant.name} is a {plant.model}")
     controller = pmsm.cascade_controller(
         pmsm.PmsmParameters(*(p[key] for key in names)), c.current_bandwidth_hz, T_y, c.speed_bandwidth_hz,
         c.speed_pi, c.damping, c.decoupling, bool(c.encoder_output), c.computation_delay_samples)
