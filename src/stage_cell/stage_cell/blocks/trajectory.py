@@ -2,19 +2,28 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
-from functools import cache
 
 import numpy as np
 
 from stage_cell.core.trajectory import PiecewisePolynomial, boundary_ticks
 
 
-@cache
-def _falling_factorials(k: int, size: int) -> np.ndarray:
-    """``j! / (j - k)!`` for ``j = k .. size - 1``: the factors of the k-th derivative's coefficients."""
-    return np.array([float(math.perm(j, k)) for j in range(k, size)])
+def _horner(matrix: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """``[y, ..., y^(d)]`` at the times ``tau``: ``matrix`` is one segment's ``(degree + 1, orders)`` coefficients
+    (row j: those of ``tau**j``), or ``(len(tau), degree + 1, orders)``, each tick's own segment's.
+
+    Horner, element by element (no powers, backward stable), not one BLAS product: its rounding would depend on
+    where a row falls in the kernel's tiling, and a chunk's last tick is the next chunk's first, which must be
+    published with the same bits (DESIGN.md: a published sample never changes). Both shapes give each element by
+    the same products, so a tick's value does not depend on the block it is evaluated in.
+    """
+    t = tau[:, None]
+    out = np.broadcast_to(matrix[..., -1, :], (tau.size, matrix.shape[-1])).copy()
+    for j in range(matrix.shape[-2] - 2, -1, -1):
+        out *= t
+        out += matrix[..., j, :]
+    return out
 
 
 class TickBlockSampler:
@@ -33,24 +42,10 @@ class TickBlockSampler:
         self._matrices = []
         for segment in trajectory.segments:
             entry = known.get(id(segment))
-            matrix = entry[1] if entry is not None and entry[0] is segment else self._matrix(segment)
+            matrix = (entry[1] if entry is not None and entry[0] is segment
+                      else segment.derivative_matrix(max_order).T.copy())
             self._by_segment[id(segment)] = (segment, matrix)
             self._matrices.append(matrix)
-
-    def _matrix(self, segment: object) -> np.ndarray:
-        """``(degree + 1, orders)``: row j holds the coefficients of ``tau**j`` of every derivative.
-
-        Row k of the transpose is :meth:`~stage_cell.core.trajectory.PolynomialSegment.derivative_coefficients`
-        ``(k)``, ``c_j j! / (j - k)!``, formed with the same products in numpy (a per-tick Taylor reference,
-        000 Sec. 6.3.3, has a segment per tick).
-        """
-        max_order = self.max_order
-        c = np.asarray(segment.coefficients, dtype=float)
-        degree = max(segment.degree, max_order)
-        matrix = np.zeros((max_order + 1, degree + 1))  # row k: coefficients of y^(k) in tau
-        for k in range(min(max_order, segment.degree) + 1):
-            matrix[k, : c.size - k] = c[k:] * _falling_factorials(k, c.size)
-        return matrix.T.copy()
 
     @property
     def end_of_motion_tick(self) -> int:
@@ -71,14 +66,8 @@ class TickBlockSampler:
         matrices = [self._matrices[i] for i in used if i >= 0]
         if used[0] >= 0 and len({m.shape for m in matrices}) == 1:
             # every tick in a segment of the same shape (a per-tick Taylor reference, 000 Sec. 6.3.3): one
-            # gathered Horner, the same products per element as _evaluate's
-            gathered = np.stack(matrices)[position]
-            t = ((ticks - starts[index]) * self.tick_period_s)[:, None]
-            out = gathered[:, -1, :].copy()
-            for j in range(gathered.shape[1] - 2, -1, -1):
-                out *= t
-                out += gathered[:, j, :]
-            return out
+            # gathered Horner
+            return _horner(np.stack(matrices)[position], (ticks - starts[index]) * self.tick_period_s)
         for i in used:
             mask = index == i
             if i < 0:
@@ -89,19 +78,8 @@ class TickBlockSampler:
         return out
 
     def _evaluate(self, segment: int, tau: np.ndarray) -> np.ndarray:
-        """``[y, ..., y^(d)]`` at the times ``tau`` into ``segment``, row by row whatever the block.
-
-        Not one BLAS product: its rounding depends on where a row falls in the kernel's tiling, and a
-        chunk's last tick is the next chunk's first, which must be published with the same bits
-        (DESIGN.md: a published sample never changes).
-        """
-        matrix = self._matrices[segment]  # row j: the coefficients of tau**j
-        t = tau[:, None]
-        out = np.repeat(matrix[-1:], tau.size, axis=0)
-        for j in range(matrix.shape[0] - 2, -1, -1):  # Horner: no powers, backward stable
-            out *= t
-            out += matrix[j]
-        return out
+        """``[y, ..., y^(d)]`` at the times ``tau`` into ``segment`` (:func:`_horner`)."""
+        return _horner(self._matrices[segment], tau)
 
 
 class TrajectoryBlock:

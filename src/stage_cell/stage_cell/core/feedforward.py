@@ -222,16 +222,17 @@ class SinglerateInverse:
     signals ``y_o[k] = C x[k]`` are the model's outputs at the samples. Only the reference's values are read (no
     derivatives): the frame of ticks ``k0 .. k0 + N`` gives ``r`` for its ``N`` ticks. Raises
     :class:`SinglerateInverseError` for a path whose sampled zero would make the inverse ring or diverge (eq.
-    (6.8), the speed from the voltage).
+    (6.8), the speed from the voltage); ``min_margin`` is :func:`singlerate_inverse`'s (0: build it anyway, to
+    show the ringing).
     """
 
     def __init__(self, tracked: SisoPath, extra: Sequence[SisoPath], tick_period_s: float,
-                 frame_ticks: int = 1) -> None:
+                 frame_ticks: int = 1, min_margin: float = 0.01) -> None:
         self.axis = tracked.output
         self.input_names = (tracked.input,)
         canonical, _ = canonical_realization(tracked, extra)
         self.nominal_names = canonical.output_names
-        self.inverse = singlerate_inverse(canonical, tracked.output, tick_period_s)
+        self.inverse = singlerate_inverse(canonical, tracked.output, tick_period_s, min_margin)
         self._output_matrix = zoh(canonical, tick_period_s).C
         self.frame_ticks = frame_ticks
         self.reset()
@@ -258,6 +259,28 @@ class SinglerateInverseError(ValueError):
     """A single-rate inverse of a ZOH model whose zero is (next to) outside the unit circle: it would ring."""
 
 
+def _single_rate_inverse_dynamics(model: StateSpace, output: str, period_s: float
+                                   ) -> tuple[StateSpace, np.ndarray, float, np.ndarray | None, np.ndarray]:
+    """The ZOH model of ``model``'s path to ``output``, ``c A``, ``c B``, ``A - B c A / (c B)`` (the dynamics that
+    keep ``y[k+1] = r[k]``) and the path's zeros: its eigenvalues other than the one at 0 (the advance ``z``).
+    ``c B = 0`` (relative degree above one): no dynamics (None) and no zeros."""
+    discrete = zoh(model.select_outputs([output]), period_s)
+    A, B, c = discrete.A, discrete.B[:, :1], discrete.C[:1]
+    cb = float((c @ B)[0, 0])
+    ca = c @ A
+    if cb == 0.0:
+        return discrete, ca, cb, None, np.zeros(0)
+    A_inv = A - B @ ca / cb
+    zeros = sorted((z for z in np.linalg.eigvals(A_inv) if abs(z) > 1e-9), key=lambda z: z.real)
+    return discrete, ca, cb, A_inv, np.array(zeros)
+
+
+def sampled_zeros(model: StateSpace, output: str, period_s: float) -> np.ndarray:
+    """The zeros of the ZOH model of ``model`` (continuous) from its input to ``output``, sorted by real part
+    (000 eq. (6.8) at 140 us: one, about -0.998; see :func:`singlerate_inverse`)."""
+    return _single_rate_inverse_dynamics(model, output, period_s)[4]
+
+
 def singlerate_inverse(model: StateSpace, output: str, period_s: float, min_margin: float = 0.01) -> StateSpace:
     """Eq. (6.5): ``C_1[z] = 1 / (z P[z])`` of the ZOH model of ``model`` (continuous) from its input to ``output``.
 
@@ -272,15 +295,10 @@ def singlerate_inverse(model: StateSpace, output: str, period_s: float, min_marg
     -0.998 at 140 us), which is why the speed loop needs the multirate PTC. A zero near +1 (eq. (6.4)'s
     ``J s + B`` mapped) only makes it slow.
     """
-    discrete = zoh(model.select_outputs([output]), period_s)
-    A, B, c = discrete.A, discrete.B[:, :1], discrete.C[:1]
-    cb = float((c @ B)[0, 0])
+    discrete, ca, cb, A_inv, zeros = _single_rate_inverse_dynamics(model, output, period_s)
     if cb == 0.0:
         raise SinglerateInverseError(f"{output}/{model.input_names[0]}: c B = 0 at {period_s:g} s (relative degree "
                                      "above one): no single-rate inverse")
-    ca = c @ A
-    A_inv = A - B @ ca / cb
-    zeros = [z for z in np.linalg.eigvals(A_inv) if abs(z) > 1e-9]  # the one at 0 is the advance z
     bad = [z for z in zeros if abs(z) >= 1.0 or (z.real < 0 and abs(z) > 1.0 - min_margin)]
     if bad:
         worst = max(abs(z) for z in bad)
@@ -289,7 +307,7 @@ def singlerate_inverse(model: StateSpace, output: str, period_s: float, min_marg
                f"within {min_margin:g} of -1: its inverse would ring at the Nyquist frequency")
         raise SinglerateInverseError(f"{output}/{model.input_names[0]} at {period_s:g} s: the ZOH model's zero "
                                      f"{listed} (|z| = {worst:.6f}) is {why}; use the multirate PTC")
-    return StateSpace(A_inv, B / cb, -ca / cb, [[1.0 / cb]], period_s, ("r",), model.input_names[:1],
+    return StateSpace(A_inv, discrete.B[:, :1] / cb, -ca / cb, [[1.0 / cb]], period_s, ("r",), model.input_names[:1],
                       discrete.state_names)
 
 

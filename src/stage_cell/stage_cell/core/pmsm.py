@@ -28,6 +28,7 @@ from stage_cell.core.feedforward import (  # noqa: F401 - the single-rate invers
     SinglerateInverseError,
     SisoPath,
     canonical_realization,
+    sampled_zeros,
     singlerate_inverse,
 )
 from stage_cell.core.lti import StateSpace
@@ -108,15 +109,6 @@ def zoh_transfer_function(path: SisoPath, period_s: float) -> tuple[np.ndarray, 
     return (num[first[0]:] if first.size else np.zeros(1)), den
 
 
-def sampled_zeros(model: StateSpace, output: str, period_s: float) -> np.ndarray:
-    """The zeros of the ZOH model of ``model`` from its input to ``output`` (eq. (6.8) at 140 us: one, about
-    -0.998): the eigenvalues of ``A - B c A / (c B)`` other than its one at 0 (see :func:`singlerate_inverse`)."""
-    discrete = zoh(model.select_outputs([output]), period_s)
-    A, B, c = discrete.A, discrete.B[:, :1], discrete.C[:1]
-    eig = np.linalg.eigvals(A - B @ (c @ A) / float((c @ B)[0, 0]))
-    return np.array(sorted((z for z in eig if abs(z) > 1e-9), key=lambda z: z.real))
-
-
 def current_pi(p: PmsmParameters, bandwidth_hz: float, period_s: float) -> StateSpace:
     """Eq. (6.2), ``C_i2(s) = (L s + R) / (tau_i s)`` with ``tau_i = 1 / (2 pi f_i)``, by Tustin at ``period_s``.
 
@@ -126,24 +118,43 @@ def current_pi(p: PmsmParameters, bandwidth_hz: float, period_s: float) -> State
     """
     if not (math.isfinite(bandwidth_hz) and bandwidth_hz > 0 and math.isfinite(period_s) and period_s > 0):
         raise ValueError("need a positive bandwidth and period")
-    kp, ki = _TWO_PI * bandwidth_hz * p.L_H, _TWO_PI * bandwidth_hz * p.R_ohm
-    return _pi_tustin(kp, ki, period_s, "current_error", VOLTAGE)
+    return _pi_tustin(*current_pi_gains(p, bandwidth_hz), period_s, "current_error", VOLTAGE)
+
+
+def current_pi_gains(p: PmsmParameters, bandwidth_hz: float) -> tuple[float, float]:
+    """``(K_p, K_i)`` of eq. (6.2): ``(L s + R) / (tau_i s) = w_i L + w_i R / s``, ``w_i = 2 pi f_i``."""
+    w = _TWO_PI * bandwidth_hz
+    return w * p.L_H, w * p.R_ohm
+
+
+#: the speed PIs of the cascade: eq. (6.10) (cancelling the mechanical pole) and eq. (6.18)-(6.19) (placed)
+SPEED_PIS = ("cancelling", "placed")
+
+
+def speed_pi_gains(p: PmsmParameters, bandwidth_hz: float, speed_pi: str = "cancelling",
+                   damping: float = 1.0) -> tuple[float, float]:
+    """``(K_p, K_i)`` of a speed PI, from the current reference's point of view (eq. (6.9)).
+
+    ``"cancelling"``, eq. (6.10): ``(J s + B) / (K_t tau_w s)`` cancels the mechanical pole, so the speed loop is eq.
+    (6.11), ``1 / (tau_w s + 1)``. ``"placed"``, eq. (6.18)-(6.20): ``K_p = (2 zeta w_cl J - B) / K_t``,
+    ``K_i = J w_cl^2 / K_t``, the loop's poles those of ``s^2 + 2 zeta w_cl s + w_cl^2`` (zeta = 1 in the text).
+    """
+    if speed_pi not in SPEED_PIS:
+        raise ValueError(f"speed_pi must be one of {SPEED_PIS}, got {speed_pi!r}")
+    w = _TWO_PI * bandwidth_hz
+    if speed_pi == "cancelling":
+        return w * p.J_kg_m2 / p.K_t_N_m_per_A, w * p.B_N_m_s_per_rad / p.K_t_N_m_per_A
+    return (2 * damping * w * p.J_kg_m2 - p.B_N_m_s_per_rad) / p.K_t_N_m_per_A, p.J_kg_m2 * w * w / p.K_t_N_m_per_A
 
 
 def speed_pi_cancelling(p: PmsmParameters, bandwidth_hz: float, period_s: float) -> StateSpace:
-    """Eq. (6.10), ``C_w2(s) = (J s + B) / (K_t tau_w s)``: cancels the mechanical pole of eq. (6.9), so the speed
-    loop is eq. (6.11), ``1 / (tau_w s + 1)``. Tustin at ``period_s``; input ``speed_error``, output ``i_ref``."""
-    w = _TWO_PI * bandwidth_hz
-    return _pi_tustin(w * p.J_kg_m2 / p.K_t_N_m_per_A, w * p.B_N_m_s_per_rad / p.K_t_N_m_per_A, period_s,
-                      "speed_error", "i_ref")
+    """Eq. (6.10) (:func:`speed_pi_gains`) by Tustin at ``period_s``; input ``speed_error``, output ``i_ref``."""
+    return _pi_tustin(*speed_pi_gains(p, bandwidth_hz, "cancelling"), period_s, "speed_error", "i_ref")
 
 
 def speed_pi_placed(p: PmsmParameters, bandwidth_hz: float, period_s: float, damping: float = 1.0) -> StateSpace:
-    """Eq. (6.18)-(6.20): ``K_p = (2 zeta w_cl J - B) / K_t``, ``K_i = J w_cl^2 / K_t``, no pole cancellation;
-    the speed loop's poles are those of ``s^2 + 2 zeta w_cl s + w_cl^2`` (zeta = 1 in the text)."""
-    w = _TWO_PI * bandwidth_hz
-    kp = (2 * damping * w * p.J_kg_m2 - p.B_N_m_s_per_rad) / p.K_t_N_m_per_A
-    return _pi_tustin(kp, p.J_kg_m2 * w * w / p.K_t_N_m_per_A, period_s, "speed_error", "i_ref")
+    """Eq. (6.18)-(6.20) (:func:`speed_pi_gains`) by Tustin at ``period_s``; input ``speed_error``, output ``i_ref``."""
+    return _pi_tustin(*speed_pi_gains(p, bandwidth_hz, "placed", damping), period_s, "speed_error", "i_ref")
 
 
 def _pi_tustin(kp: float, ki: float, period_s: float, input_name: str, output_name: str) -> StateSpace:
@@ -151,10 +162,6 @@ def _pi_tustin(kp: float, ki: float, period_s: float, input_name: str, output_na
     that its transfer function is ``kp + ki (T/2) (z + 1)/(z - 1)``."""
     return StateSpace([[1.0]], [[1.0]], [[ki * period_s]], [[kp + ki * period_s / 2]], period_s,
                       (input_name,), (output_name,), (f"{input_name}_sum",))
-
-
-#: the speed PIs of the cascade: eq. (6.10) (cancelling the mechanical pole) and eq. (6.18)-(6.19) (placed)
-SPEED_PIS = ("cancelling", "placed")
 
 
 def cascade_controller(p: PmsmParameters, current_hz: float, period_s: float, speed_hz: float | None = None,
@@ -182,8 +189,6 @@ def cascade_controller(p: PmsmParameters, current_hz: float, period_s: float, sp
     """
     if delay_samples not in (0, 1):
         raise ValueError(f"the computation delay is 0 or 1 sample, got {delay_samples}")
-    if speed_pi not in SPEED_PIS:
-        raise ValueError(f"speed_pi must be one of {SPEED_PIS}, got {speed_pi!r}")
     T = float(period_s)
     update: dict[str, dict[str, float]] = {}  # each state's next value, a linear form in states and inputs
     inputs = ["current_error"]
@@ -198,8 +203,7 @@ def cascade_controller(p: PmsmParameters, current_hz: float, period_s: float, sp
         speed_error = {"speed_error": 1.0}
     current_error = {"current_error": 1.0}
     if speed_hz is not None:
-        pi = (speed_pi_cancelling(p, speed_hz, T) if speed_pi == "cancelling"
-              else speed_pi_placed(p, speed_hz, T, damping))
+        pi = _pi_tustin(*speed_pi_gains(p, speed_hz, speed_pi, damping), T, "speed_error", "i_ref")
         update["speed_error_sum"] = _sum({"speed_error_sum": 1.0}, speed_error)
         current_error = _sum(current_error, _scaled(speed_error, pi.D[0, 0]), {"speed_error_sum": pi.C[0, 0]})
     ci = current_pi(p, current_hz, T)
@@ -283,8 +287,6 @@ def speed_loop_analysis(true: PmsmParameters, nominal: PmsmParameters, current_h
     6.4.4 varies only these, "while the feedback controllers were not changed")."""
     import control
 
-    if speed_pi not in ("cancelling", "placed"):
-        raise ValueError(f"speed_pi must be 'cancelling' or 'placed', got {speed_pi!r}")
     s = control.tf("s")
 
     def paths(p: PmsmParameters) -> tuple[object, object]:
@@ -294,13 +296,9 @@ def speed_loop_analysis(true: PmsmParameters, nominal: PmsmParameters, current_h
 
     p_iu, p_wi = paths(true)
     n_iu, n_wi = paths(nominal if feedforward is None else feedforward)
-    c_i = (nominal.L_H * s + nominal.R_ohm) * (_TWO_PI * current_hz) / s
-    w = _TWO_PI * speed_hz
-    if speed_pi == "cancelling":
-        c_w = (nominal.J_kg_m2 * s + nominal.B_N_m_s_per_rad) * w / (nominal.K_t_N_m_per_A * s)
-    else:
-        kp = (2 * damping * w * nominal.J_kg_m2 - nominal.B_N_m_s_per_rad) / nominal.K_t_N_m_per_A
-        c_w = kp + nominal.J_kg_m2 * w * w / nominal.K_t_N_m_per_A / s
+    kp_i, ki_i = current_pi_gains(nominal, current_hz)
+    kp_w, ki_w = speed_pi_gains(nominal, speed_hz, speed_pi, damping)
+    c_i, c_w = kp_i + ki_i / s, kp_w + ki_w / s
     inv_wi, inv_iu = 1 / n_wi, 1 / n_iu
     den = p_wi * p_iu * c_i * c_w + p_iu * c_i + 1
 
@@ -351,11 +349,12 @@ def feedforward_input_variations(true: PmsmParameters, nominal: PmsmParameters,
 
 def cubic_speed_profile(final_rad_per_s: float, rise_s: float, duration_s: float,
                         period_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """A third-order speed reference (Sec. 6.4.3), ``final (3 s^2 - 2 s^3)`` with ``s = t / rise``, then held:
-    its times and values every ``period_s``."""
+    """A third-order speed reference (Sec. 6.4.3), the cells' ``point_to_point`` of order 3 from rest to
+    ``final_rad_per_s`` in ``rise_s``, then held: its times and values every ``period_s``."""
+    from stage_cell.core.trajectory import point_to_point
+
     t = np.arange(0.0, duration_s + period_s / 2, period_s)
-    s = np.minimum(t / rise_s, 1.0)
-    return t, final_rad_per_s * (3 * s**2 - 2 * s**3)
+    return t, point_to_point(0.0, final_rad_per_s, rise_s, 3).evaluate(t)
 
 
 #: The feedforward parameters Sec. 6.4.4 varies (K_t with K_e: K_t = 2 K_e).

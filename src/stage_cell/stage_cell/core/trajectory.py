@@ -34,6 +34,7 @@ import math
 import operator
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from functools import cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -125,6 +126,12 @@ def _scaled(
     return tuple(coefficients)
 
 
+@cache
+def _falling_factorials(k: int, size: int) -> Array:
+    """``j! / (j - k)!`` for ``j = k .. size - 1``: the factors of the k-th derivative's coefficients."""
+    return np.array([float(math.perm(j, k)) for j in range(k, size)])
+
+
 # --------------------------------------------------------------------------------------------
 # segments and piecewise polynomials
 
@@ -183,6 +190,17 @@ class PolynomialSegment:
         if k > self.degree:
             return (0.0,)
         return tuple(c * math.perm(j, k) for j, c in enumerate(self.coefficients) if j >= k)
+
+    def derivative_matrix(self, max_order: int) -> Array:
+        """``(max_order + 1, max(degree, max_order) + 1)``: row k is :meth:`derivative_coefficients` ``(k)``
+        (``c_j j! / (j - k)!``, the same products), zero-padded; one numpy row per order, not a Python
+        generator per coefficient (a per-tick Taylor reference, 000 Sec. 6.3.3, has a segment per tick)."""
+        top = _derivative_order(max_order)
+        c = np.asarray(self.coefficients, dtype=float)
+        matrix = np.zeros((top + 1, max(self.degree, top) + 1))
+        for k in range(min(top, self.degree) + 1):
+            matrix[k, : c.size - k] = c[k:] * _falling_factorials(k, c.size)
+        return matrix
 
     def evaluate(self, t: ArrayLike, derivative: int = 0) -> Array:
         """The ``derivative``-th time derivative at times ``t`` (same shape as ``t``).

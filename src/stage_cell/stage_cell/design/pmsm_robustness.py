@@ -121,20 +121,17 @@ def run(spec: Section, plots_dir: Path | None) -> DesignResult:
 
 def _singlerate_speed_inverse(nominal: object, period_s: float, final: float, rise: float,
                               duration: float) -> dict[str, float]:
-    """000 Sec. 6.4: what a single-rate inverse of eq. (6.8) would do. Its pole is the ZOH model's zero next to -1,
-    so the input it computes on the profile (``r[k] = w_d[k+1]``) carries an alternating part, ``(u[k] - 2 u[k+1]
-    + u[k+2]) / 4``, that decays by ``1 - |zero|`` per sample: the ringing the text warns of."""
+    """000 Sec. 6.4: what a single-rate inverse of eq. (6.8) would do (the cell's ``singlerate_ptc``, built with no
+    margin). Its pole is the ZOH model's zero next to -1, so the input it computes on the profile (``r[k] =
+    w_d[k+1]``) carries an alternating part, ``(u[k] - 2 u[k+1] + u[k+2]) / 4``, that decays by ``1 - |zero|`` per
+    sample: the ringing the text warns of."""
     from stage_cell.core import pmsm
+    from stage_cell.core.feedforward import SinglerateInverse
 
-    model = pmsm.drive_model(nominal, angle=False)
-    (zero,) = pmsm.sampled_zeros(model, pmsm.SPEED, period_s)
-    inverse = pmsm.singlerate_inverse(model, pmsm.SPEED, period_s, min_margin=0.0)
+    (zero,) = pmsm.sampled_zeros(pmsm.drive_model(nominal, angle=False), pmsm.SPEED, period_s)
     times, reference = pmsm.cubic_speed_profile(final, rise, duration, period_s)
-    x = np.zeros(inverse.n_states)
-    u = np.empty(reference.size - 1)
-    for k, r in enumerate(reference[1:]):
-        u[k] = (inverse.C @ x)[0] + inverse.D[0, 0] * r
-        x = inverse.A @ x + inverse.B[:, 0] * r
+    inverse = SinglerateInverse(pmsm.speed_path(nominal), [], period_s, reference.size - 1, min_margin=0.0)
+    u = inverse.frame({pmsm.SPEED: reference[:, None]}).inputs[:, 0]
     alternating = np.abs(u[:-2] - 2 * u[1:-1] + u[2:]) / 4
     after = min(0.1, duration - rise - 2 * period_s)
     late = times[:-3] >= rise + after
