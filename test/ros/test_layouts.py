@@ -107,18 +107,18 @@ _GRAPH_PROBE = """
 import sys, time, rclpy
 rclpy.init()
 node = rclpy.create_node("test_layout_probe")
-want = set(sys.argv[1].split(","))
+want_nodes, want_topics = set(sys.argv[1].split(",")), set(sys.argv[2].split(","))
 deadline = time.monotonic() + 30
-seen = set()
-while time.monotonic() < deadline:
+seen, topics = set(), set()
+while time.monotonic() < deadline:  # nodes and their endpoints are discovered separately: wait for both
     seen = {f"{ns.rstrip('/')}/{name}" for name, ns in node.get_node_names_and_namespaces()}
-    if want <= seen:
+    topics = {name for name, _ in node.get_topic_names_and_types()}
+    if want_nodes <= seen and want_topics <= topics:
         break
     time.sleep(0.2)
-topics = {name for name, _ in node.get_topic_names_and_types()}
 print(sorted(seen))
 print(sorted(topics))
-sys.exit(0 if want <= seen else 1)
+sys.exit(0 if want_nodes <= seen and want_topics <= topics else 1)
 """
 
 
@@ -143,10 +143,9 @@ def test_composed_nodes_are_separate_ros_nodes_and_take_moves(
             time.sleep(0.1)
         wanted = [f"/{plant}/{node}" for plant in ("step", "gantry")
                   for node in ("plant_simulator", "trajectory_generator", "ptc_feedforward", "feedback")]
-        probe = subprocess.run([python, "-c", _GRAPH_PROBE, ",".join(wanted)], capture_output=True, text=True,
-                               env=ros_env, timeout=60)
+        probe = subprocess.run([python, "-c", _GRAPH_PROBE, ",".join(wanted), "/gantry/truth,/step/measurement"],
+                               capture_output=True, text=True, env=ros_env, timeout=60)
         assert probe.returncode == 0, probe.stdout + probe.stderr
-        assert "/gantry/truth" in probe.stdout and "/step/measurement" in probe.stdout
         stagecell = str(repo / ".venv/bin/stagecell")
         for via in ("service", "action", "topic"):
             move = subprocess.run(
