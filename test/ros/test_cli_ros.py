@@ -99,6 +99,16 @@ def test_bench_ros_measures_floor_cell_and_ratio_per_layout(repo: Path, ros_env:
         figures, base = result["layouts"][layout], result["layouts"]["per-node"]
         assert versus["wall_per_step"] == figures["cell_wall_per_step_s"] / base["cell_wall_per_step_s"]
         assert versus["startup"] == figures["startup_s"] / base["startup_s"]
+    # the start-up CPU of every process of the cell (the recorder has its own in every layout), and the bound
+    processes = {layout: set(f["startup_cpu_s"]) for layout, f in result["layouts"].items()}
+    assert processes["per-node"] == {"bag_recorder", "plant_simulator", "feedback", "trajectory_generator",
+                                     "ptc_feedforward"}
+    assert processes["single"] == {"bag_recorder", "cell"} and processes["per-plant"] == {"bag_recorder", "cell_stage"}
+    assert all(0 < c < 60 for f in result["layouts"].values() for c in f["startup_cpu_s"].values())
+    bound = result["startup_bound"]
+    assert bound["per_node_processes"] == 5 and bound["ratio_floor"] == min(1.0, bound["cpus"] / 5)
+    assert bound["per_node_cpu_s"] == sum(result["layouts"]["per-node"]["startup_cpu_s"].values())
+    assert bound["measured"] == {layout: v["startup"] for layout, v in result["versus_per_node"].items()}
 
 
 def test_a_json_summary_on_stdout_stays_parseable_when_dds_logs_to_stdout(

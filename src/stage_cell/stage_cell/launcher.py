@@ -123,6 +123,9 @@ class Cell:
         self._group = ProcessGroup(nodes, Path(run_dir), dict(os.environ if env is None else env))
         self._readiness = Readiness(self._group, ready_timeout_s)
         self._stopper = StopPolicy(self._group, grace_s)
+        #: The CPU seconds each process had used when the last node was ready (by process label): the work of
+        #: the start-up, which :meth:`start` measures (``stagecell bench`` compares layouts by it).
+        self.ready_cpu_s: dict[str, float] = {}
 
     # -- configuration ------------------------------------------------------------------------
 
@@ -212,6 +215,7 @@ class Cell:
         try:
             self._group.spawn_all()
             self._readiness.wait(stop=self.stop)
+            self.ready_cpu_s = self._group.cpu_seconds()
         except BaseException:
             self.stop()
             raise

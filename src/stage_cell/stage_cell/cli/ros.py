@@ -521,7 +521,47 @@ def _layout_figures(run: RosRun, floor_s: float, floor_mode: str) -> dict:
         "layout": run.layout, "floor_s": floor_s, "floor_mode": floor_mode, "cell_wall_per_step_s": per_step,
         "steps": run.steps, "ratio": per_step / floor_s, "real_time_factor": run.real_time_factor,
         "sim_seconds": run.sim_seconds, "loop_wall_seconds": run.wall_seconds, "startup_s": run.startup_s(),
-        "shutdown_s": run.shutdown_s(), "bag": str(run.bag),
+        "shutdown_s": run.shutdown_s(), "bag": str(run.bag), "startup_cpu_s": dict(run.startup_cpu_s),
+    }
+
+
+def _versus_per_node(figures: dict) -> dict:
+    """``versus_per_node`` (each composed layout's time per T_y and start-up over per-node's) and
+    ``startup_bound`` (:func:`startup_bound` on this machine's CPUs), where ``per-node`` ran beside another."""
+    if "per-node" not in figures or len(figures) < 2:
+        return {}
+    base = figures["per-node"]
+    versus = {"versus_per_node": {
+        layout: {"wall_per_step": f["cell_wall_per_step_s"] / base["cell_wall_per_step_s"],
+                 "startup": f["startup_s"] / base["startup_s"]}
+        for layout, f in figures.items() if layout != "per-node"}}
+    bound = startup_bound(figures, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1)
+    if bound is not None:
+        versus["startup_bound"] = bound
+    return versus
+
+
+def startup_bound(figures: dict, cpus: int) -> dict | None:
+    """How far a composed layout's start-up can fall below ``per-node``'s on ``cpus`` CPUs, from the processes'
+    start-up CPU (``figures``: :func:`_layout_figures` by layout; None without ``per-node``).
+
+    Each of per-node's P processes pays a fixed start-up F (the interpreter, numpy, rclpy, a DDS participant)
+    before its node's own work W_i, and a composed host pays F once and then every W_i. While per-node keeps
+    its CPUs busy (``per_node_busy`` near 1), its start-up is about (P F + W) / N on N CPUs and a host's at
+    least F + W, so their ratio is at least N (F + W) / (P F + W) >= N / P, however small the W_i are made:
+    ``ratio_floor``. ``measured`` is each composed layout's start-up over per-node's.
+    """
+    if "per-node" not in figures or not figures["per-node"]["startup_cpu_s"]:
+        return None
+    per_node = figures["per-node"]
+    used = per_node["startup_cpu_s"]
+    processes = len(used)
+    return {
+        "cpus": cpus, "per_node_processes": processes, "per_node_cpu_s": sum(used.values()),
+        "per_node_busy": sum(used.values()) / (cpus * per_node["startup_s"]) if per_node["startup_s"] > 0 else 0.0,
+        "ratio_floor": min(1.0, cpus / processes),
+        "measured": {layout: f["startup_s"] / per_node["startup_s"] for layout, f in figures.items()
+                     if layout != "per-node"},
     }
 
 
@@ -616,6 +656,22 @@ def _print_bench(summary: dict, floors: dict, figures: dict, scenario: str, roun
         print(f"  {layout} / per-node: time per T_y {versus['wall_per_step']:.3f}, start-up {versus['startup']:.3f}")
     print(f"start-up: from the launch of the cell to its first tick (this command's own start to the first tick: "
           f"{command_startup_s:.2f} s); shut-down: last tick to bag closed and analyzed")
+    cpu = []
+    for layout, f in figures.items():
+        used = f["startup_cpu_s"]
+        if used:
+            busiest = max(used, key=used.__getitem__)
+            cpu.append(f"{layout} {sum(used.values()):.2f} in {len(used)} (busiest {busiest} {used[busiest]:.2f})")
+    if cpu:
+        print(f"start-up CPU s of the cell's processes when every node was ready: {'; '.join(cpu)}")
+    bound = summary.get("startup_bound")
+    if bound is not None and bound["measured"]:
+        measured = ", ".join(f"{layout} {ratio:.3f}" for layout, ratio in bound["measured"].items())
+        print(f"start-up bound: per-node kept its {bound['cpus']} CPUs {bound['per_node_busy']:.0%} busy; each of its "
+              f"{bound['per_node_processes']} processes pays the fixed start-up (interpreter, numpy, rclpy, a "
+              f"participant) that a composed host pays once, so a composed layout's start-up cannot go below "
+              f"{bound['cpus']} / {bound['per_node_processes']} = {bound['ratio_floor']:.3f} of per-node's on this "
+              f"cell, however little the nodes' own work (measured: {measured})")
     for layout, f in figures.items():
         print(f"bag ({layout}): {f['bag']}")
 
@@ -759,12 +815,7 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, th
     if "composed/one_thread" in floors:
         summary["composed_missed_takes"] = floors["composed/one_thread"]["missed_takes"]
     summary.update(figures_other)
-    if "per-node" in figures and len(figures) > 1:
-        base = figures["per-node"]
-        summary["versus_per_node"] = {
-            layout: {"wall_per_step": f["cell_wall_per_step_s"] / base["cell_wall_per_step_s"],
-                     "startup": f["startup_s"] / base["startup_s"]}
-            for layout, f in figures.items() if layout != "per-node"}
+    summary.update(_versus_per_node(figures))
     if args.json:
         print(json.dumps(summary))
         return 0

@@ -615,6 +615,7 @@ class RosRun:
     launched_boot_s: float = 0.0  # CLOCK_BOOTTIME when run_ros began to launch the cell
     layout: str = DEFAULT_LAYOUT
     last_tick_boot_s: float = 0.0  # CLOCK_BOOTTIME of the last tick (the latest plant)
+    startup_cpu_s: dict[str, float] = field(default_factory=dict)  # per process: CPU s used when all were ready
 
     def startup_s(self) -> float:
         """From the launch of the cell (run folder, domain, processes, their imports) to the first lockstep tick."""
@@ -868,6 +869,7 @@ def run_ros(  # noqa: C901 - one run in order: start, send the moves, wait for e
         first_input_boot_s=min(float(d.get("first_input_boot_s", 0.0)) for d in done.values()),
         launched_boot_s=launched_boot, layout=options.layout,
         last_tick_boot_s=max(float(d.get("last_tick_boot_s", 0.0)) for d in done.values()),
+        startup_cpu_s=dict(cell.ready_cpu_s),
     )
 
 

@@ -314,6 +314,18 @@ class ProcessGroup:
         """Exit code of every spawned node by label, ``None`` while it runs."""
         return {n.label: n.returncode() for n in self.spawned()}
 
+    def cpu_seconds(self) -> dict[str, float]:
+        """The CPU time (user + system, every thread) each process has used so far, by process label; a
+        process that has exited (or whose ``/proc`` entry cannot be read) is left out."""
+        used = {}
+        for process, members in self.processes.items():
+            proc = members[0].proc
+            if proc is not None and proc.poll() is None:
+                seconds = process_cpu_seconds(proc.pid)
+                if seconds is not None:
+                    used[process] = seconds
+        return used
+
     def last_lines(self, label: str, n: int = TAIL_LINES) -> list[str]:
         """The last lines of a node's log.
 
@@ -330,6 +342,16 @@ class ProcessGroup:
             Up to ``n`` lines, without line ends; empty if the log does not exist (yet).
         """
         return _tail(self.node(label).log_path, n)
+
+
+def process_cpu_seconds(pid: int) -> float | None:
+    """User + system CPU seconds of process ``pid`` (``/proc/<pid>/stat`` fields 14 and 15, in clock ticks:
+    10 ms here), or None where there is no such file."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _tail(path: Path, n: int) -> list[str]:
