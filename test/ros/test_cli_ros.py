@@ -65,7 +65,8 @@ def test_bench_ros_table_of_listed_scenarios_and_an_unknown_name_is_refused(
 def test_bench_ros_measures_floor_cell_and_ratio_per_layout(repo: Path, ros_env: dict[str, str],
                                                             tmp_path: Path) -> None:
     """--layout all: every layout against its own floor (two processes for per-node, two nodes of one process
-    and one thread for a composed layout), the fastest of each kind; the ratios cell / floor and to per-node."""
+    and one thread for a composed layout), the fastest of each kind; the ratios cell / floor and to per-node,
+    and per-node's to the lean round trip placed as the cell places its pair."""
     from stage_cell.engine.layouts import DEFAULT_LAYOUT, LAYOUTS
 
     proc = subprocess.run(
@@ -85,6 +86,10 @@ def test_bench_ros_measures_floor_cell_and_ratio_per_layout(repo: Path, ros_env:
         if layout == "per-node":
             assert figures["floor_s"] == min(between.values())
             assert figures["floor_mode"] == min(between, key=between.get)
+            # one plant per node runs unpinned (engine.ros.cpu_sets): placed as the cell, its pair runs anywhere
+            assert (figures["placed_floor_mode"], figures["placed_floor_s"]) == ("lean/any_cpu",
+                                                                                 trips["lean/any_cpu"])
+            assert figures["ratio_to_placed_floor"] == figures["cell_wall_per_step_s"] / figures["placed_floor_s"]
         else:
             assert (figures["floor_mode"], figures["floor_s"]) == ("composed/one_thread", trips["composed/one_thread"])
         assert figures["steps"] == 5399  # 5400 T_y steps of the scan; the loop time starts with the first input

@@ -525,6 +525,23 @@ def _layout_figures(run: RosRun, floor_s: float, floor_mode: str) -> dict:
     }
 
 
+def _against_floors(runs: dict[str, RosRun], floors: dict, placed_as_the_cell: str) -> dict:
+    """:func:`_layout_figures` of each layout's run against its floor: for per-node the fastest round trip between
+    two processes (and, beside it, the ratio to ``placed_as_the_cell``, the lean round trip placed as the cell
+    places its pair: how much of the ratio is the placement), for a composed layout the composed floor."""
+    between = {m: f for m, f in floors.items() if not m.startswith("composed")}
+    figures = {}
+    for layout, run in runs.items():
+        pool = between if layout == "per-node" else {"composed/one_thread": floors["composed/one_thread"]}
+        mode = min(pool, key=lambda m: pool[m]["mean_s"])
+        figures[layout] = _layout_figures(run, pool[mode]["mean_s"], mode)
+        if layout == "per-node":
+            placed = floors[placed_as_the_cell]["mean_s"]
+            figures[layout].update(placed_floor_mode=placed_as_the_cell, placed_floor_s=placed,
+                                   ratio_to_placed_floor=figures[layout]["cell_wall_per_step_s"] / placed)
+    return figures
+
+
 def _versus_per_node(figures: dict) -> dict:
     """``versus_per_node`` (each composed layout's time per T_y and start-up over per-node's) and
     ``startup_bound`` (:func:`startup_bound` on this machine's CPUs), where ``per-node`` ran beside another."""
@@ -646,6 +663,10 @@ def _print_bench(summary: dict, floors: dict, figures: dict, scenario: str, roun
     for layout, f in figures.items():
         print(f"  {layout:<10} {f['cell_wall_per_step_s'] * 1e3:8.3f} {f['floor_s'] * 1e3:9.3f} {f['ratio']:6.2f} "
               f"{f['real_time_factor']:11.3f} {f['startup_s']:10.2f} {f['shutdown_s']:11.2f}")
+    if "per-node" in figures:
+        f = figures["per-node"]
+        print(f"  per-node against the lean round trip placed as the cell places its pair ({f['placed_floor_mode']}, "
+              f"{f['placed_floor_s'] * 1e3:.3f} ms): ratio {f['ratio_to_placed_floor']:.2f}")
     for key, what in (("single_separate_bodies", "single, each node its own body (--separate-bodies)"),
                       ("single_through_dds", "single, separate bodies, every sample through DDS (--through-dds)")):
         if key in summary:
@@ -781,9 +802,12 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, th
             except (CellError, RunError) as exc:
                 return _cell_failure(exc, _latest_run_dir(root, scenario.name))
     # The floors: for one process per node, the fastest bare round trip between two processes (each waiting
-    # style, free to run anywhere and both on the one core the cell gives its lockstep pair); for a composed
-    # process, two nodes in one process and one thread, publishing and taking both ways.
+    # style, free to run anywhere and both on the one core the cell gives its lockstep pair), and beside it the
+    # lean one placed as the cell places its pair; for a composed process, two nodes in one process and one
+    # thread, publishing and taking both ways.
     groups, _ = cpu_sets(True)
+    per_node_groups, _ = cpu_sets(True, len(scenario.plants), one_process_per_node=True)
+    placed_as_the_cell = "lean/any_cpu" if per_node_groups[0] is None else "lean/one_cpu"
     critical = groups[0]
     placements = {"any_cpu": None, "one_cpu": critical} if critical else {"any_cpu": None}
     with lease_domain("bench ping-pong", root) as lease:  # the processes alone in a domain, like a cell
@@ -794,13 +818,9 @@ def cmd_bench_ros(args: argparse.Namespace) -> int:  # noqa: C901 - the runs, th
                            for mode in ("executor", "lean") for where, cpus in placements.items()})
         if any(layout != "per-node" for layout in layouts):
             floors["composed/one_thread"] = _composed_floor(args.round_trips, critical)
-    between = {m: f for m, f in floors.items() if not m.startswith("composed")}
-    figures = {}
-    for layout, run in runs.items():
-        pool = between if layout == "per-node" else {"composed/one_thread": floors["composed/one_thread"]}
-        mode = min(pool, key=lambda m: pool[m]["mean_s"])
-        figures[layout] = _layout_figures(run, pool[mode]["mean_s"], mode)
-        figures[layout]["shutdown_s"] = shutdowns[layout]
+    figures = _against_floors(runs, floors, placed_as_the_cell)
+    for layout, f in figures.items():
+        f["shutdown_s"] = shutdowns[layout]
     first = figures[layouts[0]]
     figures_other = {}
     for key, run in alternatives.items():

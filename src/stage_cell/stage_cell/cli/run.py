@@ -167,11 +167,14 @@ def add_subcommands(sub: argparse._SubParsersAction, scenario_list: str) -> None
         help="simulated seconds per wall second of a scenario",
         description=f"Time an engine on a scenario (default {BENCH_SCENARIO}). offline: simulated "
         "seconds per wall-clock second (best and median of --repeat runs, after one warm-up run). ros: the bare "
-        "rclpy round trip between two processes (default executor and lean WaitSet ping-pong; the faster is the "
-        "floor), the cell's wall time per T_y step with every node and the recorder running as in "
-        "`stagecell run --engine ros`, their ratio and the real-time factor; with --layout all, every process "
-        "layout in turn, each against its own floor (per-node: two processes; a composed layout: two nodes in "
-        "one process and one thread), with start-up and shut-down times and the ratios to per-node.",
+        "rclpy round trip between two processes (default executor and lean WaitSet ping-pong, free to run "
+        "anywhere and both on one core; the faster is the floor, and per-node's ratio to the lean one placed as "
+        "the cell places its lockstep pair is printed beside it), the cell's wall time per T_y step with every "
+        "node and the recorder running as in `stagecell run --engine ros`, their ratio and the real-time factor; "
+        "with --layout all, "
+        "every process layout in turn, each against its own floor (per-node: two processes; a composed layout: "
+        "two nodes in one process and one thread), with start-up and shut-down times, each process's start-up "
+        "CPU, the ratios to per-node and the bound on the start-up ratio that the CPUs and processes set.",
     )
     bench.add_argument("--engine", choices=("offline", "ros"), default="offline")
     bench.add_argument("--round-trips", type=int, default=3000, help="ros: ping-pong round trips per mode")

@@ -320,7 +320,7 @@ class ProcessGroup:
         used = {}
         for process, members in self.processes.items():
             proc = members[0].proc
-            if proc is not None and proc.poll() is None:
+            if proc is not None and proc.returncode is None:  # not proc.poll(): reaping is the watcher's
                 seconds = process_cpu_seconds(proc.pid)
                 if seconds is not None:
                     used[process] = seconds
