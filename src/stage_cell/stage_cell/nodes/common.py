@@ -86,12 +86,14 @@ def make_block(
     msg.period_ticks = int(period_ticks)
     msg.base_period_s = float(tick_s)
     msg.channel_names = list(channels)
+    # data as an array('d'): the field's setter takes one as it is, and checks a list element by element in
+    # Python (25 us for a log block of 64 samples x 12 channels, against 3)
     if isinstance(rows, np.ndarray):
         msg.num_samples = int(rows.shape[0])
-        msg.data = rows.astype(float).ravel().tolist() if rows.size else []
+        msg.data = array("d", np.ascontiguousarray(rows, dtype=float).tobytes())
     else:
         msg.num_samples = len(rows)
-        msg.data = [float(v) for row in rows for v in row]
+        msg.data = array("d", [float(v) for row in rows for v in row])
     return msg
 
 
