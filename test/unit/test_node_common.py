@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fractions import Fraction
 
+import numpy as np
 import pytest
 
 from stage_cell.nodes.common import BlockWriter, make_block, stamp_ns, stamp_of
@@ -29,3 +30,22 @@ def test_block_writer_fills_the_message_make_block_builds() -> None:
         built = make_block(tick, 1, ("u.f_x", "u.tau_y"), rows, tick_s)
         assert reused == built
         assert list(reused.data) == [v for row in rows for v in row] and reused.num_samples == len(rows)
+
+
+def test_make_block_of_an_array_is_the_block_of_its_rows_sample_major() -> None:
+    """An ndarray (C or Fortran order, a strided view, integers) gives the message its rows as lists give, bit for
+    bit (NaN, -0.0 and the extremes included); an empty array gives no data."""
+    from rclpy.serialization import serialize_message
+
+    tick_s = Fraction(1, 5000)
+    rows = np.array([[1.5, -0.0, np.nan], [np.inf, 5e-324, -1.7976931348623157e308]])
+    names = ("y.a", "y.b", "y.c")
+    as_lists = serialize_message(make_block(11, 2, names, [list(r) for r in rows], tick_s))
+    wide = np.zeros((2, 6))
+    wide[:, ::2] = rows
+    for variant in (rows, np.asfortranarray(rows), wide[:, ::2]):
+        assert serialize_message(make_block(11, 2, names, variant, tick_s)) == as_lists
+    integers = np.array([[1, -2, 3]])
+    assert list(make_block(0, 1, names, integers, tick_s).data) == [1.0, -2.0, 3.0]
+    empty = make_block(0, 1, names, np.zeros((0, 3)), tick_s)
+    assert empty.num_samples == 0 and len(empty.data) == 0
