@@ -33,6 +33,10 @@ collect() {  # the node ids a checkout's suite collects, one per line
 collect "$work/rev" > "$work/ids-rev.txt"
 collect "$here" > "$work/ids-here.txt"
 comm -12 "$work/ids-rev.txt" "$work/ids-here.txt" > "$work/ids-both.txt"
+if [ ! -s "$work/ids-both.txt" ]; then  # an empty list would make pytest run the whole suite instead
+    echo "error: no test ids in common (collections in $work/ids-rev.txt and $work/ids-here.txt)" >&2
+    exit 1
+fi
 
 summary() {  # "<label>: <pytest's last line>", or the log's last line where pytest did not get that far
     local line
