@@ -15,6 +15,7 @@ set -euo pipefail
 rev="${1:?usage: scripts/suite_against.sh REV [WORK_DIR]}"
 cd "$(dirname "$0")/.."
 here="$PWD"
+git rev-parse -q --verify "$rev^{commit}" > /dev/null || { echo "error: $rev is no commit of this repository" >&2; exit 2; }
 work="${2:-$(mktemp -d /tmp/suite-against-XXXXXX)}"
 mkdir -p "$work"
 echo "suite against $rev: work folder $work"
