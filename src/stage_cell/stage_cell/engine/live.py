@@ -11,13 +11,13 @@ of a core.
 
 from __future__ import annotations
 
-import os
 import time
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING
+
+from stage_cell.launch.process_group import process_cpu_seconds
 
 if TYPE_CHECKING:
     from stage_cell.engine.ros import CellClient
@@ -27,15 +27,6 @@ if TYPE_CHECKING:
 BEHIND = 0.9
 #: A process using this fraction of a core or more bounds the cell (it cannot go faster).
 BOUND_CPU = 0.9
-
-
-def process_cpu_s(pid: int) -> float | None:
-    """User plus system CPU time of process ``pid`` (every thread) from ``/proc/<pid>/stat``; None if gone."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
-        return None
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 @dataclass
@@ -103,7 +94,7 @@ class LiveStatus:
     def sample(self) -> None:
         """Take the figures now (call a few times a second)."""
         self._samples.append(_Sample(time.monotonic(), self.sim_s(),
-                                     {pid: process_cpu_s(pid) or 0.0 for pid in self.processes}))
+                                     {pid: process_cpu_seconds(pid) or 0.0 for pid in self.processes}))
 
     def window(self) -> tuple[_Sample, _Sample] | None:
         """The oldest sample within ``window_s`` of the newest, and the newest (None before a window)."""

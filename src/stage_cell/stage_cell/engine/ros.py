@@ -30,6 +30,7 @@ from stage_cell.blocks.moves import COMMANDED_KINDS, MoveRequest, requests_for_t
 from stage_cell.engine.layouts import DEFAULT_LAYOUT, ROLE_ORDER, process_of
 from stage_cell.engine.live_view import LIVE_RATE_HZ
 from stage_cell.launch.domain import lease_domain
+from stage_cell.launch.process_group import proc_stat_fields
 from stage_cell.launcher import Cell, NodeSpec, make_run_dir
 from stage_cell.scenario import Scenario
 
@@ -640,7 +641,8 @@ class RosRun:
 
 def process_start_boot_s() -> float:
     """When this process started, in seconds of ``CLOCK_BOOTTIME`` (``/proc/self/stat`` field 22)."""
-    fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+    fields = proc_stat_fields("self")
+    assert fields is not None  # a running process has its own
     return int(fields[19]) / os.sysconf("SC_CLK_TCK")
 
 

@@ -344,12 +344,20 @@ class ProcessGroup:
         return _tail(self.node(label).log_path, n)
 
 
-def process_cpu_seconds(pid: int) -> float | None:
-    """User + system CPU seconds of process ``pid`` (``/proc/<pid>/stat`` fields 14 and 15, in clock ticks:
-    10 ms here), or None where there is no such file."""
+def proc_stat_fields(pid: int | str) -> list[str] | None:
+    """The fields of ``/proc/<pid>/stat`` from field 3 (the state) on, so that field n is at index n - 3 (the
+    command name, field 2, may hold spaces and parentheses); ``pid`` may be ``"self"``; None if there is none."""
     try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     except (OSError, IndexError):
+        return None
+
+
+def process_cpu_seconds(pid: int) -> float | None:
+    """User + system CPU seconds of process ``pid``, every thread (``/proc/<pid>/stat`` fields 14 and 15, in clock
+    ticks: 10 ms here), or None where there is no such process."""
+    fields = proc_stat_fields(pid)
+    if fields is None:
         return None
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
